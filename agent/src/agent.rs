@@ -1,0 +1,427 @@
+//! One robot's mind (Fig. 2): observations → history → beliefs → utilities →
+//! goal, and the Sarsa step that goes with it.
+
+use crate::baselines;
+use crate::choice::choose;
+use crate::features::Aggregates;
+use crate::history::History;
+use crate::inference::{Beliefs, InferenceParams};
+use crate::learning::Learner;
+use crate::policy::{Policy, PolicyUpdate};
+use crate::{AgentConfig, Decision, PolicyKind, Sighting, Source};
+use imarl_sim::{Goal, HumanId, Pos, Rng, RobotId, Scene};
+use std::sync::Arc;
+
+/// One robot's mind.
+///
+/// The runtime feeds it observations ([`Agent::observe_robot`],
+/// [`Agent::observe_human`]), rewards and policy updates in any order, and
+/// calls [`Agent::decide`] at [`Decision::next_decision_tick`], or earlier when
+/// a reward arrives or the goal ended.
+#[derive(Debug, Clone)]
+pub struct Agent {
+    robot: RobotId,
+    scene: Arc<Scene>,
+    config: AgentConfig,
+    rng: Rng,
+    history: History,
+    beliefs: Beliefs,
+    aggregates: Aggregates,
+    policy: Policy,
+    queue: Vec<PolicyUpdate>,
+    stale_updates: u64,
+    learner: Learner,
+    goal: Option<Goal>,
+    next_decision_tick: Option<u64>,
+    last_shared: Option<u64>,
+    /// Candidate goals of the last choice with their index in `beliefs.robot_goals()`.
+    candidates: Vec<(Goal, usize)>,
+    values: Vec<(Goal, f32)>,
+    utilities: Vec<f64>,
+    goals: Vec<Goal>,
+    chosen: Option<usize>,
+}
+
+impl Agent {
+    /// A fresh agent for `robot`, knowing the map of `scene`, with θ = 0 and
+    /// r̄ = 0 (Algorithm 1 line 1). Its random stream is
+    /// `Rng::for_stream(seed, robot)`, so agents given one run seed still draw
+    /// independently.
+    ///
+    /// # Panics
+    /// If `config` fails [`AgentConfig::validate`] or the scene has no target.
+    pub fn new(robot: RobotId, scene: Arc<Scene>, config: AgentConfig, seed: u64) -> Agent {
+        if let Err(problem) = config.validate() {
+            panic!("invalid agent config: {problem}");
+        }
+        assert!(
+            !scene.targets.is_empty(),
+            "scene {} has no target",
+            scene.name
+        );
+        Agent {
+            robot,
+            history: History::new(config.window),
+            learner: Learner::new(config.n_step),
+            rng: Rng::for_stream(seed, 0xA6E7_0000 + robot.0 as u64),
+            scene,
+            config,
+            beliefs: Beliefs::default(),
+            aggregates: Aggregates::default(),
+            policy: Policy::default(),
+            queue: Vec::new(),
+            stale_updates: 0,
+            goal: None,
+            next_decision_tick: None,
+            last_shared: None,
+            candidates: Vec::new(),
+            values: Vec::new(),
+            utilities: Vec::new(),
+            goals: Vec::new(),
+            chosen: None,
+        }
+    }
+
+    /// The robot this agent drives.
+    pub fn robot(&self) -> RobotId {
+        self.robot
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &AgentConfig {
+        &self.config
+    }
+
+    /// Records a robot's position at `tick` (the world frame; includes this robot).
+    pub fn observe_robot(&mut self, tick: u64, robot: RobotId, pos: Pos) {
+        self.history.observe_robot(tick, robot, pos);
+    }
+
+    /// Records a human seen at `tick`, by this robot's camera or a teammate.
+    pub fn observe_human(&mut self, tick: u64, human: HumanId, pos: Pos, source: Source) {
+        self.history
+            .observe_human(tick, human, pos, source == Source::Own);
+    }
+
+    /// Records this robot's reward at `tick`; it counts in `R_k` of the first
+    /// decision at or after `tick`.
+    pub fn receive_reward(&mut self, tick: u64, reward: f32) {
+        self.learner.receive_reward(tick, reward);
+    }
+
+    /// Queues a policy update (a teammate's or its own) for the next decision.
+    /// Ignored: another robot's update when `shared_policy` is off; an update
+    /// already in θ (key ≤ [`Policy::last_applied`]) or already queued.
+    pub fn receive_update(&mut self, update: PolicyUpdate) {
+        if !self.config.shared_policy && update.robot != self.robot {
+            return;
+        }
+        if self
+            .policy
+            .last_applied
+            .is_some_and(|last| update.key() <= last)
+        {
+            self.stale_updates += 1;
+            return;
+        }
+        if self.queue.iter().any(|u| u.key() == update.key()) {
+            return;
+        }
+        self.queue.push(update);
+    }
+
+    /// How many updates arrived after later ones had been applied (or twice)
+    /// and were dropped: non-zero means the runtime delivered late.
+    pub fn stale_updates(&self) -> u64 {
+        self.stale_updates
+    }
+
+    /// Updates queued, not yet applied.
+    pub fn queued_updates(&self) -> usize {
+        self.queue.len()
+    }
+
+    /// Applies every queued update with tick < `tick`, in (tick, robot) order,
+    /// so every copy of θ is bit-identical whatever the arrival order.
+    pub fn apply_updates(&mut self, tick: u64) {
+        self.queue.sort_unstable_by_key(|u| u.key());
+        let n = self.queue.partition_point(|u| u.tick < tick);
+        for u in &self.queue[..n] {
+            self.policy.apply(u);
+        }
+        self.queue.drain(..n);
+    }
+
+    /// Own-camera sightings with tick in `(last share, tick]` within the window,
+    /// ordered by (tick, human); `out` is cleared first. They are then marked shared.
+    pub fn take_unshared(&mut self, tick: u64, out: &mut Vec<Sighting>) {
+        out.clear();
+        self.history.own_sightings(self.last_shared, tick, out);
+        self.last_shared = Some(self.last_shared.map_or(tick, |t| t.max(tick)));
+    }
+
+    /// Forgets the history, beliefs, the Sarsa chain and pending rewards (the
+    /// simulator restarted from a snapshot: ticks may go back). The policy,
+    /// queued updates and the current goal stay; the next `decide` re-decides.
+    pub fn reset_history(&mut self) {
+        self.history.clear();
+        self.beliefs.clear();
+        self.learner.reset();
+        self.last_shared = None;
+        self.next_decision_tick = None;
+        self.values.clear();
+        self.candidates.clear();
+        self.chosen = None;
+    }
+
+    /// The current goal ended (the world says its tracked human left the
+    /// town): that human is forgotten at once, so the next [`Agent::decide`]
+    /// cannot pick it again from observations still inside `track_recent`.
+    /// Call it before that `decide`.
+    pub fn goal_ended(&mut self) {
+        if let Some(Goal::Track(h)) = self.goal {
+            self.history.forget_human(h);
+        }
+        self.next_decision_tick = None;
+    }
+
+    /// Recomputes the beliefs of every other agent's intent from the history
+    /// (eq. 11–12), forgetting agents with nothing left in the window.
+    pub fn update_beliefs(&mut self, tick: u64) {
+        self.history.prune();
+        let params = InferenceParams {
+            inverse_temperature: self.config.inverse_temperature,
+            dtw_band: self.config.dtw_band,
+            prior: self.config.prior,
+        };
+        self.beliefs.update(
+            tick,
+            self.robot,
+            &self.history,
+            &self.scene,
+            &self.policy.theta,
+            &params,
+        );
+    }
+
+    /// The decision proper, from the current beliefs: the utility of every
+    /// candidate goal (eq. 5–6, 10) and the ε-greedy choice with the tie rule
+    /// (eq. 4). Fills [`Agent::values`]; does not learn, set the goal or draw
+    /// the keep time ([`Agent::decide`] does all that).
+    pub fn choose_goal(&mut self, tick: u64) -> Goal {
+        self.collect_candidates(tick);
+        if self.config.policy != PolicyKind::Intent {
+            self.values.clear();
+            let nearest = self.nearest_recent_human(tick);
+            self.goals.clear();
+            self.goals.extend(self.candidates.iter().map(|c| c.0));
+            return baselines::pick(self.config.policy, &self.goals, nearest, &mut self.rng);
+        }
+        self.aggregates.update(&self.beliefs, &self.scene);
+        let own = self.history.latest_robot(self.robot).map(|o| o.pos);
+        self.values.clear();
+        self.utilities.clear();
+        for &(goal, index) in &self.candidates {
+            let q = self.aggregates.features(goal, index).q(&self.policy.theta);
+            self.values.push((goal, q));
+            let mut u = q as f64;
+            if self.config.movement_cost > 0.0 {
+                if let (Some(own), Some(at)) = (own, self.goal_position(goal)) {
+                    u -= self.config.movement_cost * (at - own).norm() as f64;
+                }
+            }
+            self.utilities.push(u);
+        }
+        let epsilon = if self.config.learn {
+            self.config.decayed(self.config.epsilon, tick)
+        } else {
+            self.config.eval_epsilon
+        };
+        let current = self
+            .goal
+            .and_then(|g| self.candidates.iter().position(|c| c.0 == g));
+        let i = choose(
+            &self.utilities,
+            current,
+            epsilon,
+            self.config.switch_margin,
+            &mut self.rng,
+        );
+        self.chosen = Some(i);
+        self.candidates[i].0
+    }
+
+    /// Decides at `tick`: applies the queued updates with an earlier tick,
+    /// updates the beliefs, chooses a goal, computes the Sarsa step (returned,
+    /// not applied: the runtime delivers it to every agent, this one included)
+    /// and draws the keep time `K ~ Geometric(1 − keep_goal_probability)`.
+    pub fn decide(&mut self, tick: u64) -> Decision {
+        if self.config.policy != PolicyKind::Intent {
+            return self.decide_baseline(tick);
+        }
+        self.apply_updates(tick);
+        self.update_beliefs(tick);
+        let goal = self.choose_goal(tick);
+        let (chosen_goal, index) = self.candidates[self.chosen.expect("a goal was chosen")];
+        debug_assert_eq!(chosen_goal, goal);
+        let features = self.aggregates.features(goal, index);
+        let q = features.q(&self.policy.theta);
+        let reward = self.learner.take_rewards(tick);
+        let update = self.learner.decide(
+            self.robot,
+            tick,
+            reward,
+            features.to_phi(),
+            q,
+            &self.policy,
+            &self.config,
+            self.config.learn,
+        );
+        self.finish(tick, goal, update)
+    }
+
+    fn decide_baseline(&mut self, tick: u64) -> Decision {
+        let _ = self.learner.take_rewards(tick);
+        self.history.prune();
+        if let (Some(goal), Some(next)) = (self.goal, self.next_decision_tick) {
+            if tick < next && self.goal_valid(goal, tick) {
+                return Decision {
+                    tick,
+                    goal,
+                    next_decision_tick: next,
+                    update: None,
+                };
+            }
+        }
+        let goal = self.choose_goal(tick);
+        self.finish(tick, goal, None)
+    }
+
+    fn finish(&mut self, tick: u64, goal: Goal, update: Option<PolicyUpdate>) -> Decision {
+        self.goal = Some(goal);
+        let keep = self.rng.geometric(1.0 - self.config.keep_goal_probability);
+        let next = tick.saturating_add(keep);
+        self.next_decision_tick = Some(next);
+        Decision {
+            tick,
+            goal,
+            next_decision_tick: next,
+            update,
+        }
+    }
+
+    fn recent(&self, latest_tick: u64, tick: u64) -> bool {
+        latest_tick + self.config.track_recent > tick
+    }
+
+    fn goal_valid(&self, goal: Goal, tick: u64) -> bool {
+        match goal {
+            Goal::Monitor(t) => t.index() < self.scene.targets.len(),
+            Goal::Track(h) => self
+                .history
+                .human_slot(h)
+                .and_then(|s| self.history.latest_human(s))
+                .is_some_and(|o| self.recent(o.tick, tick)),
+        }
+    }
+
+    /// Every static target, then `Track(h)` for humans observed within
+    /// `track_recent` ticks (id order), with their index in the belief goal list.
+    fn collect_candidates(&mut self, tick: u64) {
+        self.candidates.clear();
+        let n = self.scene.targets.len();
+        self.candidates.extend(
+            self.scene
+                .targets
+                .iter()
+                .map(|t| (Goal::Monitor(t.id), t.id.index())),
+        );
+        for &(human, slot) in self.history.humans() {
+            let Some(o) = self.history.latest_human(slot) else {
+                continue;
+            };
+            if !self.recent(o.tick, tick) {
+                continue;
+            }
+            let goal = Goal::Track(human);
+            let index = if self.config.policy == PolicyKind::Intent {
+                match self.beliefs.goal_index(goal) {
+                    Some(i) => i,
+                    None => continue, // seen after the last belief update
+                }
+            } else {
+                n
+            };
+            self.candidates.push((goal, index));
+        }
+    }
+
+    fn nearest_recent_human(&self, tick: u64) -> Option<HumanId> {
+        let own = self.history.latest_robot(self.robot).map(|o| o.pos);
+        let mut best: Option<(f32, HumanId)> = None;
+        for &(human, slot) in self.history.humans() {
+            let Some(o) = self.history.latest_human(slot) else {
+                continue;
+            };
+            if !self.recent(o.tick, tick) {
+                continue;
+            }
+            let d = own.map_or(0.0, |p| (o.pos - p).norm());
+            if best.is_none_or(|(bd, _)| d < bd) {
+                best = Some((d, human));
+            }
+        }
+        best.map(|(_, h)| h)
+    }
+
+    fn goal_position(&self, goal: Goal) -> Option<Pos> {
+        match goal {
+            Goal::Monitor(t) => self.scene.targets.get(t.index()).map(|t| t.pos),
+            Goal::Track(h) => self
+                .history
+                .human_slot(h)
+                .and_then(|s| self.history.latest_human(s))
+                .map(|o| o.pos),
+        }
+    }
+
+    /// The agent's copy of the shared policy.
+    pub fn policy(&self) -> &Policy {
+        &self.policy
+    }
+
+    /// Replaces the policy (a restarted agent resumes from the team's
+    /// snapshot); queued updates already included in it are dropped.
+    pub fn set_policy(&mut self, policy: Policy) {
+        self.policy = policy;
+        if let Some(last) = self.policy.last_applied {
+            self.queue.retain(|u| u.key() > last);
+        }
+    }
+
+    /// The current goal (`None` before the first decision).
+    pub fn goal(&self) -> Option<Goal> {
+        self.goal
+    }
+
+    /// The tick of the next timed decision (`None` before the first decision).
+    pub fn next_decision_tick(&self) -> Option<u64> {
+        self.next_decision_tick
+    }
+
+    /// The last decision's candidate goals with their `Q(h, g)` (eq. 6; the
+    /// movement cost, if any, not included). Empty for the baselines.
+    pub fn values(&self) -> &[(Goal, f32)] {
+        &self.values
+    }
+
+    /// The beliefs of every other agent's intent (eq. 11), as last updated.
+    pub fn beliefs(&self) -> &Beliefs {
+        &self.beliefs
+    }
+
+    /// The observation history `h`.
+    pub fn history(&self) -> &History {
+        &self.history
+    }
+}

@@ -1,0 +1,255 @@
+//! Every parameter of an agent ([`AgentConfig`]), with the paper-faithful
+//! defaults and the authors' training / evaluation values (REFERENCE §1).
+//!
+//! Config files use kebab-case keys (`keep-goal-probability = 0.9`), refuse
+//! unknown ones, and fill missing ones from [`AgentConfig::default`]:
+//!
+//! ```
+//! use imarl_agent::{AgentConfig, PolicyKind};
+//! let config = AgentConfig::evaluation(PolicyKind::Intent);
+//! assert!(!config.learn && config.keep_goal_probability == 0.9);
+//! ```
+
+use serde::{Deserialize, Serialize};
+
+/// Which decision rule drives the robot.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PolicyKind {
+    /// The paper's intent-aware agent (eq. 4–12, Algorithm 1).
+    Intent,
+    /// A random goal, kept for a random time (section V-C 1).
+    Random,
+    /// Track a human whenever one is observed, else a random goal (section V-C 2).
+    Greedy,
+}
+
+/// The prior `p(g)` of the intent inference (eq. 11).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Prior {
+    /// `p(g)` uniform over the candidate goals (the default).
+    Uniform,
+    /// For other robots' goals, a softmax of this agent's own value of each goal,
+    /// `p(g) ∝ exp(θ[self][type g][type g])` (eq. 5's "agent's value"), i.e. "a
+    /// prior given by the agent's own q-value estimation of the goal" (eq. 11).
+    /// Humans' goals keep the uniform prior.
+    OwnValue,
+}
+
+/// Every parameter of an agent.
+///
+/// `Default` is the paper-faithful intent-aware TRAINING configuration;
+/// [`AgentConfig::training`] and [`AgentConfig::evaluation`] give the authors'
+/// values for each [`PolicyKind`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case", deny_unknown_fields, default)]
+pub struct AgentConfig {
+    /// Decision rule. Default `intent`.
+    pub policy: PolicyKind,
+    /// `q`, the probability of keeping the goal on a tick without reward
+    /// (Algorithm 1 line 7, the goal update frequency `f = 1/(1 − q)`): after each
+    /// decision the agent draws its keep time `K ~ Geometric(1 − q)` once.
+    /// Default 0.98 (the authors re-decided with probability 1/50 per step in
+    /// training; 0.9 at test; 0.998 for the random and greedy baselines).
+    pub keep_goal_probability: f64,
+    /// Whether θ and r̄ are learned (eq. 7–9). Default `true`.
+    pub learn: bool,
+    /// α, the step size of θ (eq. 8) at tick 0. Default 0.05.
+    pub alpha: f64,
+    /// β, the step size of the average reward r̄ (eq. 9) at tick 0. Default 0.05.
+    pub beta: f64,
+    /// ε of the ε-greedy choice (Algorithm 1 line 11) at tick 0, while learning.
+    /// Default 0.2.
+    pub epsilon: f64,
+    /// α, β and ε are each multiplied by `decay` every `decay_every` ticks:
+    /// `α_t = α · decay^⌊t / decay_every⌋`. Default 0.95.
+    pub decay: f64,
+    /// See `decay`. Default 1000 ticks.
+    pub decay_every: u64,
+    /// `n` of n-step differential Sarsa (Sutton & Barto §10.5); 1 is exactly
+    /// Algorithm 1. Default 5 (the authors' value).
+    pub n_step: usize,
+    /// Length of the observation history `h` in ticks: the window
+    /// `(t − window, t]` kept for each observed agent (section III). Default 16.
+    pub window: u64,
+    /// Sakoe–Chiba band radius of the DTW distance `d(Γ_o, Γ_p)` (eq. 12).
+    /// Default 3.
+    pub dtw_band: usize,
+    /// β of the Gibbs likelihood `exp(−β · d)` (eq. 12), per metre of mean DTW
+    /// distance. Default 2.0 /m (tuned, see [`crate::inference`]).
+    pub inverse_temperature: f64,
+    /// The prior `p(g)` of eq. 11. Default `uniform`.
+    pub prior: Prior,
+    /// Goals whose utility is within this of the best are ties (eq. 4's argmax):
+    /// the current goal is kept if it is among them, else one is drawn
+    /// uniformly. Default 1e-4.
+    pub switch_margin: f64,
+    /// Movement cost per metre of distance to the goal, subtracted from Q in
+    /// the choice only (never in learning). Default 0.0 = OFF (paper-faithful);
+    /// the authors used 1/100 in training and 1/10000 at test.
+    pub movement_cost: f64,
+    /// A human is a candidate goal `Track(h)` when observed (by this robot or a
+    /// teammate) within the last `track_recent` ticks. Default 2.
+    pub track_recent: u64,
+    /// Whether every robot learns one team θ (section V-C, Tan [42]): when
+    /// `false` the agent ignores other robots' updates and learns alone.
+    /// Default `true`.
+    pub shared_policy: bool,
+    /// ε when `learn` is `false` (evaluation). Default 0.0.
+    pub eval_epsilon: f64,
+}
+
+impl Default for AgentConfig {
+    fn default() -> Self {
+        AgentConfig {
+            policy: PolicyKind::Intent,
+            keep_goal_probability: 0.98,
+            learn: true,
+            alpha: 0.05,
+            beta: 0.05,
+            epsilon: 0.2,
+            decay: 0.95,
+            decay_every: 1000,
+            n_step: 5,
+            window: 16,
+            dtw_band: 3,
+            inverse_temperature: 2.0,
+            prior: Prior::Uniform,
+            switch_margin: 1e-4,
+            movement_cost: 0.0,
+            track_recent: 2,
+            shared_policy: true,
+            eval_epsilon: 0.0,
+        }
+    }
+}
+
+impl AgentConfig {
+    /// The authors' training values for `kind`: intent keeps its goal with
+    /// probability 0.98 and learns; random and greedy keep it with 0.998 and
+    /// never learn.
+    pub fn training(kind: PolicyKind) -> AgentConfig {
+        match kind {
+            PolicyKind::Intent => AgentConfig::default(),
+            PolicyKind::Random | PolicyKind::Greedy => AgentConfig::baseline(kind),
+        }
+    }
+
+    /// The authors' evaluation values for `kind`: intent keeps its goal with
+    /// probability 0.9 and does not learn (ε = `eval_epsilon` = 0); random and
+    /// greedy as in training.
+    pub fn evaluation(kind: PolicyKind) -> AgentConfig {
+        match kind {
+            PolicyKind::Intent => AgentConfig {
+                keep_goal_probability: 0.9,
+                learn: false,
+                ..AgentConfig::default()
+            },
+            PolicyKind::Random | PolicyKind::Greedy => AgentConfig::baseline(kind),
+        }
+    }
+
+    fn baseline(kind: PolicyKind) -> AgentConfig {
+        AgentConfig {
+            policy: kind,
+            keep_goal_probability: 0.998,
+            learn: false,
+            ..AgentConfig::default()
+        }
+    }
+
+    /// Checks ranges; the message names the offending key.
+    pub fn validate(&self) -> Result<(), String> {
+        let unit = |name: &str, v: f64| {
+            if (0.0..=1.0).contains(&v) {
+                Ok(())
+            } else {
+                Err(format!("{name} must be in [0, 1], got {v}"))
+            }
+        };
+        unit("keep-goal-probability", self.keep_goal_probability)?;
+        unit("epsilon", self.epsilon)?;
+        unit("eval-epsilon", self.eval_epsilon)?;
+        unit("decay", self.decay)?;
+        for (name, v) in [
+            ("alpha", self.alpha),
+            ("beta", self.beta),
+            ("inverse-temperature", self.inverse_temperature),
+            ("switch-margin", self.switch_margin),
+            ("movement-cost", self.movement_cost),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(format!("{name} must be finite and >= 0, got {v}"));
+            }
+        }
+        if self.decay_every == 0 {
+            return Err("decay-every must be >= 1".into());
+        }
+        if self.n_step == 0 {
+            return Err("n-step must be >= 1".into());
+        }
+        if !(1..=1024).contains(&self.window) {
+            return Err(format!("window must be in 1..=1024, got {}", self.window));
+        }
+        if self.track_recent == 0 {
+            return Err("track-recent must be >= 1".into());
+        }
+        Ok(())
+    }
+
+    /// A step size or ε at `tick`: `value · decay^⌊tick / decay_every⌋`.
+    pub fn decayed(&self, value: f64, tick: u64) -> f64 {
+        let steps = (tick / self.decay_every).min(i32::MAX as u64) as i32;
+        value * self.decay.powi(steps)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_the_paper_training_config() {
+        let c = AgentConfig::default();
+        assert_eq!(c, AgentConfig::training(PolicyKind::Intent));
+        assert_eq!(c.keep_goal_probability, 0.98);
+        assert_eq!((c.alpha, c.beta, c.epsilon), (0.05, 0.05, 0.2));
+        assert_eq!((c.n_step, c.window, c.dtw_band), (5, 16, 3));
+        assert_eq!(c.inverse_temperature, 2.0);
+        assert!(c.learn && c.shared_policy);
+        assert_eq!(c.movement_cost, 0.0);
+        c.validate().unwrap();
+    }
+
+    #[test]
+    fn evaluation_and_baselines_use_the_authors_keep_probabilities() {
+        let e = AgentConfig::evaluation(PolicyKind::Intent);
+        assert_eq!(e.keep_goal_probability, 0.9);
+        assert!(!e.learn);
+        for kind in [PolicyKind::Random, PolicyKind::Greedy] {
+            for c in [AgentConfig::training(kind), AgentConfig::evaluation(kind)] {
+                assert_eq!(c.keep_goal_probability, 0.998);
+                assert_eq!(c.policy, kind);
+                assert!(!c.learn);
+            }
+        }
+    }
+
+    #[test]
+    fn decay_is_stepwise_per_decay_every_ticks() {
+        let c = AgentConfig::default();
+        assert_eq!(c.decayed(0.05, 999), 0.05);
+        assert!((c.decayed(0.05, 1000) - 0.0475).abs() < 1e-12);
+        assert!((c.decayed(0.05, 2500) - 0.05 * 0.95 * 0.95).abs() < 1e-12);
+    }
+
+    #[test]
+    fn validate_names_the_bad_key() {
+        let c = AgentConfig {
+            keep_goal_probability: 1.5,
+            ..AgentConfig::default()
+        };
+        assert!(c.validate().unwrap_err().contains("keep-goal-probability"));
+    }
+}

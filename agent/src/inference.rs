@@ -1,0 +1,325 @@
+//! Intent inference (section V-A c, eq. 11–12): the belief `p(g | h)` of every
+//! other agent's goal, from its observed trajectory only (never a true goal).
+//!
+//! `p(g | h) ∝ p(g) · exp(−β · d(Γ_o, Γ_p))` where `Γ_o` is the agent's
+//! observed positions in the window, `Γ_p` the positions it would have at the
+//! same ticks had it headed for `g` from `Γ_o[0]`, and `d` the banded DTW cost
+//! divided by `len(Γ_o)`: a mean distance in metres, so β is per metre.
+//!
+//! * Robots fly straight at the scene's robot speed and stop at the goal (a
+//!   `Track(h)` goal: human h's latest known position). Their candidate goals
+//!   are the whole goal space: every static target, then `Track(h)` for every
+//!   known human, in id order.
+//! * Humans walk the road graph ([`imarl_sim::RoadGraph::predict_walk`]) at
+//!   their estimated speed (observed path length / elapsed ticks, clamped to
+//!   the scene's range; the mean of the range with one observation). Their
+//!   candidate goals are every building and entrance.
+//!
+//! With one observation every distance is 0 and the belief is the prior.
+//!
+//! **Tuning β** (`inverse_temperature`, default 2.0 /m; the brief's starting
+//! point was 0.5). Measured on the shipped training scene (robots 2 m/tick,
+//! humans 1 m/tick, targets ≥ 36 m apart), belief on the true goal:
+//!
+//! | β (1/m) | hovering robot, 16 ticks | flying robot after 4 / 8 ticks | walker, ticks after its branch point to > 0.8 |
+//! |---|---|---|---|
+//! | 0.5 | 0.994 | 0.44 / 0.69 | ≥ 10 |
+//! | 1.0 | 1.000 | 0.69 / 0.90 | 7 – 9 |
+//! | 2.0 | 1.000 | 0.90 / 0.99 | 5 – 6 |
+//! | 3.0 | 1.000 | 0.97 / 1.00 | 4 – 5 |
+//!
+//! Before the branch point the routes coincide and the belief honestly stays
+//! spread over the goals beyond it. β = 2 picks a route within about 5 m of
+//! walking past the branch; larger β gains a tick but makes the belief brittle
+//! against what the prediction does not model (a robot's planner not flying
+//! straight, a tracked human moving, speed changes).
+
+use crate::dtw::{dtw, DtwScratch};
+use crate::history::{History, HumanSlot, Observation};
+use crate::policy::Theta;
+use crate::Prior;
+use imarl_sim::{Goal, GoalType, HumanId, Pos, RobotId, Scene, TargetId, TargetKind};
+
+/// The parameters of eq. 11–12.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct InferenceParams {
+    /// β of eq. 12, per metre.
+    pub inverse_temperature: f64,
+    /// Sakoe–Chiba band radius of the DTW.
+    pub dtw_band: usize,
+    /// `p(g)` of eq. 11.
+    pub prior: Prior,
+}
+
+/// The type of a goal (θ's goal axis) in `scene`.
+pub fn goal_type(scene: &Scene, goal: Goal) -> GoalType {
+    match goal {
+        Goal::Monitor(t) => GoalType::from(scene.targets[t.index()].kind),
+        Goal::Track(_) => GoalType::Track,
+    }
+}
+
+/// Every agent's belief, `b_t` of Fig. 2, as of the last update.
+#[derive(Debug, Clone, Default)]
+pub struct Beliefs {
+    tick: u64,
+    n_targets: usize,
+    robot_goals: Vec<Goal>,
+    human_goals: Vec<TargetId>,
+    robots: Vec<RobotId>,
+    robot_belief: Vec<f32>,
+    humans: Vec<HumanId>,
+    human_slots: Vec<HumanSlot>,
+    human_belief: Vec<f32>,
+    scratch: Scratch,
+}
+
+#[derive(Debug, Clone, Default)]
+struct Scratch {
+    track: Vec<Observation>,
+    observed: Vec<Pos>,
+    predicted: Vec<Pos>,
+    walk: Vec<Pos>,
+    log_weight: Vec<f64>,
+    dtw: DtwScratch,
+}
+
+impl Beliefs {
+    /// The tick of the last update.
+    pub fn tick(&self) -> u64 {
+        self.tick
+    }
+
+    /// The candidate goals of other robots: every static target (index order),
+    /// then `Track(h)` for every known human (id order).
+    pub fn robot_goals(&self) -> &[Goal] {
+        &self.robot_goals
+    }
+
+    /// The candidate goals of humans: every building and entrance (index order).
+    pub fn human_goals(&self) -> &[TargetId] {
+        &self.human_goals
+    }
+
+    /// The number of static targets (`robot_goals()[..n]` are `Monitor`).
+    pub fn n_targets(&self) -> usize {
+        self.n_targets
+    }
+
+    /// Every other known robot with its belief over [`Beliefs::robot_goals`].
+    pub fn robots(&self) -> impl Iterator<Item = (RobotId, &[f32])> + '_ {
+        let n = self.robot_goals.len().max(1);
+        self.robots.iter().copied().zip(self.robot_belief.chunks(n))
+    }
+
+    /// Every known human with its belief over [`Beliefs::human_goals`].
+    pub fn humans(&self) -> impl Iterator<Item = (HumanId, &[f32])> + '_ {
+        let n = self.human_goals.len().max(1);
+        self.humans.iter().copied().zip(self.human_belief.chunks(n))
+    }
+
+    /// The known humans in id order (the `Track` part of [`Beliefs::robot_goals`]).
+    pub fn known_humans(&self) -> &[HumanId] {
+        &self.humans
+    }
+
+    /// The history slots of [`Beliefs::known_humans`].
+    pub fn known_human_slots(&self) -> &[HumanSlot] {
+        &self.human_slots
+    }
+
+    /// `p(g | h)` of a robot's goal, over [`Beliefs::robot_goals`].
+    pub fn robot(&self, robot: RobotId) -> Option<&[f32]> {
+        let i = self.robots.binary_search(&robot).ok()?;
+        let n = self.robot_goals.len();
+        Some(&self.robot_belief[i * n..(i + 1) * n])
+    }
+
+    /// `p(g | h)` of a human's goal, over [`Beliefs::human_goals`].
+    pub fn human(&self, human: HumanId) -> Option<&[f32]> {
+        let i = self.humans.binary_search(&human).ok()?;
+        let n = self.human_goals.len();
+        Some(&self.human_belief[i * n..(i + 1) * n])
+    }
+
+    /// The index of `goal` in [`Beliefs::robot_goals`] (a `Track` goal only for a known human).
+    pub fn goal_index(&self, goal: Goal) -> Option<usize> {
+        match goal {
+            Goal::Monitor(t) => (t.index() < self.n_targets).then_some(t.index()),
+            Goal::Track(h) => self
+                .humans
+                .binary_search(&h)
+                .ok()
+                .map(|i| self.n_targets + i),
+        }
+    }
+
+    /// Forgets every belief (the history was reset).
+    pub fn clear(&mut self) {
+        self.robots.clear();
+        self.robot_belief.clear();
+        self.humans.clear();
+        self.human_slots.clear();
+        self.human_belief.clear();
+    }
+
+    /// Recomputes every belief from `history` (eq. 11–12) at `tick`; `me` is left out.
+    pub fn update(
+        &mut self,
+        tick: u64,
+        me: RobotId,
+        history: &History,
+        scene: &Scene,
+        theta: &Theta,
+        params: &InferenceParams,
+    ) {
+        self.tick = tick;
+        self.n_targets = scene.targets.len();
+        self.humans.clear();
+        self.human_slots.clear();
+        for &(id, slot) in history.humans() {
+            if history.latest_human(slot).is_some() {
+                self.humans.push(id);
+                self.human_slots.push(slot);
+            }
+        }
+        self.robot_goals.clear();
+        self.robot_goals
+            .extend(scene.targets.iter().map(|t| Goal::Monitor(t.id)));
+        self.robot_goals
+            .extend(self.humans.iter().map(|&h| Goal::Track(h)));
+        self.human_goals.clear();
+        self.human_goals.extend(
+            scene
+                .targets
+                .iter()
+                .filter(|t| matches!(t.kind, TargetKind::Building | TargetKind::Entrance))
+                .map(|t| t.id),
+        );
+
+        self.robots.clear();
+        self.robot_belief.clear();
+        for robot in history.robots() {
+            if robot == me {
+                continue;
+            }
+            history.robot_track(robot, &mut self.scratch.track);
+            self.robots.push(robot);
+            self.infer_robot(history, scene, theta, params);
+        }
+
+        self.human_belief.clear();
+        for i in 0..self.human_slots.len() {
+            history.human_track(self.human_slots[i], &mut self.scratch.track);
+            self.infer_human(scene, params);
+        }
+    }
+
+    fn infer_robot(
+        &mut self,
+        history: &History,
+        scene: &Scene,
+        theta: &Theta,
+        params: &InferenceParams,
+    ) {
+        let s = &mut self.scratch;
+        load_observed(s);
+        s.log_weight.clear();
+        let start = s.track[0];
+        for &goal in &self.robot_goals {
+            let target = match goal {
+                Goal::Monitor(t) => scene.targets[t.index()].pos,
+                Goal::Track(h) => {
+                    let i = self.humans.binary_search(&h).expect("known human");
+                    history
+                        .latest_human(self.human_slots[i])
+                        .map_or(start.pos, |o| o.pos)
+                }
+            };
+            let offset = target - start.pos;
+            let dist = offset.norm();
+            s.predicted.clear();
+            for o in &s.track {
+                let travel = (scene.robot_speed * (o.tick - start.tick) as f32).min(dist);
+                let p = if dist > 1e-6 {
+                    start.pos + offset * (travel / dist)
+                } else {
+                    start.pos
+                };
+                s.predicted.push(p);
+            }
+            let prior = match params.prior {
+                Prior::Uniform => 0.0,
+                Prior::OwnValue => theta.own_value(goal_type(scene, goal)) as f64,
+            };
+            let d = mean_dtw(s, params.dtw_band);
+            s.log_weight.push(prior - params.inverse_temperature * d);
+        }
+        normalise(&s.log_weight, &mut self.robot_belief);
+    }
+
+    fn infer_human(&mut self, scene: &Scene, params: &InferenceParams) {
+        let s = &mut self.scratch;
+        load_observed(s);
+        s.log_weight.clear();
+        let first = s.track[0];
+        let last = s.track[s.track.len() - 1];
+        let (lo, hi) = (
+            scene.humans.speed_min,
+            scene.humans.speed_max.max(scene.humans.speed_min),
+        );
+        let speed = if last.tick > first.tick {
+            let path: f32 = s.observed.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
+            (path / (last.tick - first.tick) as f32).clamp(lo, hi)
+        } else {
+            0.5 * (lo + hi)
+        };
+        let span = (last.tick - first.tick) as usize + 1;
+        s.walk.clear();
+        s.walk.resize(span, first.pos);
+        for &goal in &self.human_goals {
+            scene
+                .roads
+                .predict_walk(first.pos, goal, speed, &mut s.walk);
+            s.predicted.clear();
+            for o in &s.track {
+                s.predicted.push(s.walk[(o.tick - first.tick) as usize]);
+            }
+            let d = mean_dtw(s, params.dtw_band);
+            s.log_weight.push(-params.inverse_temperature * d);
+        }
+        normalise(&s.log_weight, &mut self.human_belief);
+    }
+}
+
+fn load_observed(s: &mut Scratch) {
+    s.observed.clear();
+    s.observed.extend(s.track.iter().map(|o| o.pos));
+}
+
+/// `d(Γ_o, Γ_p)`: the banded DTW cost over `len(Γ_o)`, metres.
+fn mean_dtw(s: &mut Scratch, band: usize) -> f64 {
+    if s.observed.len() < 2 {
+        return 0.0;
+    }
+    dtw(&s.observed, &s.predicted, band, &mut s.dtw) as f64 / s.observed.len() as f64
+}
+
+/// Appends `softmax(log_weight)` to `out` (as f32).
+fn normalise(log_weight: &[f64], out: &mut Vec<f32>) {
+    let max = log_weight.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let z: f64 = log_weight.iter().map(|w| (w - max).exp()).sum();
+    out.extend(log_weight.iter().map(|w| ((w - max).exp() / z) as f32));
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn normalise_is_a_softmax() {
+        let mut out = Vec::new();
+        normalise(&[0.0, 0.0, (2.0f64).ln()], &mut out);
+        assert!((out[0] - 0.25).abs() < 1e-7 && (out[2] - 0.5).abs() < 1e-7);
+    }
+}

@@ -1,0 +1,39 @@
+//! imarl's wire: the `#[repr(C)]` zero-copy messages that cross processes over
+//! iceoryx2, the names of the services that carry them, and the schema version.
+//! No logic lives here: every process links the same definitions, and iceoryx2
+//! refuses to connect ports whose type name, size or alignment differ.
+//!
+//! Files are named by direction: `sim_to_agent.rs`, `agent_to_sim.rs`,
+//! `agent_to_agent.rs`, `supervisor.rs` (supervisor ↔ sim and agents).
+#![warn(missing_docs)]
+
+pub mod agent_to_agent;
+pub mod agent_to_sim;
+pub mod services;
+pub mod sim_to_agent;
+pub mod supervisor;
+
+pub use agent_to_agent::{PolicyUpdateMsg, SharedSighting, SightingBatch, PHI_BLOCK};
+pub use agent_to_sim::{AgentReport, ReportKind};
+pub use sim_to_agent::{AgentCall, CallKind, Camera, Frame, HumanSeen, RobotPose};
+pub use supervisor::{Control, ControlKind, PolicySnapshot, Status, WireGoal};
+
+/// Version of every message layout and of the protocol between processes.
+/// A process that joins a run checks it (service attribute `imarl.schema` and
+/// the `schema` field of [`AgentReport`]) and refuses to talk to another version.
+pub const SCHEMA_VERSION: u32 = 1;
+
+/// The most robots a run can hold (θ's robot sets are `u64` masks).
+pub const MAX_ROBOTS: usize = 64;
+
+/// The most humans in one camera sample.
+pub const MAX_SEEN: usize = 64;
+
+/// The most human observations in one shared batch.
+pub const MAX_SHARED: usize = 256;
+
+/// The most humans in one evaluation-side status frame.
+pub const MAX_HUMANS: usize = 256;
+
+/// Length of θ (3 agent types × 4 own-goal types × 8 slots), checked against the agent crate.
+pub const THETA_LEN: usize = 96;

@@ -1,0 +1,423 @@
+//! The `imarl` command line: the contract users and scripts rely on.
+
+use crate::engine::inproc::Engine;
+use crate::errors::{bad_input, exit_code};
+use crate::ipc::RunIpc;
+use crate::report::{RunEnd, Summary, WorldEnd};
+use crate::spec::{write_json, Clock, Mode, Restart, RestartPolicy, RunSpec};
+use crate::town::StopAt;
+use anyhow::{bail, Context, Result};
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use imarl_agent::{AgentConfig, Policy, PolicyKind};
+use imarl_sim::Scene;
+use indicatif::{ProgressBar, ProgressStyle};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::sync::Arc;
+use std::time::Instant;
+
+/// Intent-aware multi-agent reinforcement learning (Qi & Zhu, ICRA 2018) as
+/// real processes: one simulator, one agent per aerial robot, over iceoryx2.
+#[derive(Debug, Parser)]
+#[command(name = "imarl", version, about)]
+pub struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Learn θ until K reward iterations; writes DIR/theta.bin and DIR/summary.json.
+    Train(TrainArgs),
+    /// Run with learning off until E humans entered buildings; writes DIR/summary.json.
+    Eval(EvalArgs),
+    /// Run one robot's agent against a running town (the supervisor starts these;
+    /// start one by hand to take over a robot).
+    Agent(AgentArgs),
+    /// Run the simulator of a run (started by the supervisor).
+    #[command(hide = true)]
+    Sim(SimArgs),
+    /// Print a θ checkpoint as the labelled table of section IV-B.
+    Explain {
+        /// The checkpoint.
+        theta: PathBuf,
+    },
+}
+
+/// Which engine runs the town.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum EngineKind {
+    /// One process per robot plus the simulator, over iceoryx2.
+    Processes,
+    /// The same libraries in one process (reference and tests).
+    Inproc,
+}
+
+/// Which clock the world runs on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum ClockKind {
+    /// As fast as the agents allow, deterministic for a seed.
+    Lockstep,
+    /// A fixed tick rate (`--tick-hz`).
+    Realtime,
+}
+
+/// Which decision rule.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum PolicyArg {
+    /// The paper's intent-aware agent.
+    Intent,
+    /// A random goal kept for a random time.
+    Random,
+    /// Track a human whenever one is observed, else random.
+    Greedy,
+}
+
+#[derive(Debug, Args)]
+struct CommonArgs {
+    /// A shipped scene (training, testing) or a path to a scene TOML file.
+    #[arg(long, default_value = "training")]
+    scene: String,
+    /// Number of robots (one agent process each).
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u16).range(1..=64))]
+    agents: u16,
+    /// Seed of the world and of every agent.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Decision rule.
+    #[arg(long, value_enum, default_value_t = PolicyArg::Intent)]
+    policy: PolicyArg,
+    /// The world's clock.
+    #[arg(long, value_enum, default_value_t = ClockKind::Lockstep)]
+    clock: ClockKind,
+    /// Ticks per second with `--clock realtime`.
+    #[arg(long, default_value_t = 200.0)]
+    tick_hz: f64,
+    /// Processes (the runtime) or inproc (the same libraries in one process).
+    #[arg(long, value_enum, default_value_t = EngineKind::Processes)]
+    engine: EngineKind,
+    /// Keep-goal probability on a tick without reward: one value for all
+    /// agents, or one per agent separated by commas. Default: the policy's.
+    #[arg(long, value_delimiter = ',')]
+    keep_goal: Vec<f64>,
+    /// An agent config file (TOML, keys of AgentConfig) overriding the defaults.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Restart policy for dead children.
+    #[arg(long, value_enum, default_value_t = Restart::OnFailure)]
+    restart: Restart,
+    /// At most this many restarts of one child per restart window.
+    #[arg(long, default_value_t = 5)]
+    max_restarts: u32,
+    /// The restart window, seconds.
+    #[arg(long, default_value_t = 60.0)]
+    restart_window: f64,
+    /// Delay before a restart, seconds (doubles with each restart in the window).
+    #[arg(long, default_value_t = 0.05)]
+    restart_delay: f64,
+    /// The simulator snapshots its state every this many ticks.
+    #[arg(long, default_value_t = 500)]
+    snapshot_every: u64,
+}
+
+#[derive(Debug, Args)]
+struct TrainArgs {
+    #[command(flatten)]
+    common: CommonArgs,
+    /// Stop after this many reward iterations (ticks on which a reward occurred).
+    #[arg(long, default_value_t = 1000)]
+    iterations: u64,
+    /// The run directory.
+    #[arg(long, default_value = "runs/train")]
+    out: PathBuf,
+    /// Continue from this θ checkpoint instead of θ = 0.
+    #[arg(long)]
+    theta: Option<PathBuf>,
+}
+
+#[derive(Debug, Args)]
+struct EvalArgs {
+    #[command(flatten)]
+    common: CommonArgs,
+    /// Stop after this many humans entered buildings.
+    #[arg(long, default_value_t = 200)]
+    entries: u64,
+    /// The run directory.
+    #[arg(long, default_value = "runs/eval")]
+    out: PathBuf,
+    /// The θ checkpoint (needed for `intent`; default runs/train/theta.bin).
+    #[arg(long)]
+    theta: Option<PathBuf>,
+}
+
+#[derive(Debug, Args)]
+struct AgentArgs {
+    /// The run directory of a running town.
+    #[arg(long)]
+    run: PathBuf,
+    /// The robot to drive.
+    #[arg(long)]
+    robot: usize,
+    /// Started by the supervisor: exit when it dies.
+    #[arg(long, hide = true)]
+    child: bool,
+}
+
+#[derive(Debug, Args)]
+struct SimArgs {
+    #[arg(long)]
+    run: PathBuf,
+    #[arg(long)]
+    resume: bool,
+    #[arg(long)]
+    child: bool,
+}
+
+/// Parses the command line, runs, and maps the outcome to an exit code.
+pub fn main() -> ExitCode {
+    init_logging();
+    let cli = Cli::parse();
+    match run(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("imarl: error: {e:#}");
+            ExitCode::from(exit_code(&e))
+        }
+    }
+}
+
+fn init_logging() {
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn"));
+    tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .init();
+    iceoryx2::prelude::set_log_level(iceoryx2::prelude::LogLevel::Warn);
+}
+
+fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Train(a) => {
+            let theta_in = a.theta.clone();
+            let spec = build_spec(Mode::Train, &a.common, StopAt::Iterations(a.iterations), a.out, theta_in)?;
+            execute(spec, engine_name(a.common.engine))
+        }
+        Command::Eval(a) => {
+            let policy = policy_kind(a.common.policy);
+            let theta = match (a.theta.clone(), policy) {
+                (Some(t), _) => Some(t),
+                (None, PolicyKind::Intent) => {
+                    let default = PathBuf::from("runs/train/theta.bin");
+                    if !default.exists() {
+                        return Err(bad_input(anyhow::anyhow!(
+                            "eval --policy intent needs --theta FILE (no runs/train/theta.bin; run `imarl train` first)"
+                        )));
+                    }
+                    Some(default)
+                }
+                (None, _) => None,
+            };
+            let spec = build_spec(Mode::Eval, &a.common, StopAt::Entries(a.entries), a.out, theta)?;
+            execute(spec, engine_name(a.common.engine))
+        }
+        Command::Agent(a) => crate::nodes::agent::run(&a.run, a.robot, a.child),
+        Command::Sim(a) => crate::nodes::sim::run(&a.run, a.resume, a.child),
+        Command::Explain { theta } => {
+            let policy = imarl_agent::checkpoint::load_policy(&theta).map_err(bad_input)?;
+            println!("{}", imarl_agent::explain::markdown(&policy.theta, 0.01));
+            Ok(())
+        }
+    }
+}
+
+fn engine_name(e: EngineKind) -> &'static str {
+    match e {
+        EngineKind::Processes => "processes",
+        EngineKind::Inproc => "inproc",
+    }
+}
+
+fn policy_kind(p: PolicyArg) -> PolicyKind {
+    match p {
+        PolicyArg::Intent => PolicyKind::Intent,
+        PolicyArg::Random => PolicyKind::Random,
+        PolicyArg::Greedy => PolicyKind::Greedy,
+    }
+}
+
+/// Resolves and validates everything before any process starts: bad input is
+/// refused here with exit code 2 and nothing is written.
+fn build_spec(
+    mode: Mode,
+    c: &CommonArgs,
+    stop: StopAt,
+    out: PathBuf,
+    theta_in: Option<PathBuf>,
+) -> Result<RunSpec> {
+    let agents = c.agents as usize;
+    let scene_arg = if Scene::builtin_names().contains(&c.scene.as_str()) {
+        c.scene.clone()
+    } else {
+        let path = Path::new(&c.scene);
+        std::fs::canonicalize(path)
+            .map_err(|e| bad_input(anyhow::anyhow!("scene file {}: {e}", path.display())))?
+            .to_string_lossy()
+            .into_owned()
+    };
+    Scene::load(&scene_arg).map_err(bad_input)?;
+    let policy = policy_kind(c.policy);
+    let mut base = match mode {
+        Mode::Train => AgentConfig::training(policy),
+        Mode::Eval => AgentConfig::evaluation(policy),
+    };
+    if let Some(path) = &c.config {
+        base = load_agent_config(path, &base).map_err(bad_input)?;
+        base.policy = policy;
+        base.learn = mode == Mode::Train && policy == PolicyKind::Intent;
+    }
+    if !c.keep_goal.is_empty() && c.keep_goal.len() != 1 && c.keep_goal.len() != agents {
+        return Err(bad_input(anyhow::anyhow!(
+            "--keep-goal takes one value or one per agent ({agents}), got {}",
+            c.keep_goal.len()
+        )));
+    }
+    let mut agent_configs = Vec::with_capacity(agents);
+    for i in 0..agents {
+        let mut config = base.clone();
+        if let Some(&p) = c.keep_goal.get(i).or(c.keep_goal.first()) {
+            if !(0.0..=1.0).contains(&p) || !p.is_finite() {
+                return Err(bad_input(anyhow::anyhow!(
+                    "--keep-goal {p}: a probability must be in [0, 1]"
+                )));
+            }
+            config.keep_goal_probability = p;
+        }
+        agent_configs.push(config);
+    }
+    let clock = match c.clock {
+        ClockKind::Lockstep => Clock::Lockstep,
+        ClockKind::Realtime => {
+            if !(c.tick_hz.is_finite() && c.tick_hz > 0.0 && c.tick_hz <= 100_000.0) {
+                return Err(bad_input(anyhow::anyhow!(
+                    "--tick-hz {}: must be in (0, 100000]",
+                    c.tick_hz
+                )));
+            }
+            Clock::Realtime { tick_hz: c.tick_hz }
+        }
+    };
+    if mode == Mode::Eval && policy == PolicyKind::Intent && theta_in.is_none() {
+        return Err(bad_input(anyhow::anyhow!("eval --policy intent needs --theta FILE")));
+    }
+    if let Some(path) = &theta_in {
+        imarl_agent::checkpoint::load_policy(path)
+            .map_err(|e| bad_input(anyhow::Error::new(e)))?;
+    }
+    crate::supervise::check_writable(&out).map_err(bad_input)?;
+    let out = std::fs::canonicalize(&out)?;
+    let run_id = format!(
+        "{:x}{:x}",
+        std::process::id(),
+        std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map(|d| d.as_nanos() as u64 & 0xffff_ffff)
+            .unwrap_or(0)
+    );
+    Ok(RunSpec {
+        mode,
+        scene: scene_arg,
+        agents,
+        seed: c.seed,
+        policy,
+        stop,
+        clock,
+        agent_configs,
+        theta_in: theta_in.map(|p| std::fs::canonicalize(&p).unwrap_or(p)),
+        out,
+        ipc: RunIpc::fresh(&run_id, agents),
+        restart: RestartPolicy {
+            restart: c.restart,
+            max_restarts: c.max_restarts,
+            window_s: c.restart_window,
+            delay_s: c.restart_delay,
+            max_delay_s: 2.0,
+        },
+        snapshot_every: c.snapshot_every,
+        supervisor_pid: std::process::id(),
+    })
+}
+
+fn load_agent_config(path: &Path, base: &AgentConfig) -> Result<AgentConfig> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("cannot read agent config {}", path.display()))?;
+    let _ = base;
+    toml_config(&text).with_context(|| format!("agent config {}", path.display()))
+}
+
+fn toml_config(text: &str) -> Result<AgentConfig> {
+    let value: serde_json::Value = serde_json::from_str(text).or_else(|_| {
+        bail!("agent config files are JSON in this version (TOML support pending)")
+    })?;
+    Ok(serde_json::from_value(value)?)
+}
+
+/// Runs a resolved spec with the chosen engine, writes the run's files and
+/// prints the human summary.
+fn execute(spec: RunSpec, engine: &str) -> Result<()> {
+    write_json(&RunSpec::path(&spec.out), &spec)?;
+    let initial = crate::nodes::agent::initial_policy(&spec).map_err(bad_input)?;
+    let target = match spec.stop {
+        StopAt::Iterations(k) | StopAt::Entries(k) | StopAt::Ticks(k) => k,
+    };
+    let bar = ProgressBar::new(target);
+    bar.set_style(
+        ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} {msg} ({elapsed})")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    bar.set_prefix(match spec.stop {
+        StopAt::Iterations(_) => "iterations",
+        StopAt::Entries(_) => "entries",
+        StopAt::Ticks(_) => "ticks",
+    });
+    let position = |iterations: u64, entered: u64, tick: u64| match spec.stop {
+        StopAt::Iterations(_) => iterations,
+        StopAt::Entries(_) => entered,
+        StopAt::Ticks(_) => tick,
+    };
+    let (summary, policy) = if engine == "inproc" {
+        let started = Instant::now();
+        let scene = Arc::new(Scene::load(&spec.scene).map_err(bad_input)?);
+        let mut e = Engine::new(&spec, scene, initial, true)?;
+        e.run(|town| {
+            let w = town.world();
+            if w.tick() % 256 == 0 {
+                bar.set_position(position(town.stats().iterations, w.entered(), w.tick()));
+            }
+        })?;
+        let world = WorldEnd::of(e.town(), spec.agents, 0);
+        write_json(&WorldEnd::path(&spec.out), &world)?;
+        let end = RunEnd {
+            world,
+            restarts: 0,
+            average_reward: Some(e.policy().average_reward),
+            rejected: 0,
+            wall_s: started.elapsed().as_secs_f64(),
+        };
+        (Summary::of(&spec, "inproc", &end)?, e.policy().clone())
+    } else {
+        crate::supervise::run(&spec, initial, &|s| {
+            bar.set_position(position(s.iterations, s.entered, s.tick));
+        })?
+    };
+    bar.finish_and_clear();
+    if spec.mode == Mode::Train && spec.policy == PolicyKind::Intent {
+        imarl_agent::checkpoint::save_policy(&spec.out.join("theta.bin"), &policy)
+            .context("cannot write theta.bin")?;
+    }
+    summary.write(&spec.out)?;
+    println!("{}", summary.human());
+    println!("run directory: {}", spec.out.display());
+    let _: Option<Policy> = None;
+    Ok(())
+}

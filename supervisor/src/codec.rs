@@ -1,0 +1,187 @@
+//! Between the wire (schemas) and the libraries (sim, agent): conversions, and
+//! the validation every received sample goes through. A sample that fails is
+//! dropped and counted ([`Rejects`]), never trusted.
+
+use imarl_agent::{PolicyUpdate, THETA_LEN};
+use imarl_schemas::{PolicyUpdateMsg, WireGoal, PHI_BLOCK};
+use imarl_sim::{Goal, HumanId, Pos, RobotId, Scene, TargetId};
+
+const _: () = assert!(THETA_LEN == imarl_schemas::THETA_LEN);
+const _: () = assert!(imarl_sim::MAX_ROBOTS == imarl_schemas::MAX_ROBOTS);
+
+/// Why a received sample was dropped.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Reject {
+    /// A robot id outside the run's robots.
+    Robot,
+    /// A NaN or infinite number, or a coordinate far outside the map.
+    Number,
+    /// A tick that goes backwards, or an epoch from the past.
+    Tick,
+    /// A count larger than the array, an unknown kind, a wrong goal.
+    Field,
+}
+
+/// Counts of dropped samples by reason (reported in logs and the summary).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+pub struct Rejects {
+    /// Robot ids out of range.
+    pub robot: u64,
+    /// Non-finite or out-of-map numbers.
+    pub number: u64,
+    /// Ticks going backwards.
+    pub tick: u64,
+    /// Malformed fields.
+    pub field: u64,
+}
+
+impl Rejects {
+    /// Counts one rejection.
+    pub fn count(&mut self, why: Reject) {
+        match why {
+            Reject::Robot => self.robot += 1,
+            Reject::Number => self.number += 1,
+            Reject::Tick => self.tick += 1,
+            Reject::Field => self.field += 1,
+        }
+    }
+
+    /// All rejections.
+    pub fn total(&self) -> u64 {
+        self.robot + self.number + self.tick + self.field
+    }
+}
+
+/// A position from the wire: finite and within a margin of the map.
+pub fn position(scene: &Scene, x: f32, y: f32) -> Result<Pos, Reject> {
+    let margin = 1_000.0;
+    let ok = x.is_finite()
+        && y.is_finite()
+        && x > -margin
+        && y > -margin
+        && x < scene.width + margin
+        && y < scene.height + margin;
+    ok.then(|| Pos::new(x, y)).ok_or(Reject::Number)
+}
+
+/// A robot id from the wire, checked against the run's robot count.
+pub fn robot(id: u32, robots: usize) -> Result<RobotId, Reject> {
+    ((id as usize) < robots)
+        .then_some(RobotId(id as u16))
+        .ok_or(Reject::Robot)
+}
+
+/// A goal to the wire.
+pub fn goal_to_wire(goal: Option<Goal>) -> WireGoal {
+    match goal {
+        None => WireGoal { kind: 0, id: 0 },
+        Some(Goal::Monitor(t)) => WireGoal {
+            kind: 1,
+            id: t.0 as u32,
+        },
+        Some(Goal::Track(h)) => WireGoal { kind: 2, id: h.0 },
+    }
+}
+
+/// A goal from the wire, checked against the scene's targets.
+pub fn goal_from_wire(scene: &Scene, goal: WireGoal) -> Result<Option<Goal>, Reject> {
+    match goal.kind {
+        0 => Ok(None),
+        1 if (goal.id as usize) < scene.targets.len() => {
+            Ok(Some(Goal::Monitor(TargetId(goal.id as u16))))
+        }
+        2 => Ok(Some(Goal::Track(HumanId(goal.id)))),
+        _ => Err(Reject::Field),
+    }
+}
+
+/// Where own-goal type `k`'s entries of φ sit in θ.
+fn block_index(k: usize, i: usize) -> usize {
+    (i / 8) * 32 + k * 8 + (i % 8)
+}
+
+/// A policy update to the wire: only the rows of its own-goal type travel.
+pub fn update_to_wire(update: &PolicyUpdate, epoch: u32) -> PolicyUpdateMsg {
+    let k = own_type(&update.phi);
+    let mut phi = [0.0f32; PHI_BLOCK];
+    for (i, v) in phi.iter_mut().enumerate() {
+        *v = update.phi[block_index(k, i)];
+    }
+    PolicyUpdateMsg {
+        tick: update.tick,
+        robot: update.robot.0 as u32,
+        epoch,
+        alpha_delta: update.alpha_delta,
+        beta_delta: update.beta_delta,
+        own_type: k as u32,
+        reserved: 0,
+        phi,
+    }
+}
+
+/// The own-goal type of a φ: the one whose self entry is set (φ[self][k][k] = 1).
+fn own_type(phi: &[f32; THETA_LEN]) -> usize {
+    (0..4).find(|&k| phi[k * 8 + k] != 0.0).unwrap_or(0)
+}
+
+/// A policy update from the wire, validated.
+pub fn update_from_wire(msg: &PolicyUpdateMsg, robots: usize) -> Result<PolicyUpdate, Reject> {
+    let robot = robot(msg.robot, robots)?;
+    if msg.own_type >= 4 {
+        return Err(Reject::Field);
+    }
+    let finite = msg.alpha_delta.is_finite()
+        && msg.beta_delta.is_finite()
+        && msg.phi.iter().all(|v| v.is_finite() && v.abs() < 1e6);
+    if !finite {
+        return Err(Reject::Number);
+    }
+    let k = msg.own_type as usize;
+    let mut phi = [0.0f32; THETA_LEN];
+    for (i, v) in msg.phi.iter().enumerate() {
+        phi[block_index(k, i)] = *v;
+    }
+    Ok(PolicyUpdate {
+        tick: msg.tick,
+        robot,
+        alpha_delta: msg.alpha_delta,
+        beta_delta: msg.beta_delta,
+        phi,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_update_survives_the_wire() {
+        let mut phi = [0.0f32; THETA_LEN];
+        let k = 2;
+        phi[k * 8 + k] = 1.0; // self
+        phi[32 + k * 8 + 5] = 0.25; // robot, same crossroad... any slot
+        phi[64 + k * 8 + 1] = 0.5; // human
+        let update = PolicyUpdate {
+            tick: 7,
+            robot: RobotId(1),
+            alpha_delta: 0.01,
+            beta_delta: -0.02,
+            phi,
+        };
+        let back = update_from_wire(&update_to_wire(&update, 0), 3).unwrap();
+        assert_eq!(back, update);
+    }
+
+    #[test]
+    fn garbage_updates_are_rejected() {
+        let mut msg = PolicyUpdateMsg::default();
+        msg.robot = 9;
+        assert_eq!(update_from_wire(&msg, 3), Err(Reject::Robot));
+        msg.robot = 0;
+        msg.alpha_delta = f32::NAN;
+        assert_eq!(update_from_wire(&msg, 3), Err(Reject::Number));
+        msg.alpha_delta = 0.0;
+        msg.own_type = 7;
+        assert_eq!(update_from_wire(&msg, 3), Err(Reject::Field));
+    }
+}

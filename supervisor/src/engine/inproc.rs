@@ -1,0 +1,266 @@
+//! The in-process engine: the simulator's [`Town`] and every [`Agent`] in one
+//! process, driven by the same lockstep schedule and the same ingestion rules
+//! as the processes. A lockstep multi-process run with the same seed gives the
+//! same ledger, the same goals and a bit-identical θ.
+
+use super::replica::Replica;
+use super::{agent_seed, in_window};
+use crate::lockstep::Calls;
+use crate::report::{GoalLog, LedgerWriter};
+use crate::spec::RunSpec;
+use crate::town::Town;
+use anyhow::Result;
+use imarl_agent::{Agent, Policy, Sighting, Source};
+use imarl_sim::{HumanId, Pos, RobotId, Scene};
+use std::collections::VecDeque;
+use std::sync::Arc;
+
+/// A tick's data kept for agents that are called later.
+struct Stamped<T> {
+    tick: u64,
+    data: Vec<T>,
+}
+
+/// The last `window` ticks of something, reusing its buffers.
+struct Recent<T> {
+    items: VecDeque<Stamped<T>>,
+    window: u64,
+}
+
+impl<T: Copy> Recent<T> {
+    fn new(window: u64) -> Self {
+        Recent {
+            items: VecDeque::new(),
+            window,
+        }
+    }
+
+    fn push(&mut self, tick: u64, data: impl Iterator<Item = T>) {
+        let mut slot = match self.items.front() {
+            Some(front) if front.tick + self.window <= tick => self.items.pop_front().unwrap(),
+            _ => Stamped {
+                tick,
+                data: Vec::new(),
+            },
+        };
+        slot.tick = tick;
+        slot.data.clear();
+        slot.data.extend(data);
+        self.items.push_back(slot);
+    }
+
+    /// Items with tick in `(after, upto]` and inside the window of `upto`.
+    fn since(&self, after: Option<u64>, upto: u64) -> impl Iterator<Item = &Stamped<T>> {
+        let window = self.window;
+        self.items.iter().filter(move |s| {
+            after.is_none_or(|a| s.tick > a) && in_window(s.tick, upto, window)
+        })
+    }
+}
+
+/// A shared batch of sightings.
+struct Batch {
+    tick: u64,
+    robot: RobotId,
+    sightings: Vec<Sighting>,
+}
+
+/// The in-process engine.
+pub struct Engine {
+    scene: Arc<Scene>,
+    town: Town,
+    agents: Vec<Agent>,
+    last_call: Vec<Option<u64>>,
+    frames: Recent<(RobotId, Pos)>,
+    cameras: Vec<Recent<(HumanId, Pos)>>,
+    batches: VecDeque<Batch>,
+    replica: Replica,
+    window: u64,
+    ledger: Option<LedgerWriter>,
+    goals: Option<GoalLog>,
+    unshared: Vec<Sighting>,
+}
+
+impl Engine {
+    /// A town with every agent joined, starting from `policy`. With `files`,
+    /// the ledger and the goal timeline are written into the run directory.
+    pub fn new(spec: &RunSpec, scene: Arc<Scene>, policy: Policy, files: bool) -> Result<Self> {
+        let window = spec.window();
+        let mut town = Town::new(scene.clone(), spec.seed, spec.agents, window, spec.stop);
+        let mut agents = Vec::with_capacity(spec.agents);
+        for (i, config) in spec.agent_configs.iter().enumerate() {
+            let robot = RobotId(i as u16);
+            let mut agent = Agent::new(
+                robot,
+                scene.clone(),
+                config.clone(),
+                agent_seed(spec.seed, i),
+            );
+            agent.set_policy(policy.clone());
+            agents.push(agent);
+            town.join(robot);
+        }
+        let (ledger, goals) = if files {
+            (
+                Some(LedgerWriter::create(&spec.out)?),
+                Some(GoalLog::open(&spec.out, false)?),
+            )
+        } else {
+            (None, None)
+        };
+        let mut engine = Engine {
+            scene,
+            town,
+            last_call: vec![None; spec.agents],
+            frames: Recent::new(window),
+            cameras: (0..spec.agents).map(|_| Recent::new(window)).collect(),
+            batches: VecDeque::new(),
+            replica: Replica::new(policy),
+            window,
+            agents,
+            ledger,
+            goals,
+            unshared: Vec::new(),
+        };
+        engine.record_observations();
+        Ok(engine)
+    }
+
+    /// Runs to the end condition; `progress` is called after every tick.
+    pub fn run(&mut self, mut progress: impl FnMut(&Town)) -> Result<()> {
+        let mut calls = self.town.calls_now();
+        loop {
+            self.deliver(&calls);
+            self.write_records()?;
+            progress(&self.town);
+            if self.town.finished() {
+                break;
+            }
+            calls = self.town.advance();
+            self.record_observations();
+        }
+        self.replica.flush();
+        Ok(())
+    }
+
+    /// The town (world, counters).
+    pub fn town(&self) -> &Town {
+        &self.town
+    }
+
+    /// The team's policy (every agent's copy equals it).
+    pub fn policy(&self) -> &Policy {
+        self.replica.policy()
+    }
+
+    /// The agents.
+    pub fn agents(&self) -> &[Agent] {
+        &self.agents
+    }
+
+    fn record_observations(&mut self) {
+        let world = self.town.world();
+        let tick = world.tick();
+        self.frames.push(tick, world.robots());
+        for (i, camera) in self.cameras.iter_mut().enumerate() {
+            let seen = world.camera(RobotId(i as u16));
+            if !seen.is_empty() {
+                camera.push(tick, seen.iter().copied());
+            }
+        }
+        let window = self.window;
+        while self
+            .batches
+            .front()
+            .is_some_and(|b| b.tick + window <= tick)
+        {
+            self.batches.pop_front();
+        }
+    }
+
+    fn deliver(&mut self, calls: &Calls) {
+        let t = calls.tick;
+        for robot in calls.called().iter() {
+            self.ingest(robot, t);
+        }
+        for robot in calls.deciders.iter() {
+            let i = robot.index();
+            let agent = &mut self.agents[i];
+            for b in self.batches.iter().filter(|b| {
+                b.tick == t && b.robot != robot && calls.sharers.contains(b.robot)
+            }) {
+                for s in b.sightings.iter().filter(|s| in_window(s.tick, t, self.window)) {
+                    agent.observe_human(s.tick, s.human, s.pos, Source::Teammate);
+                }
+            }
+            let decision = agent.decide(t);
+            let updates = decision.update.is_some() as usize;
+            self.town
+                .decided(robot, decision.goal, decision.next_decision_tick, updates);
+            if let Some(update) = decision.update {
+                for a in self.agents.iter_mut() {
+                    a.receive_update(update);
+                }
+                self.replica.push(update);
+            }
+        }
+    }
+
+    /// One agent's call: everything it has not seen yet, then its share.
+    fn ingest(&mut self, robot: RobotId, t: u64) {
+        let i = robot.index();
+        let after = self.last_call[i];
+        let agent = &mut self.agents[i];
+        for frame in self.frames.since(after, t) {
+            for &(r, pos) in &frame.data {
+                agent.observe_robot(frame.tick, r, pos);
+            }
+        }
+        for seen in self.cameras[i].since(after, t) {
+            for &(h, pos) in &seen.data {
+                agent.observe_human(seen.tick, h, pos, Source::Own);
+            }
+        }
+        let from = after.unwrap_or(0);
+        for b in self
+            .batches
+            .iter()
+            .filter(|b| b.robot != robot && b.tick >= from && b.tick < t)
+        {
+            for s in b.sightings.iter().filter(|s| in_window(s.tick, t, self.window)) {
+                agent.observe_human(s.tick, s.human, s.pos, Source::Teammate);
+            }
+        }
+        if let Some(reward) = self.town.reward(robot) {
+            agent.receive_reward(t, reward);
+        }
+        self.unshared.clear();
+        agent.take_unshared(t, &mut self.unshared);
+        if !self.unshared.is_empty() {
+            self.batches.push_back(Batch {
+                tick: t,
+                robot,
+                sightings: self.unshared.clone(),
+            });
+        }
+        self.last_call[i] = Some(t);
+    }
+
+    fn write_records(&mut self) -> Result<()> {
+        if let Some(ledger) = self.ledger.as_mut() {
+            for e in self.town.drain_entries() {
+                ledger.append(&self.scene, &e)?;
+            }
+        } else {
+            self.town.drain_entries();
+        }
+        if let Some(goals) = self.goals.as_mut() {
+            for c in self.town.drain_goal_changes() {
+                goals.append(&self.scene, &c)?;
+            }
+        } else {
+            self.town.drain_goal_changes();
+        }
+        Ok(())
+    }
+}

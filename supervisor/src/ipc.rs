@@ -1,0 +1,291 @@
+//! iceoryx2 plumbing shared by every process of a run: the run's isolated
+//! config (own prefix and root), nodes, and services opened with the run's
+//! quality of service and the schema version as a required attribute.
+
+use anyhow::{anyhow, Context, Result};
+use iceoryx2::config::Config;
+use iceoryx2::node::Node;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+use iceoryx2::service::attribute::{AttributeKey, AttributeValue};
+use imarl_schemas::{services, SCHEMA_VERSION};
+use serde::{Deserialize, Serialize};
+use std::fmt::Debug;
+use std::path::PathBuf;
+
+/// Frames, cameras and shared batches a subscriber keeps: more than the belief
+/// window, so nothing inside the window is ever overwritten (older samples are,
+/// harmlessly: safe overflow drops the oldest).
+pub const WINDOW_BUFFER: usize = 24;
+/// Policy updates an agent keeps unread; the simulator calls a sleeper to catch
+/// up at half of it, so none is ever lost.
+pub const UPDATE_BUFFER: usize = 256;
+/// Policy updates the supervisor's replica keeps between two drains.
+pub const REPLICA_BUFFER: usize = 1024;
+/// Calls an agent keeps unread.
+pub const CALL_BUFFER: usize = 16;
+/// Reports the simulator keeps unread (one per robot per tick at most).
+pub const REPORT_BUFFER: usize = 256;
+
+/// A run's iceoryx2 isolation: every process of the run uses the same prefix
+/// (names in /dev/shm) and root (nodes, services, locks), so two runs never see
+/// each other.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct RunIpc {
+    /// File-name prefix of the run's shared-memory objects.
+    pub prefix: String,
+    /// Directory of the run's iceoryx2 node and service files.
+    pub root: PathBuf,
+    /// How many robots the run's services must hold.
+    pub robots: usize,
+}
+
+/// Ports come in sets of this service type.
+pub type Svc = ipc::Service;
+
+impl RunIpc {
+    /// A fresh, unique isolation for a run with `robots` robots.
+    pub fn fresh(run_id: &str, robots: usize) -> Self {
+        RunIpc {
+            prefix: format!("imarl_{run_id}_"),
+            root: std::env::temp_dir().join("imarl").join(run_id),
+            robots,
+        }
+    }
+
+    /// The iceoryx2 config of this run.
+    pub fn config(&self) -> Result<Config> {
+        let mut config = Config::default();
+        config.global.prefix = FileName::new(self.prefix.as_bytes())
+            .map_err(|e| anyhow!("invalid iceoryx2 prefix {:?}: {e:?}", self.prefix))?;
+        let mut root = self.root.to_string_lossy().into_owned();
+        if !root.ends_with('/') {
+            root.push('/');
+        }
+        let path = Path::new(root.as_bytes())
+            .map_err(|e| anyhow!("invalid iceoryx2 root {root:?}: {e:?}"))?;
+        config.global.set_root_path(&path);
+        // One process (the supervisor) cleans dead nodes; children do not race
+        // it on creation (iceoryx2 issue #1880).
+        config.global.node.cleanup_dead_nodes_on_creation = false;
+        Ok(config)
+    }
+
+    /// A node of this run, named for logs (`sim`, `agent-2`, `supervisor`).
+    pub fn node(&self, name: &str) -> Result<Node<Svc>> {
+        let config = self.config()?;
+        std::fs::create_dir_all(&self.root)
+            .with_context(|| format!("cannot create iceoryx2 root {}", self.root.display()))?;
+        NodeBuilder::new()
+            .name(&NodeName::new(name).map_err(|e| anyhow!("node name {name}: {e:?}"))?)
+            .config(&config)
+            .signal_handling_mode(SignalHandlingMode::HandleTerminationRequests)
+            .create::<Svc>()
+            .map_err(|e| anyhow!("cannot create iceoryx2 node {name}: {e:?}"))
+    }
+
+    /// Nodes at most on any service: every robot, the simulator, the
+    /// supervisor, and a few viewers or recorders.
+    fn max_nodes(&self) -> usize {
+        self.robots + 8
+    }
+}
+
+/// The schema attribute every service of a run carries and requires.
+fn schema_verifier() -> Result<AttributeVerifier> {
+    let key = AttributeKey::try_from(services::SCHEMA_ATTRIBUTE)
+        .map_err(|e| anyhow!("attribute key: {e:?}"))?;
+    let value = AttributeValue::try_from(SCHEMA_VERSION.to_string().as_str())
+        .map_err(|e| anyhow!("attribute value: {e:?}"))?;
+    AttributeVerifier::new()
+        .require(&key, &value)
+        .map_err(|e| anyhow!("attribute: {e:?}"))
+}
+
+/// Quality of service of one publish-subscribe service.
+#[derive(Debug, Clone, Copy)]
+pub struct Qos {
+    /// Samples each subscriber keeps.
+    pub buffer: usize,
+    /// Samples a late subscriber receives at once.
+    pub history: usize,
+    /// Publishers at most.
+    pub publishers: usize,
+    /// Subscribers at most.
+    pub subscribers: usize,
+}
+
+/// A publish-subscribe service of the run, opened or created.
+pub fn pubsub<T: Debug + ZeroCopySend + 'static>(
+    ipc: &RunIpc,
+    node: &Node<Svc>,
+    name: &str,
+    qos: Qos,
+) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<Svc, T, ()>> {
+    let service_name =
+        ServiceName::new(name).map_err(|e| anyhow!("service name {name}: {e:?}"))?;
+    node.service_builder(&service_name)
+        .publish_subscribe::<T>()
+        .enable_safe_overflow(true)
+        .subscriber_max_buffer_size(qos.buffer)
+        .history_size(qos.history)
+        .max_publishers(qos.publishers)
+        .max_subscribers(qos.subscribers)
+        .max_nodes(ipc.max_nodes())
+        .open_or_create_with_attributes(&schema_verifier()?)
+        .map_err(|e| anyhow!("cannot open service {name} (schema {SCHEMA_VERSION}): {e:?}"))
+}
+
+/// An event service of the run, opened or created.
+pub fn event(
+    ipc: &RunIpc,
+    node: &Node<Svc>,
+    name: &str,
+) -> Result<iceoryx2::service::port_factory::event::PortFactory<Svc>> {
+    let service_name =
+        ServiceName::new(name).map_err(|e| anyhow!("service name {name}: {e:?}"))?;
+    node.service_builder(&service_name)
+        .event()
+        .max_notifiers(ipc.max_nodes())
+        .max_listeners(4)
+        .max_nodes(ipc.max_nodes())
+        .open_or_create_with_attributes(&schema_verifier()?)
+        .map_err(|e| anyhow!("cannot open event service {name}: {e:?}"))
+}
+
+/// A publisher on a run's service.
+pub fn publisher<T: Debug + ZeroCopySend + 'static>(
+    ipc: &RunIpc,
+    node: &Node<Svc>,
+    name: &str,
+    qos: Qos,
+) -> Result<Publisher<Svc, T, ()>> {
+    pubsub::<T>(ipc, node, name, qos)?
+        .publisher_builder()
+        .max_loaned_samples(2)
+        .create()
+        .map_err(|e| anyhow!("cannot create publisher on {name}: {e:?}"))
+}
+
+/// A subscriber on a run's service.
+pub fn subscriber<T: Debug + ZeroCopySend + 'static>(
+    ipc: &RunIpc,
+    node: &Node<Svc>,
+    name: &str,
+    qos: Qos,
+) -> Result<Subscriber<Svc, T, ()>> {
+    pubsub::<T>(ipc, node, name, qos)?
+        .subscriber_builder()
+        .buffer_size(qos.buffer)
+        .create()
+        .map_err(|e| anyhow!("cannot create subscriber on {name}: {e:?}"))
+}
+
+/// A notifier on a run's event service.
+pub fn notifier(ipc: &RunIpc, node: &Node<Svc>, name: &str) -> Result<Notifier<Svc>> {
+    event(ipc, node, name)?
+        .notifier_builder()
+        .create()
+        .map_err(|e| anyhow!("cannot create notifier on {name}: {e:?}"))
+}
+
+/// A listener on a run's event service.
+pub fn listener(ipc: &RunIpc, node: &Node<Svc>, name: &str) -> Result<Listener<Svc>> {
+    event(ipc, node, name)?
+        .listener_builder()
+        .create()
+        .map_err(|e| anyhow!("cannot create listener on {name}: {e:?}"))
+}
+
+/// Quality of service of each service of a run.
+pub mod qos {
+    use super::*;
+
+    /// World frames: one publisher (the simulator), history = the window so a
+    /// restarted agent rebuilds its beliefs at once.
+    pub fn frame(robots: usize) -> Qos {
+        Qos {
+            buffer: WINDOW_BUFFER,
+            history: WINDOW_BUFFER,
+            publishers: 2,
+            subscribers: robots + 6,
+        }
+    }
+    /// One robot's camera.
+    pub fn camera() -> Qos {
+        Qos {
+            buffer: WINDOW_BUFFER,
+            history: WINDOW_BUFFER,
+            publishers: 2,
+            subscribers: 6,
+        }
+    }
+    /// Calls to one agent.
+    pub fn call() -> Qos {
+        Qos {
+            buffer: CALL_BUFFER,
+            history: 0,
+            publishers: 2,
+            subscribers: 6,
+        }
+    }
+    /// Reports to the simulator.
+    pub fn report(robots: usize) -> Qos {
+        Qos {
+            buffer: REPORT_BUFFER,
+            // An agent's JOIN reaches a simulator that subscribes after it.
+            history: 4,
+            publishers: robots + 4,
+            subscribers: 6,
+        }
+    }
+    /// Shared sightings.
+    pub fn sightings(robots: usize) -> Qos {
+        Qos {
+            buffer: WINDOW_BUFFER,
+            history: 2,
+            publishers: robots + 4,
+            subscribers: robots + 6,
+        }
+    }
+    /// Policy updates: the replica in the supervisor needs the deepest buffer.
+    pub fn policy_update(robots: usize) -> Qos {
+        Qos {
+            buffer: REPLICA_BUFFER,
+            // A restarted agent gets the updates its snapshot may not hold yet.
+            history: 64,
+            publishers: robots + 4,
+            subscribers: robots + 6,
+        }
+    }
+    /// Policy snapshot (history 1).
+    pub fn policy_snapshot(robots: usize) -> Qos {
+        Qos {
+            buffer: 2,
+            history: 1,
+            publishers: 2,
+            subscribers: robots + 6,
+        }
+    }
+    /// Control messages to the simulator.
+    pub fn control() -> Qos {
+        Qos {
+            buffer: 64,
+            history: 0,
+            publishers: 4,
+            subscribers: 6,
+        }
+    }
+    /// Simulator status (history 1).
+    pub fn status(robots: usize) -> Qos {
+        Qos {
+            buffer: 4,
+            history: 1,
+            publishers: 2,
+            subscribers: robots + 6,
+        }
+    }
+}

@@ -1,0 +1,522 @@
+//! The agent process: one robot's mind. It sleeps on its wake event and wakes
+//! only when the simulator calls it (to decide, to share its sightings, to
+//! catch up on policy updates, to stop) or a teammate's batch it waits for
+//! arrives. On each call it drains what it slept through, feeds the agent
+//! library, and publishes its sightings, its policy update and its decision.
+
+use crate::codec::{self, Rejects};
+use crate::engine::{agent_seed, in_window};
+use crate::ipc::{self, qos, RunIpc, Svc};
+use crate::nodes::lifeline;
+use crate::spec::{Clock, RunSpec};
+use anyhow::{anyhow, bail, Context, Result};
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::port::update_connections::UpdateConnections;
+use iceoryx2::prelude::*;
+use iceoryx2::waitset::WaitSetRunResult;
+use imarl_agent::{Agent, Policy, Sighting, Source};
+use imarl_schemas::{
+    services, AgentCall, AgentReport, CallKind, Camera, Frame, PolicySnapshot, PolicyUpdateMsg,
+    ReportKind, SharedSighting, SightingBatch, MAX_SHARED, SCHEMA_VERSION,
+};
+use imarl_sim::{HumanId, Pos, RobotId, RobotSet, Scene};
+use std::path::Path;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+use tracing::{debug, info, warn};
+
+/// How long a lockstep decider waits for a teammate's batch before deciding
+/// without it (a teammate that hangs must not hang the team).
+const BATCH_TIMEOUT: Duration = Duration::from_secs(5);
+
+struct Staged {
+    frames: Vec<(u64, Vec<(RobotId, Pos)>)>,
+    cameras: Vec<(u64, Vec<(HumanId, Pos)>)>,
+    batches: Vec<(u64, RobotId, Vec<Sighting>)>,
+}
+
+struct Ports {
+    frames: Subscriber<Svc, Frame, ()>,
+    camera: Subscriber<Svc, Camera, ()>,
+    calls: Subscriber<Svc, AgentCall, ()>,
+    sightings_in: Subscriber<Svc, SightingBatch, ()>,
+    sightings_out: Publisher<Svc, SightingBatch, ()>,
+    updates_in: Subscriber<Svc, PolicyUpdateMsg, ()>,
+    updates_out: Publisher<Svc, PolicyUpdateMsg, ()>,
+    snapshot: Subscriber<Svc, PolicySnapshot, ()>,
+    report: Publisher<Svc, AgentReport, ()>,
+    sim_wake: Notifier<Svc>,
+    team_wake: Vec<Notifier<Svc>>,
+}
+
+/// Runs robot `robot`'s agent of the run in `dir` until the simulator stops it.
+/// `child`: started by the supervisor (dies with it).
+pub fn run(dir: &Path, robot: usize, child: bool) -> Result<()> {
+    let spec = RunSpec::load(dir)?;
+    if robot >= spec.agents {
+        bail!("robot {robot} does not exist: the run has {} robots", spec.agents);
+    }
+    if child && !lifeline::tie_to_parent(spec.supervisor_pid) {
+        bail!("supervisor {} is gone", spec.supervisor_pid);
+    }
+    let span = tracing::info_span!("agent", robot);
+    let _enter = span.enter();
+    let scene = Arc::new(Scene::load(&spec.scene)?);
+    let ipc = &spec.ipc;
+    let node = ipc.node(&format!("agent-{robot}"))?;
+    let ports = open_ports(ipc, &node, robot, spec.agents)?;
+    let listener = ipc::listener(ipc, &node, &services::wake(robot))?;
+    let waitset = WaitSetBuilder::new()
+        .create::<Svc>()
+        .map_err(|e| anyhow!("waitset: {e:?}"))?;
+    let _guard = waitset
+        .attach_notification(&listener)
+        .map_err(|e| anyhow!("waitset attach: {e:?}"))?;
+
+    let me = RobotId(robot as u16);
+    let config = spec.agent_configs[robot].clone();
+    let mut agent = Agent::new(me, scene.clone(), config, agent_seed(spec.seed, robot));
+    let through_tick = resume_policy(&ports, &mut agent)?;
+    let mut mind = Mind {
+        agent,
+        me,
+        scene,
+        robots: spec.agents,
+        window: spec.window(),
+        realtime: matches!(spec.clock, Clock::Realtime { .. }),
+        epoch: 0,
+        skip_updates_through: through_tick,
+        staged: Staged {
+            frames: Vec::new(),
+            cameras: Vec::new(),
+            batches: Vec::new(),
+        },
+        rejects: Rejects::default(),
+        unshared: Vec::new(),
+    };
+    send_report(&ports, me, ReportKind::JOIN, 0, None, 0, 0, 0)?;
+    info!(pid = std::process::id(), "joined");
+    let mut called = false;
+
+    loop {
+        // Until the first call, push the JOIN (history) to a simulator that
+        // may subscribe after us.
+        let timeout = if called {
+            Duration::from_secs(1)
+        } else {
+            ports.report.update_connections().ok();
+            Duration::from_millis(10)
+        };
+        let result = waitset
+            .wait_and_process_once_with_timeout(|_| CallbackProgression::Continue, timeout)
+            .map_err(|e| anyhow!("waitset: {e:?}"))?;
+        listener.try_wait(|_| {}).ok();
+        if matches!(
+            result,
+            WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt
+        ) {
+            info!("termination requested");
+            break;
+        }
+        if child && !lifeline::parent_alive(spec.supervisor_pid) {
+            warn!("supervisor gone, leaving");
+            break;
+        }
+        let mut stop = false;
+        while let Some(call) = ports.calls.receive().map_err(|e| anyhow!("receive: {e:?}"))? {
+            let call = *call.payload();
+            called = true;
+            if call.robot as usize != robot {
+                mind.rejects.count(codec::Reject::Robot);
+                continue;
+            }
+            if call.kind & CallKind::STOP != 0 {
+                stop = true;
+                break;
+            }
+            mind.handle(&ports, &listener, &waitset, call)?;
+        }
+        if stop {
+            info!("stopped by the simulator");
+            break;
+        }
+    }
+    if mind.rejects.total() > 0 {
+        warn!(rejected = mind.rejects.total(), "dropped invalid samples");
+    }
+    send_report(&ports, me, ReportKind::LEAVE, 0, None, 0, 0, mind.epoch).ok();
+    Ok(())
+}
+
+fn open_ports(ipc: &RunIpc, node: &Node<Svc>, robot: usize, robots: usize) -> Result<Ports> {
+    // The update subscriber comes first: every update published after the
+    // snapshot we read next is then in its buffer (or its history).
+    let updates_in = ipc::pubsub::<PolicyUpdateMsg>(
+        ipc,
+        node,
+        services::POLICY_UPDATE,
+        qos::policy_update(robots),
+    )?
+    .subscriber_builder()
+    .buffer_size(ipc::UPDATE_BUFFER)
+    .create()
+    .map_err(|e| anyhow!("update subscriber: {e:?}"))?;
+    let team_wake = (0..robots)
+        .map(|r| ipc::notifier(ipc, node, &services::wake(r)))
+        .collect::<Result<Vec<_>>>()?;
+    Ok(Ports {
+        frames: ipc::subscriber(ipc, node, services::FRAME, qos::frame(robots))?,
+        camera: ipc::subscriber(ipc, node, &services::camera(robot), qos::camera())?,
+        calls: ipc::subscriber(ipc, node, &services::call(robot), qos::call())?,
+        sightings_in: ipc::subscriber(ipc, node, services::SIGHTINGS, qos::sightings(robots))?,
+        sightings_out: ipc::publisher(ipc, node, services::SIGHTINGS, qos::sightings(robots))?,
+        updates_in,
+        updates_out: ipc::publisher(
+            ipc,
+            node,
+            services::POLICY_UPDATE,
+            qos::policy_update(robots),
+        )?,
+        snapshot: ipc::subscriber(
+            ipc,
+            node,
+            services::POLICY_SNAPSHOT,
+            qos::policy_snapshot(robots),
+        )?,
+        report: ipc::publisher(ipc, node, services::REPORT, qos::report(robots))?,
+        sim_wake: ipc::notifier(ipc, node, services::SIM_WAKE)?,
+        team_wake,
+    })
+}
+
+/// Starts from the team's policy snapshot (the supervisor publishes one before
+/// any agent starts, and keeps it current). Returns its `through_tick`.
+fn resume_policy(ports: &Ports, agent: &mut Agent) -> Result<Option<u64>> {
+    let deadline = Instant::now() + Duration::from_secs(10);
+    loop {
+        if let Some(s) = ports.snapshot.receive().map_err(|e| anyhow!("{e:?}"))? {
+            let snap = *s.payload();
+            if !snap.average_reward.is_finite() || snap.theta.iter().any(|v| !v.is_finite()) {
+                bail!("the team's policy snapshot holds non-finite numbers");
+            }
+            let mut policy = Policy::default();
+            policy.theta.0 = snap.theta;
+            policy.average_reward = snap.average_reward;
+            policy.updates_applied = snap.updates_applied;
+            agent.set_policy(policy);
+            debug!(through = snap.through_tick, applied = snap.updates_applied, "policy resumed");
+            return Ok((snap.updates_applied > 0).then_some(snap.through_tick));
+        }
+        if Instant::now() > deadline {
+            bail!("no policy snapshot from the supervisor within 10 s");
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn send_report(
+    ports: &Ports,
+    me: RobotId,
+    kind: u32,
+    tick: u64,
+    goal: Option<imarl_sim::Goal>,
+    next: u64,
+    updates: u32,
+    epoch: u32,
+) -> Result<()> {
+    let report = AgentReport {
+        schema: SCHEMA_VERSION,
+        kind,
+        robot: me.0 as u32,
+        pid: std::process::id(),
+        tick,
+        goal: codec::goal_to_wire(goal),
+        next_decision_tick: next,
+        updates,
+        epoch,
+    };
+    ports
+        .report
+        .send_copy(report)
+        .map_err(|e| anyhow!("report: {e:?}"))?;
+    ports
+        .sim_wake
+        .notify()
+        .map_err(|e| anyhow!("notify sim: {e:?}"))?;
+    Ok(())
+}
+
+/// The agent library plus what the shell keeps between calls.
+struct Mind {
+    agent: Agent,
+    me: RobotId,
+    scene: Arc<Scene>,
+    robots: usize,
+    window: u64,
+    realtime: bool,
+    epoch: u32,
+    skip_updates_through: Option<u64>,
+    staged: Staged,
+    rejects: Rejects,
+    unshared: Vec<Sighting>,
+}
+
+impl Mind {
+    fn handle(
+        &mut self,
+        ports: &Ports,
+        listener: &iceoryx2::port::listener::Listener<Svc>,
+        waitset: &WaitSet<Svc>,
+        mut call: AgentCall,
+    ) -> Result<()> {
+        if call.epoch < self.epoch {
+            self.rejects.count(codec::Reject::Tick);
+            return Ok(());
+        }
+        if call.epoch > self.epoch {
+            // A restarted simulator resumed from a snapshot: ticks go back.
+            self.epoch = call.epoch;
+            self.agent.reset_history();
+            self.staged.frames.clear();
+            self.staged.cameras.clear();
+            self.staged.batches.clear();
+        }
+        let t = call.tick;
+        self.drain(ports)?;
+        self.ingest(t);
+        if call.rewarded != 0 && call.reward.is_finite() {
+            self.agent.receive_reward(t, call.reward);
+        }
+        self.share(ports, t, RobotSet(call.deciders))?;
+        if call.kind & CallKind::DECIDE == 0 {
+            return Ok(());
+        }
+        let mut sync_with = RobotSet(call.sync_with);
+        sync_with.remove(self.me);
+        if !self.realtime && call.kind & CallKind::REALTIME == 0 {
+            let deadline = Instant::now() + BATCH_TIMEOUT;
+            while !self.have_batches(t, sync_with) {
+                let left = deadline.saturating_duration_since(Instant::now());
+                if left.is_zero() {
+                    warn!(tick = t, "deciding without a teammate's batch");
+                    break;
+                }
+                // Sleep until a sharer wakes us (its notify is latched if it came first).
+                waitset
+                    .wait_and_process_once_with_timeout(|_| CallbackProgression::Continue, left)
+                    .map_err(|e| anyhow!("waitset: {e:?}"))?;
+                listener.try_wait(|_| {}).ok();
+                self.drain(ports)?;
+                // An amended call for this tick (a sharer died) narrows the wait.
+                while let Some(c) = ports.calls.receive().map_err(|e| anyhow!("{e:?}"))? {
+                    let c = *c.payload();
+                    if c.tick == t && c.epoch == call.epoch {
+                        call = c;
+                        sync_with = RobotSet(c.sync_with);
+                        sync_with.remove(self.me);
+                    }
+                }
+            }
+        }
+        for (tick, from, sightings) in &self.staged.batches {
+            if *tick == t && sync_with.contains(*from) {
+                for s in sightings.iter().filter(|s| in_window(s.tick, t, self.window)) {
+                    self.agent
+                        .observe_human(s.tick, s.human, s.pos, Source::Teammate);
+                }
+            }
+        }
+        let decision = self.agent.decide(t);
+        let mut updates = 0;
+        if let Some(update) = &decision.update {
+            ports
+                .updates_out
+                .send_copy(codec::update_to_wire(update, self.epoch))
+                .map_err(|e| anyhow!("update: {e:?}"))?;
+            updates = 1;
+        }
+        send_report(
+            ports,
+            self.me,
+            ReportKind::DECIDED,
+            t,
+            Some(decision.goal),
+            decision.next_decision_tick,
+            updates,
+            self.epoch,
+        )
+    }
+
+    fn have_batches(&self, t: u64, from: RobotSet) -> bool {
+        from.iter().all(|r| {
+            self.staged
+                .batches
+                .iter()
+                .any(|(tick, robot, _)| *tick == t && *robot == r)
+        })
+    }
+
+    /// Moves every received sample into the staging area, validated.
+    fn drain(&mut self, ports: &Ports) -> Result<()> {
+        let scene = &self.scene;
+        while let Some(s) = ports.frames.receive().map_err(|e| anyhow!("{e:?}"))? {
+            let f = s.payload();
+            if f.epoch != self.epoch || f.count as usize > f.robots.len() {
+                self.rejects.count(codec::Reject::Field);
+                continue;
+            }
+            let mut poses = Vec::with_capacity(f.count as usize);
+            for p in &f.robots[..f.count as usize] {
+                if p.present == 0 {
+                    continue;
+                }
+                match (
+                    codec::robot(p.robot as u32, self.robots),
+                    codec::position(scene, p.x, p.y),
+                ) {
+                    (Ok(r), Ok(pos)) => poses.push((r, pos)),
+                    (Err(e), _) | (_, Err(e)) => self.rejects.count(e),
+                }
+            }
+            self.staged.frames.push((f.tick, poses));
+        }
+        while let Some(s) = ports.camera.receive().map_err(|e| anyhow!("{e:?}"))? {
+            let c = s.payload();
+            if c.epoch != self.epoch || c.count as usize > c.humans.len() {
+                self.rejects.count(codec::Reject::Field);
+                continue;
+            }
+            let mut seen = Vec::with_capacity(c.count as usize);
+            for h in &c.humans[..c.count as usize] {
+                match codec::position(scene, h.x, h.y) {
+                    Ok(pos) => seen.push((HumanId(h.human), pos)),
+                    Err(e) => self.rejects.count(e),
+                }
+            }
+            self.staged.cameras.push((c.tick, seen));
+        }
+        while let Some(s) = ports.sightings_in.receive().map_err(|e| anyhow!("{e:?}"))? {
+            let b = s.payload();
+            let Ok(from) = codec::robot(b.robot, self.robots) else {
+                self.rejects.count(codec::Reject::Robot);
+                continue;
+            };
+            if from == self.me {
+                continue;
+            }
+            if b.epoch != self.epoch || b.count as usize > b.entries.len() {
+                self.rejects.count(codec::Reject::Field);
+                continue;
+            }
+            let mut sightings = Vec::with_capacity(b.count as usize);
+            for e in &b.entries[..b.count as usize] {
+                match codec::position(scene, e.x, e.y) {
+                    Ok(pos) if e.tick <= b.tick => sightings.push(Sighting {
+                        tick: e.tick,
+                        human: HumanId(e.human),
+                        pos,
+                    }),
+                    Ok(_) => self.rejects.count(codec::Reject::Tick),
+                    Err(e) => self.rejects.count(e),
+                }
+            }
+            self.staged.batches.push((b.tick, from, sightings));
+        }
+        while let Some(s) = ports.updates_in.receive().map_err(|e| anyhow!("{e:?}"))? {
+            match codec::update_from_wire(s.payload(), self.robots) {
+                Ok(u) if self.skip_updates_through.is_some_and(|t| u.tick <= t) => {}
+                Ok(u) => self.agent.receive_update(u),
+                Err(e) => self.rejects.count(e),
+            }
+        }
+        Ok(())
+    }
+
+    /// Feeds the agent everything staged that a call at `t` may use; keeps
+    /// later samples staged (see `engine::inproc` for the same rule).
+    fn ingest(&mut self, t: u64) {
+        let w = self.window;
+        let agent = &mut self.agent;
+        self.staged.frames.retain(|(tick, poses)| {
+            if *tick > t {
+                return true;
+            }
+            if in_window(*tick, t, w) {
+                for &(r, pos) in poses {
+                    agent.observe_robot(*tick, r, pos);
+                }
+            }
+            false
+        });
+        self.staged.cameras.retain(|(tick, seen)| {
+            if *tick > t {
+                return true;
+            }
+            if in_window(*tick, t, w) {
+                for &(h, pos) in seen {
+                    agent.observe_human(*tick, h, pos, Source::Own);
+                }
+            }
+            false
+        });
+        self.staged.batches.retain(|(tick, _, sightings)| {
+            if *tick >= t {
+                return true;
+            }
+            for s in sightings.iter().filter(|s| in_window(s.tick, t, w)) {
+                agent.observe_human(s.tick, s.human, s.pos, Source::Teammate);
+            }
+            false
+        });
+    }
+
+    /// Publishes the own-camera sightings not shared yet, and wakes the deciders.
+    fn share(&mut self, ports: &Ports, t: u64, deciders: RobotSet) -> Result<()> {
+        self.unshared.clear();
+        self.agent.take_unshared(t, &mut self.unshared);
+        if self.unshared.is_empty() {
+            return Ok(());
+        }
+        let sample = ports
+            .sightings_out
+            .loan_uninit()
+            .map_err(|e| anyhow!("loan: {e:?}"))?;
+        let mut batch = SightingBatch {
+            epoch: self.epoch,
+            robot: self.me.0 as u32,
+            tick: t,
+            ..SightingBatch::default()
+        };
+        // Keep the newest when there are more than a batch holds.
+        let skip = self.unshared.len().saturating_sub(MAX_SHARED);
+        for (slot, s) in batch.entries.iter_mut().zip(&self.unshared[skip..]) {
+            *slot = SharedSighting {
+                human: s.human.0,
+                tick: s.tick,
+                x: s.pos.x,
+                y: s.pos.y,
+            };
+            batch.count += 1;
+        }
+        sample
+            .write_payload(batch)
+            .send()
+            .map_err(|e| anyhow!("sightings: {e:?}"))?;
+        for d in deciders.iter().filter(|&d| d != self.me) {
+            ports.team_wake[d.index()].notify().ok();
+        }
+        Ok(())
+    }
+}
+
+/// Loads the run's initial policy (used by the supervisor before any agent).
+pub fn initial_policy(spec: &RunSpec) -> Result<Policy> {
+    match &spec.theta_in {
+        None => Ok(Policy::default()),
+        Some(path) => imarl_agent::checkpoint::load_policy(path)
+            .with_context(|| format!("cannot load θ from {}", path.display())),
+    }
+}

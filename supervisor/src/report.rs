@@ -1,0 +1,380 @@
+//! The files a run writes: the reward ledger, the goal timeline, `summary.json`
+//! and `processes.json`.
+
+use crate::spec::{write_json, Clock, Mode, RunSpec};
+use crate::town::{GoalChange, Town};
+use anyhow::{Context, Result};
+use imarl_sim::{EntryEvent, Goal, RobotSet, Scene};
+use serde::Serialize;
+use std::fs::{File, OpenOptions};
+use std::io::{BufRead, BufReader, Write};
+use std::path::{Path, PathBuf};
+
+/// The ledger file of a run directory.
+pub fn ledger_path(dir: &Path) -> PathBuf {
+    dir.join("ledger.jsonl")
+}
+
+/// One ledger line: every building entry of the run, with who saw it and what
+/// each robot was paid.
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
+pub struct LedgerLine {
+    /// Tick of the entry.
+    pub tick: u64,
+    /// Human id.
+    pub human: u32,
+    /// Building name.
+    pub building: String,
+    /// Robots observing it.
+    pub observers: Vec<u16>,
+    /// Robots present (the n of −1/n).
+    pub present: Vec<u16>,
+    /// Reward paid to each observer, or to each present robot when none observed.
+    pub reward_each: f32,
+    /// Whether a robot saw it.
+    pub captured: bool,
+}
+
+fn ids(set: RobotSet) -> Vec<u16> {
+    set.iter().map(|r| r.0).collect()
+}
+
+impl LedgerLine {
+    /// The line of an entry event.
+    pub fn of(scene: &Scene, e: &EntryEvent) -> Self {
+        LedgerLine {
+            tick: e.tick,
+            human: e.human.0,
+            building: scene.targets[e.building.index()].name.clone(),
+            observers: ids(e.observers),
+            present: ids(e.present),
+            reward_each: e.reward_each,
+            captured: e.captured(),
+        }
+    }
+}
+
+/// Appends ledger lines, one flushed line per entry, so a crash loses nothing
+/// that was paid.
+pub struct LedgerWriter {
+    file: File,
+    len: u64,
+}
+
+impl LedgerWriter {
+    /// Creates (truncates) the ledger of a fresh run.
+    pub fn create(dir: &Path) -> Result<Self> {
+        let path = ledger_path(dir);
+        let file =
+            File::create(&path).with_context(|| format!("cannot create {}", path.display()))?;
+        Ok(LedgerWriter { file, len: 0 })
+    }
+
+    /// Reopens a ledger keeping its first `keep` lines (a simulator resuming
+    /// from a snapshot drops the entries of the ticks it will replay).
+    pub fn resume(dir: &Path, keep: u64) -> Result<Self> {
+        let path = ledger_path(dir);
+        let lines = read_ledger(dir)?;
+        let kept: Vec<&LedgerLine> = lines.iter().take(keep as usize).collect();
+        let mut text = String::new();
+        for line in &kept {
+            text.push_str(&serde_json::to_string(line)?);
+            text.push('\n');
+        }
+        crate::spec::write_atomic(&path, text.as_bytes())?;
+        let file = OpenOptions::new()
+            .append(true)
+            .open(&path)
+            .with_context(|| format!("cannot open {}", path.display()))?;
+        Ok(LedgerWriter {
+            file,
+            len: kept.len() as u64,
+        })
+    }
+
+    /// Appends one entry.
+    pub fn append(&mut self, scene: &Scene, e: &EntryEvent) -> Result<()> {
+        let mut line = serde_json::to_string(&LedgerLine::of(scene, e))?;
+        line.push('\n');
+        self.file
+            .write_all(line.as_bytes())
+            .context("cannot append to the ledger")?;
+        self.len += 1;
+        Ok(())
+    }
+
+    /// Lines written.
+    pub fn len(&self) -> u64 {
+        self.len
+    }
+
+    /// Whether nothing was written.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+}
+
+/// Reads a run's ledger.
+pub fn read_ledger(dir: &Path) -> Result<Vec<LedgerLine>> {
+    let path = ledger_path(dir);
+    let file = match File::open(&path) {
+        Ok(f) => f,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
+        Err(e) => return Err(e).with_context(|| format!("cannot read {}", path.display())),
+    };
+    let mut lines = Vec::new();
+    for (i, line) in BufReader::new(file).lines().enumerate() {
+        let line = line?;
+        if line.trim().is_empty() {
+            continue;
+        }
+        lines.push(
+            serde_json::from_str(&line)
+                .with_context(|| format!("{}:{}: malformed ledger line", path.display(), i + 1))?,
+        );
+    }
+    Ok(lines)
+}
+
+/// Appends goal changes to `goals.jsonl` (the Fig. 8 timeline).
+pub struct GoalLog {
+    file: File,
+}
+
+impl GoalLog {
+    /// Creates or, when `append`, continues the goal timeline of a run.
+    pub fn open(dir: &Path, append: bool) -> Result<Self> {
+        let path = dir.join("goals.jsonl");
+        let file = OpenOptions::new()
+            .create(true)
+            .append(append)
+            .write(true)
+            .truncate(!append)
+            .open(&path)
+            .with_context(|| format!("cannot open {}", path.display()))?;
+        Ok(GoalLog { file })
+    }
+
+    /// Appends one change.
+    pub fn append(&mut self, scene: &Scene, change: &GoalChange) -> Result<()> {
+        let line = serde_json::json!({
+            "tick": change.tick,
+            "robot": change.robot.0,
+            "goal": goal_label(scene, Some(change.goal)),
+        });
+        writeln!(self.file, "{line}").context("cannot append to goals.jsonl")
+    }
+}
+
+/// A goal as users read it: `building:library`, `track:17`, `none`.
+pub fn goal_label(scene: &Scene, goal: Option<Goal>) -> String {
+    match goal {
+        None => "none".into(),
+        Some(Goal::Monitor(t)) => {
+            let target = &scene.targets[t.index()];
+            let kind = match target.kind {
+                imarl_sim::TargetKind::Building => "building",
+                imarl_sim::TargetKind::Entrance => "entrance",
+                imarl_sim::TargetKind::Crossroad => "crossroad",
+            };
+            format!("{kind}:{}", target.name)
+        }
+        Some(Goal::Track(h)) => format!("track:{}", h.0),
+    }
+}
+
+/// `summary.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
+pub struct Summary {
+    /// Scene name.
+    pub scene: String,
+    /// Policy.
+    pub policy: String,
+    /// `train` or `eval`.
+    pub mode: String,
+    /// Number of robots.
+    pub agents: usize,
+    /// Seed.
+    pub seed: u64,
+    /// `lockstep` or `realtime`.
+    pub clock: String,
+    /// `processes` or `inproc`.
+    pub engine: String,
+    /// Ticks simulated.
+    pub ticks: u64,
+    /// Reward iterations (ticks with a reward).
+    pub iterations: u64,
+    /// Humans that entered buildings (from the ledger).
+    pub entered: u64,
+    /// Entries observed (from the ledger).
+    pub captured: u64,
+    /// captured / entered.
+    pub capture_rate: f64,
+    /// Agent and simulator restarts.
+    pub restarts: u64,
+    /// First tick of [`crate::town::EQUILIBRIUM_WINDOW`] ticks on pairwise different buildings.
+    pub equilibrium_tick: Option<u64>,
+    /// Share of ticks from `equilibrium_tick` on with pairwise different buildings.
+    pub distinct_fraction: Option<f64>,
+    /// Each robot's goal at the end.
+    pub final_goals: Vec<String>,
+    /// The learned average reward r̄ (training).
+    pub average_reward: Option<f32>,
+    /// Received samples dropped as invalid.
+    pub rejected_samples: u64,
+    /// Wall time of the run, seconds.
+    pub wall_s: f64,
+}
+
+/// The simulator's account of a run's end (written by the simulator process
+/// as `world.json`, so the supervisor can summarise without the world).
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
+pub struct WorldEnd {
+    /// Scene name.
+    pub scene: String,
+    /// Ticks simulated.
+    pub ticks: u64,
+    /// Reward iterations.
+    pub iterations: u64,
+    /// See [`Summary::equilibrium_tick`].
+    pub equilibrium_tick: Option<u64>,
+    /// See [`Summary::distinct_fraction`].
+    pub distinct_fraction: Option<f64>,
+    /// Each robot's goal at the end.
+    pub final_goals: Vec<String>,
+    /// Samples the simulator rejected.
+    pub rejected: u64,
+}
+
+impl WorldEnd {
+    /// The account of a town.
+    pub fn of(town: &Town, robots: usize, rejected: u64) -> Self {
+        let world = town.world();
+        let scene = world.scene();
+        let stats = town.stats();
+        WorldEnd {
+            scene: scene.name.clone(),
+            ticks: world.tick(),
+            iterations: stats.iterations,
+            equilibrium_tick: stats.equilibrium.equilibrium_tick,
+            distinct_fraction: stats.equilibrium.distinct_fraction(),
+            final_goals: (0..robots)
+                .map(|i| goal_label(scene, world.goal(imarl_sim::RobotId(i as u16))))
+                .collect(),
+            rejected,
+        }
+    }
+
+    /// Where the simulator writes it.
+    pub fn path(dir: &Path) -> PathBuf {
+        dir.join("world.json")
+    }
+}
+
+/// What the engine knows at the end of a run, beyond the ledger.
+pub struct RunEnd {
+    /// The world's account.
+    pub world: WorldEnd,
+    /// Restarts.
+    pub restarts: u64,
+    /// r̄ of the final policy.
+    pub average_reward: Option<f32>,
+    /// Rejected samples.
+    pub rejected: u64,
+    /// Wall time.
+    pub wall_s: f64,
+}
+
+impl Summary {
+    /// The summary of a finished run; counts come from the ledger file, so the
+    /// summary and the ledger always agree.
+    pub fn of(spec: &RunSpec, engine: &str, end: &RunEnd) -> Result<Summary> {
+        let ledger = read_ledger(&spec.out)?;
+        let entered = ledger.len() as u64;
+        let captured = ledger.iter().filter(|l| l.captured).count() as u64;
+        let world = &end.world;
+        Ok(Summary {
+            scene: world.scene.clone(),
+            policy: serde_json::to_value(spec.policy)?
+                .as_str()
+                .unwrap_or("?")
+                .to_string(),
+            mode: match spec.mode {
+                Mode::Train => "train".into(),
+                Mode::Eval => "eval".into(),
+            },
+            agents: spec.agents,
+            seed: spec.seed,
+            clock: match spec.clock {
+                Clock::Lockstep => "lockstep".into(),
+                Clock::Realtime { .. } => "realtime".into(),
+            },
+            engine: engine.into(),
+            ticks: world.ticks,
+            iterations: world.iterations,
+            entered,
+            captured,
+            capture_rate: if entered == 0 {
+                0.0
+            } else {
+                captured as f64 / entered as f64
+            },
+            restarts: end.restarts,
+            equilibrium_tick: world.equilibrium_tick,
+            distinct_fraction: world.distinct_fraction,
+            final_goals: world.final_goals.clone(),
+            average_reward: end.average_reward,
+            rejected_samples: end.rejected + world.rejected,
+            wall_s: end.wall_s,
+        })
+    }
+
+    /// Writes `DIR/summary.json`.
+    pub fn write(&self, dir: &Path) -> Result<()> {
+        write_json(&dir.join("summary.json"), self)
+    }
+
+    /// The short human summary printed at the end of a run.
+    pub fn human(&self) -> String {
+        let eq = match self.equilibrium_tick {
+            Some(t) => format!(
+                "equilibrium from tick {t} ({:.0} % of the rest on distinct buildings)",
+                100.0 * self.distinct_fraction.unwrap_or(0.0)
+            ),
+            None => "no equilibrium".into(),
+        };
+        format!(
+            "{} {} on {}: {} agents, {} ticks, {} iterations, captured {}/{} = {:.1} %, {} restarts, {}",
+            self.mode,
+            self.policy,
+            self.scene,
+            self.agents,
+            self.ticks,
+            self.iterations,
+            self.captured,
+            self.entered,
+            100.0 * self.capture_rate,
+            self.restarts,
+            eq
+        )
+    }
+}
+
+/// One child in `processes.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
+pub struct ProcessEntry {
+    /// `sim` or `agent`.
+    pub role: String,
+    /// Robot slot (agents).
+    pub robot: Option<usize>,
+    /// Current pid.
+    pub pid: u32,
+    /// Times restarted.
+    pub restarts: u32,
+}
+
+/// Writes `DIR/processes.json` (atomically: readers never see half a file).
+pub fn write_processes(dir: &Path, entries: &[ProcessEntry]) -> Result<()> {
+    let doc = serde_json::json!({ "supervisor": std::process::id(), "children": entries });
+    write_json(&dir.join("processes.json"), &doc)
+}

@@ -1,0 +1,439 @@
+//! The supervisor: launches the simulator and one agent process per robot,
+//! keeps the team's policy replica (for `theta.bin` and for restarting agents),
+//! watches its children, restarts them by policy, and writes the run's files.
+
+use crate::codec::{self, Rejects};
+use crate::engine::replica::Replica;
+use crate::ipc::{self, qos, RunIpc, Svc};
+use crate::nodes::lifeline::process_alive;
+use crate::report::{write_processes, ProcessEntry, RunEnd, Summary, WorldEnd};
+use crate::spec::{Restart, RunSpec};
+use anyhow::{anyhow, bail, Context, Result};
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::port::update_connections::UpdateConnections;
+use iceoryx2::prelude::*;
+use imarl_agent::Policy;
+use imarl_schemas::{
+    services, Control, ControlKind, PolicySnapshot, PolicyUpdateMsg, Status,
+};
+use std::os::unix::process::CommandExt;
+use std::path::Path;
+use std::process::{Child, Command, ExitStatus};
+use std::time::{Duration, Instant};
+use tracing::{info, warn};
+
+/// One supervised child.
+struct Supervised {
+    role: Role,
+    child: Option<Child>,
+    pid: u32,
+    restarts: u32,
+    recent: Vec<Instant>,
+    restart_at: Option<Instant>,
+    done: bool,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Role {
+    Sim,
+    Agent(usize),
+}
+
+struct Ports {
+    updates: Subscriber<Svc, PolicyUpdateMsg, ()>,
+    snapshot: Publisher<Svc, PolicySnapshot, ()>,
+    control: Publisher<Svc, Control, ()>,
+    sim_wake: Notifier<Svc>,
+    status: Subscriber<Svc, Status, ()>,
+}
+
+/// Runs a whole town as processes and returns its summary.
+pub fn run(spec: &RunSpec, initial: Policy, progress: &dyn Fn(&Status)) -> Result<(Summary, Policy)> {
+    let started = Instant::now();
+    clean_stale_runs();
+    std::fs::create_dir_all(&spec.ipc.root)?;
+    std::fs::write(
+        spec.ipc.root.join("supervisor.pid"),
+        std::process::id().to_string(),
+    )?;
+    let result = supervise(spec, initial, progress, started);
+    remove_run_resources(&spec.ipc);
+    result
+}
+
+fn supervise(
+    spec: &RunSpec,
+    initial: Policy,
+    progress: &dyn Fn(&Status),
+    started: Instant,
+) -> Result<(Summary, Policy)> {
+    let ipc = &spec.ipc;
+    let node = ipc.node("supervisor")?;
+    let n = spec.agents;
+    let ports = Ports {
+        updates: ipc::pubsub::<PolicyUpdateMsg>(
+            ipc,
+            &node,
+            services::POLICY_UPDATE,
+            qos::policy_update(n),
+        )?
+        .subscriber_builder()
+        .buffer_size(ipc::REPLICA_BUFFER)
+        .create()
+        .map_err(|e| anyhow!("update subscriber: {e:?}"))?,
+        snapshot: ipc::publisher(ipc, &node, services::POLICY_SNAPSHOT, qos::policy_snapshot(n))?,
+        control: ipc::publisher(ipc, &node, services::CONTROL, qos::control())?,
+        sim_wake: ipc::notifier(ipc, &node, services::SIM_WAKE)?,
+        status: ipc::subscriber(ipc, &node, services::STATUS, qos::status(n))?,
+    };
+    let mut replica = Replica::new(initial);
+    let mut rejects = Rejects::default();
+    publish_snapshot(&ports, &replica)?;
+
+    let mut children = vec![Supervised::new(Role::Sim)];
+    children.extend((0..n).map(|r| Supervised::new(Role::Agent(r))));
+    for c in children.iter_mut() {
+        c.spawn(spec, false)?;
+    }
+    write_processes_file(spec, &children)?;
+    let mut restarts = 0u64;
+    let mut applied = replica.policy().updates_applied;
+    let mut sim_finished = false;
+    let mut terminating = false;
+    let mut stop_sent_at: Option<Instant> = None;
+
+    loop {
+        let interrupted = node.wait(Duration::from_millis(5)).is_err();
+        if interrupted && !terminating {
+            info!("termination requested: stopping the run");
+            terminating = true;
+            send_control(&ports, ControlKind::STOP, 0)?;
+            stop_sent_at = Some(Instant::now());
+        }
+        drain_updates(&ports, &mut replica, &mut rejects, n)?;
+        // Deliver the snapshot's history to (re)started agents as they subscribe.
+        ports.snapshot.update_connections().ok();
+        if replica.policy().updates_applied != applied {
+            applied = replica.policy().updates_applied;
+            publish_snapshot(&ports, &replica)?;
+        }
+        while let Some(s) = ports.status.receive().map_err(|e| anyhow!("{e:?}"))? {
+            progress(s.payload());
+        }
+        let mut changed = false;
+        for i in 0..children.len() {
+            let Some(status) = children[i].try_wait()? else {
+                continue;
+            };
+            changed = true;
+            let role = children[i].role;
+            match role {
+                Role::Sim if status.success() => {
+                    children[i].done = true;
+                    sim_finished = true;
+                }
+                Role::Sim => {
+                    warn!(%status, "simulator died");
+                    if terminating {
+                        children[i].done = true;
+                        sim_finished = true;
+                    } else if children[i].may_restart(spec, status) {
+                        restarts += 1;
+                    } else {
+                        kill_all(&mut children);
+                        bail!("the simulator died ({status}) and may not be restarted");
+                    }
+                }
+                Role::Agent(_) if sim_finished || terminating || status.success() => {
+                    children[i].done = true;
+                }
+                Role::Agent(r) => {
+                    warn!(robot = r, %status, "agent died");
+                    clean_dead_nodes(ipc);
+                    send_control(&ports, ControlKind::ROBOT_DOWN, r as u32)?;
+                    if children[i].may_restart(spec, status) {
+                        restarts += 1;
+                    } else {
+                        children[i].done = true;
+                    }
+                }
+            }
+        }
+        for c in children.iter_mut() {
+            if c.restart_at.is_some_and(|at| Instant::now() >= at) && !sim_finished {
+                c.restart_at = None;
+                let resume = c.role == Role::Sim;
+                c.spawn(spec, resume)?;
+                info!(role = ?c.role, pid = c.pid, "restarted");
+                changed = true;
+            }
+        }
+        if changed {
+            write_processes_file(spec, &children)?;
+        }
+        if sim_finished && children.iter().all(|c| c.done || c.child.is_none()) {
+            break;
+        }
+        if sim_finished || stop_sent_at.is_some_and(|at| at.elapsed() > Duration::from_secs(10)) {
+            // Agents got STOP; give them a moment, then end them.
+            let deadline = Instant::now() + Duration::from_secs(5);
+            while Instant::now() < deadline
+                && children.iter_mut().any(|c| !c.done && c.child.is_some() && c.try_wait().ok().flatten().is_none())
+            {
+                std::thread::sleep(Duration::from_millis(5));
+            }
+            kill_all(&mut children);
+            break;
+        }
+    }
+    drain_updates(&ports, &mut replica, &mut rejects, n)?;
+    replica.flush();
+    let world: WorldEnd = {
+        let path = WorldEnd::path(&spec.out);
+        let text = std::fs::read_to_string(&path)
+            .with_context(|| format!("the simulator left no {}", path.display()))?;
+        serde_json::from_str(&text).with_context(|| format!("malformed {}", path.display()))?
+    };
+    let end = RunEnd {
+        world,
+        restarts,
+        average_reward: Some(replica.policy().average_reward),
+        rejected: rejects.total(),
+        wall_s: started.elapsed().as_secs_f64(),
+    };
+    let summary = Summary::of(spec, "processes", &end)?;
+    Ok((summary, replica.policy().clone()))
+}
+
+fn drain_updates(
+    ports: &Ports,
+    replica: &mut Replica,
+    rejects: &mut Rejects,
+    robots: usize,
+) -> Result<()> {
+    while let Some(s) = ports.updates.receive().map_err(|e| anyhow!("{e:?}"))? {
+        match codec::update_from_wire(s.payload(), robots) {
+            Ok(u) => replica.push(u),
+            Err(e) => rejects.count(e),
+        }
+    }
+    Ok(())
+}
+
+fn publish_snapshot(ports: &Ports, replica: &Replica) -> Result<()> {
+    let policy = replica.policy();
+    let snapshot = PolicySnapshot {
+        through_tick: replica.through_tick(),
+        updates_applied: policy.updates_applied,
+        average_reward: policy.average_reward,
+        reserved: 0,
+        theta: policy.theta.0,
+    };
+    ports
+        .snapshot
+        .send_copy(snapshot)
+        .map_err(|e| anyhow!("policy snapshot: {e:?}"))?;
+    Ok(())
+}
+
+fn send_control(ports: &Ports, kind: u32, robot: u32) -> Result<()> {
+    ports
+        .control
+        .send_copy(Control { kind, robot })
+        .map_err(|e| anyhow!("control: {e:?}"))?;
+    ports.sim_wake.notify().map_err(|e| anyhow!("notify: {e:?}"))?;
+    Ok(())
+}
+
+fn kill_all(children: &mut [Supervised]) {
+    for c in children.iter_mut() {
+        if let Some(child) = c.child.as_mut() {
+            child.kill().ok();
+            child.wait().ok();
+        }
+        c.child = None;
+        c.done = true;
+    }
+}
+
+fn write_processes_file(spec: &RunSpec, children: &[Supervised]) -> Result<()> {
+    let entries: Vec<ProcessEntry> = children
+        .iter()
+        .map(|c| ProcessEntry {
+            role: match c.role {
+                Role::Sim => "sim".into(),
+                Role::Agent(_) => "agent".into(),
+            },
+            robot: match c.role {
+                Role::Sim => None,
+                Role::Agent(r) => Some(r),
+            },
+            pid: c.pid,
+            restarts: c.restarts,
+        })
+        .collect();
+    write_processes(&spec.out, &entries)?;
+    let pids: Vec<String> = children.iter().map(|c| c.pid.to_string()).collect();
+    std::fs::write(spec.ipc.root.join("children.pids"), pids.join("\n")).ok();
+    Ok(())
+}
+
+impl Supervised {
+    fn new(role: Role) -> Self {
+        Supervised {
+            role,
+            child: None,
+            pid: 0,
+            restarts: 0,
+            recent: Vec::new(),
+            restart_at: None,
+            done: false,
+        }
+    }
+
+    fn spawn(&mut self, spec: &RunSpec, resume: bool) -> Result<()> {
+        let exe = std::env::current_exe().context("cannot find the imarl executable")?;
+        let mut cmd = Command::new(exe);
+        match self.role {
+            Role::Sim => {
+                cmd.arg("sim");
+                if resume {
+                    cmd.arg("--resume");
+                }
+            }
+            Role::Agent(r) => {
+                cmd.arg("agent").arg("--robot").arg(r.to_string());
+            }
+        }
+        cmd.arg("--run").arg(&spec.out).arg("--child");
+        // Own process group: a Ctrl-C at the terminal reaches the supervisor,
+        // which stops the children in order.
+        cmd.process_group(0);
+        let child = cmd
+            .spawn()
+            .with_context(|| format!("cannot start the {:?} process", self.role))?;
+        self.pid = child.id();
+        self.child = Some(child);
+        self.done = false;
+        Ok(())
+    }
+
+    fn try_wait(&mut self) -> Result<Option<ExitStatus>> {
+        let Some(child) = self.child.as_mut() else {
+            return Ok(None);
+        };
+        match child.try_wait()? {
+            Some(status) => {
+                self.child = None;
+                Ok(Some(status))
+            }
+            None => Ok(None),
+        }
+    }
+
+    /// Applies the restart policy; schedules a restart and returns true when allowed.
+    fn may_restart(&mut self, spec: &RunSpec, status: ExitStatus) -> bool {
+        let policy = spec.restart;
+        let wanted = match policy.restart {
+            Restart::Never => false,
+            Restart::OnFailure => !status.success(),
+            Restart::Always => true,
+        };
+        if !wanted {
+            return false;
+        }
+        let now = Instant::now();
+        let window = Duration::from_secs_f64(policy.window_s);
+        self.recent.retain(|t| now.duration_since(*t) < window);
+        if self.recent.len() as u32 >= policy.max_restarts {
+            warn!(role = ?self.role, "restart limit reached ({} in {:.0} s)", policy.max_restarts, policy.window_s);
+            return false;
+        }
+        let delay = (policy.delay_s * 2f64.powi(self.recent.len() as i32)).min(policy.max_delay_s);
+        self.recent.push(now);
+        self.restarts += 1;
+        self.restart_at = Some(now + Duration::from_secs_f64(delay));
+        true
+    }
+}
+
+/// Frees the iceoryx2 resources of dead nodes of this run (one process, the
+/// supervisor, does this, so cleanups never race; iceoryx2 issue #1880).
+fn clean_dead_nodes(ipc: &RunIpc) {
+    let Ok(config) = ipc.config() else { return };
+    let mut dead = Vec::new();
+    let _ = Node::<Svc>::list(&config, |state| {
+        if let NodeState::Dead(view) = state {
+            dead.push(view);
+        }
+        CallbackProgression::Continue
+    });
+    for view in dead {
+        if let Err(e) = view.try_remove_stale_resources() {
+            warn!("cannot clean a dead node: {e:?}");
+        }
+    }
+}
+
+/// Removes what a finished run leaves: its iceoryx2 root and the
+/// shared-memory objects named with its prefix.
+pub fn remove_run_resources(ipc: &RunIpc) {
+    std::fs::remove_dir_all(&ipc.root).ok();
+    if let Ok(entries) = std::fs::read_dir("/dev/shm") {
+        for e in entries.flatten() {
+            if e.file_name().to_string_lossy().starts_with(&ipc.prefix) {
+                std::fs::remove_file(e.path()).ok();
+            }
+        }
+    }
+}
+
+/// Cleans the resources of earlier runs whose supervisor and children are all
+/// dead (a supervisor killed with SIGKILL cannot clean up after itself).
+pub fn clean_stale_runs() {
+    let base = std::env::temp_dir().join("imarl");
+    let Ok(entries) = std::fs::read_dir(&base) else {
+        return;
+    };
+    for e in entries.flatten() {
+        let dir = e.path();
+        let pid_of = |name: &str| -> Vec<u32> {
+            std::fs::read_to_string(dir.join(name))
+                .unwrap_or_default()
+                .lines()
+                .filter_map(|l| l.trim().parse().ok())
+                .collect()
+        };
+        let supervisor = pid_of("supervisor.pid");
+        if supervisor.is_empty() {
+            continue;
+        }
+        let alive = supervisor
+            .iter()
+            .chain(pid_of("children.pids").iter())
+            .any(|&p| process_alive(p));
+        if alive {
+            continue;
+        }
+        let run_id = e.file_name().to_string_lossy().into_owned();
+        info!(run = %run_id, "cleaning a dead run's shared memory");
+        remove_run_resources(&RunIpc {
+            prefix: format!("imarl_{run_id}_"),
+            root: dir.clone(),
+            robots: 0,
+        });
+    }
+}
+
+/// Whether a path is inside a directory we can write (checked before a run starts).
+pub fn check_writable(dir: &Path) -> Result<()> {
+    std::fs::create_dir_all(dir)
+        .with_context(|| format!("cannot create output directory {}", dir.display()))?;
+    let probe = dir.join(".imarl-write-test");
+    std::fs::write(&probe, b"")
+        .with_context(|| format!("output directory {} is not writable", dir.display()))?;
+    std::fs::remove_file(&probe).ok();
+    Ok(())
+}

@@ -1,0 +1,230 @@
+//! The simulator's side of a run, shared by the simulator process and the
+//! in-process engine: the world, the lockstep schedule, the run's counters and
+//! its end condition. No IPC here: the shells deliver the calls it plans.
+
+mod equilibrium;
+
+pub use equilibrium::{distinct_buildings, EquilibriumTracker, EQUILIBRIUM_WINDOW};
+
+use crate::lockstep::{Calls, Schedule};
+use imarl_sim::{EntryEvent, Goal, RobotId, RobotSet, Scene, World, WorldSnapshot};
+use serde::{Deserialize, Serialize};
+use std::sync::Arc;
+
+/// When a run ends.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum StopAt {
+    /// After this many reward iterations (ticks on which a reward occurred).
+    Iterations(u64),
+    /// After this many humans entered buildings.
+    Entries(u64),
+    /// After this many ticks.
+    Ticks(u64),
+}
+
+/// The run's counters, all derivable from the ledger and the goal timeline.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct TownStats {
+    /// Reward iterations so far.
+    pub iterations: u64,
+    /// Equilibrium tracking.
+    pub equilibrium: EquilibriumTracker,
+}
+
+/// A goal change, for the timeline (Fig. 8).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct GoalChange {
+    /// Tick decided at.
+    pub tick: u64,
+    /// Robot.
+    pub robot: RobotId,
+    /// New goal.
+    pub goal: Goal,
+}
+
+/// The simulator's state of a run.
+#[derive(Debug, Clone)]
+pub struct Town {
+    world: World,
+    schedule: Schedule,
+    stats: TownStats,
+    stop: StopAt,
+    new_entries: Vec<EntryEvent>,
+    new_goals: Vec<GoalChange>,
+    last_rewards: Vec<f32>,
+    rewarded: RobotSet,
+    goal_ended: RobotSet,
+}
+
+/// Everything needed to resume a town (the simulator's snapshot).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TownSnapshot {
+    /// The world.
+    pub world: WorldSnapshot,
+    /// Counters.
+    pub stats: TownStats,
+    /// Ledger entries written up to this snapshot.
+    pub ledger_len: u64,
+}
+
+impl Town {
+    /// A town at tick 0 with `robots` robots and no live agent yet.
+    pub fn new(scene: Arc<Scene>, seed: u64, robots: usize, window: u64, stop: StopAt) -> Self {
+        let world = World::new(scene, seed, robots);
+        Town::from_world(world, TownStats::default(), window, stop)
+    }
+
+    fn from_world(world: World, stats: TownStats, window: u64, stop: StopAt) -> Self {
+        Town {
+            world,
+            schedule: Schedule::new(window, CATCH_UP_AFTER),
+            stats,
+            stop,
+            new_entries: Vec::new(),
+            new_goals: Vec::new(),
+            last_rewards: vec![0.0; imarl_sim::MAX_ROBOTS],
+            rewarded: RobotSet::EMPTY,
+            goal_ended: RobotSet::EMPTY,
+        }
+    }
+
+    /// Resumes from a snapshot; every robot's agent must join again.
+    pub fn restore(
+        scene: Arc<Scene>,
+        snapshot: TownSnapshot,
+        window: u64,
+        stop: StopAt,
+    ) -> Result<Self, imarl_sim::RestoreError> {
+        let world = World::restore(scene, snapshot.world)?;
+        Ok(Town::from_world(world, snapshot.stats, window, stop))
+    }
+
+    /// The snapshot of now; `ledger_len` is how many entries the ledger holds.
+    pub fn snapshot(&self, ledger_len: u64) -> TownSnapshot {
+        TownSnapshot {
+            world: self.world.snapshot(),
+            stats: self.stats.clone(),
+            ledger_len,
+        }
+    }
+
+    /// The world (read only: goals change through [`Town::decided`]).
+    pub fn world(&self) -> &World {
+        &self.world
+    }
+
+    /// Counters.
+    pub fn stats(&self) -> &TownStats {
+        &self.stats
+    }
+
+    /// An agent took over `robot`.
+    pub fn join(&mut self, robot: RobotId) {
+        self.schedule.join(robot);
+    }
+
+    /// `robot`'s agent is gone; its robot keeps its goal.
+    pub fn leave(&mut self, robot: RobotId) {
+        self.schedule.leave(robot);
+    }
+
+    /// Robots whose agents are live.
+    pub fn live(&self) -> RobotSet {
+        self.schedule.live()
+    }
+
+    /// The calls of the current tick without stepping (the first decisions).
+    pub fn calls_now(&mut self) -> Calls {
+        let tick = self.world.tick();
+        self.note_cameras();
+        self.schedule.plan(tick, self.rewarded, self.goal_ended)
+    }
+
+    /// Steps the world one tick, records what happened, and plans the calls.
+    pub fn advance(&mut self) -> Calls {
+        let outcome = self.world.step();
+        let tick = outcome.tick;
+        self.new_entries.extend_from_slice(&outcome.entries);
+        self.last_rewards.clear();
+        self.last_rewards.extend_from_slice(&outcome.rewards);
+        self.rewarded = outcome.rewarded;
+        self.goal_ended = outcome.goal_ended;
+        if !outcome.rewarded.is_empty() {
+            self.stats.iterations += 1;
+        }
+        let distinct = distinct_buildings(&self.world);
+        self.stats.equilibrium.record(tick, distinct);
+        self.note_cameras();
+        self.schedule.plan(tick, self.rewarded, self.goal_ended)
+    }
+
+    fn note_cameras(&mut self) {
+        let tick = self.world.tick();
+        for robot in self.schedule.live().iter() {
+            if !self.world.camera(robot).is_empty() {
+                self.schedule.saw(robot, tick);
+            }
+        }
+    }
+
+    /// `robot`'s reward at the current tick, if it got one.
+    pub fn reward(&self, robot: RobotId) -> Option<f32> {
+        self.rewarded
+            .contains(robot)
+            .then(|| self.last_rewards.get(robot.index()).copied().unwrap_or(0.0))
+    }
+
+    /// Whether `robot`'s goal ended at the current tick.
+    pub fn goal_ended(&self, robot: RobotId) -> bool {
+        self.goal_ended.contains(robot)
+    }
+
+    /// Applies a decision. An invalid goal (a human that just left) makes the
+    /// robot hover; the agent will be called again when it wants.
+    pub fn decided(
+        &mut self,
+        robot: RobotId,
+        goal: Goal,
+        next_decision: u64,
+        updates: usize,
+    ) -> bool {
+        self.schedule.decided(robot, next_decision.max(self.world.tick() + 1));
+        self.schedule.published_updates(updates);
+        let changed = self.world.goal(robot) != Some(goal);
+        let ok = self.world.set_goal(robot, goal).is_ok();
+        if ok && changed {
+            self.new_goals.push(GoalChange {
+                tick: self.world.tick(),
+                robot,
+                goal,
+            });
+        }
+        ok
+    }
+
+    /// Entry events since the last call (for the ledger).
+    pub fn drain_entries(&mut self) -> std::vec::Drain<'_, EntryEvent> {
+        self.new_entries.drain(..)
+    }
+
+    /// Goal changes since the last call (for the timeline), in (tick, robot)
+    /// order whatever order the decisions arrived in.
+    pub fn drain_goal_changes(&mut self) -> std::vec::Drain<'_, GoalChange> {
+        self.new_goals.sort_by_key(|c| (c.tick, c.robot));
+        self.new_goals.drain(..)
+    }
+
+    /// Whether the run's end condition is met.
+    pub fn finished(&self) -> bool {
+        match self.stop {
+            StopAt::Iterations(k) => self.stats.iterations >= k,
+            StopAt::Entries(e) => self.world.entered() >= e,
+            StopAt::Ticks(t) => self.world.tick() >= t,
+        }
+    }
+}
+
+/// Unread policy updates that trigger a catch-up call: half the agents'
+/// update buffer ([`crate::ipc::UPDATE_BUFFER`]).
+pub const CATCH_UP_AFTER: usize = crate::ipc::UPDATE_BUFFER / 2;
