@@ -68,7 +68,8 @@ pub struct AgentConfig {
     /// See `decay`. Default 1000 ticks.
     pub decay_every: u64,
     /// `n` of n-step differential Sarsa (Sutton & Barto §10.5); 1 is exactly
-    /// Algorithm 1. Default 5 (the authors' value).
+    /// Algorithm 1. Default 1: the authors' code used 5, which on our scenes
+    /// learned less reliably across seeds (README, "Learning").
     pub n_step: usize,
     /// Length of the observation history `h` in ticks: the window
     /// `(t − window, t]` kept for each observed agent (section III). Default 16.
@@ -92,7 +93,7 @@ pub struct AgentConfig {
     /// A human is a candidate goal `Track(h)` when observed (by this robot or a
     /// teammate) within the last `track_recent` ticks. Default 2.
     pub track_recent: u64,
-    /// Whether every robot learns one team θ (section V-C, Tan [42]): when
+    /// Whether every robot learns one team θ (section V-C, after Tan, ref. 42 of the paper): when
     /// `false` the agent ignores other robots' updates and learns alone.
     /// Default `true`.
     pub shared_policy: bool,
@@ -111,7 +112,7 @@ impl Default for AgentConfig {
             epsilon: 0.2,
             decay: 0.95,
             decay_every: 1000,
-            n_step: 5,
+            n_step: 1,
             window: 16,
             dtw_band: 3,
             inverse_temperature: 2.0,
@@ -215,7 +216,7 @@ mod tests {
         assert_eq!(c, AgentConfig::training(PolicyKind::Intent));
         assert_eq!(c.keep_goal_probability, 0.98);
         assert_eq!((c.alpha, c.beta, c.epsilon), (0.05, 0.05, 0.2));
-        assert_eq!((c.n_step, c.window, c.dtw_band), (5, 16, 3));
+        assert_eq!((c.n_step, c.window, c.dtw_band), (1, 16, 3));
         assert_eq!(c.inverse_temperature, 2.0);
         assert!(c.learn && c.shared_policy);
         assert_eq!(c.movement_cost, 0.0);
@@ -242,6 +243,20 @@ mod tests {
         assert_eq!(c.decayed(0.05, 999), 0.05);
         assert!((c.decayed(0.05, 1000) - 0.0475).abs() < 1e-12);
         assert!((c.decayed(0.05, 2500) - 0.05 * 0.95 * 0.95).abs() < 1e-12);
+    }
+
+    #[test]
+    fn config_files_are_kebab_case_with_defaults_and_refuse_unknown_keys() {
+        let c: AgentConfig = toml::from_str(
+            "policy = \"greedy\"\nkeep-goal-probability = 0.5\nprior = \"own-value\"",
+        )
+        .unwrap();
+        assert_eq!(c.policy, PolicyKind::Greedy);
+        assert_eq!(c.keep_goal_probability, 0.5);
+        assert_eq!(c.prior, Prior::OwnValue);
+        assert_eq!(c.n_step, 1);
+        let err = toml::from_str::<AgentConfig>("keep_goal_probability = 0.5").unwrap_err();
+        assert!(err.to_string().contains("keep_goal_probability"), "{err}");
     }
 
     #[test]

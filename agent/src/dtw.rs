@@ -1,5 +1,5 @@
 //! Dynamic time warping, the distance `d(Γ_o, Γ_p)` of the Gibbs likelihood
-//! (eq. 12, Sakoe & Chiba [36]).
+//! (eq. 12; ref. 36 of the paper).
 //!
 //! **Band.** We constrain the warping path to a Sakoe–Chiba band of radius
 //! `band` around the diagonal (default 3 ticks, `AgentConfig::dtw_band`).

@@ -225,7 +225,10 @@ fn run(cli: Cli) -> Result<()> {
         Command::Sim(a) => crate::nodes::sim::run(&a.run, a.resume, a.child),
         Command::Explain { theta } => {
             let policy = imarl_agent::checkpoint::load_policy(&theta).map_err(bad_input)?;
-            println!("{}", imarl_agent::explain::markdown(&policy.theta, 0.01));
+            let text = imarl_agent::explain::markdown(&policy.theta, 0.01);
+            // A closed pipe (`imarl explain … | head`) is not an error.
+            use std::io::Write;
+            std::io::stdout().write_all(text.as_bytes()).ok();
             Ok(())
         }
     }
@@ -293,6 +296,9 @@ fn build_spec(
             }
             config.keep_goal_probability = p;
         }
+        config
+            .validate()
+            .map_err(|problem| bad_input(anyhow::anyhow!("agent {i}: {problem}")))?;
         agent_configs.push(config);
     }
     let clock = match c.clock {
@@ -348,23 +354,33 @@ fn build_spec(
     })
 }
 
+/// Reads an agent config file (TOML, kebab-case keys of `AgentConfig`): keys
+/// it names override the command's defaults; unknown keys are refused.
 fn load_agent_config(path: &Path, base: &AgentConfig) -> Result<AgentConfig> {
     let text = std::fs::read_to_string(path)
         .with_context(|| format!("cannot read agent config {}", path.display()))?;
-    let _ = base;
-    toml_config(&text).with_context(|| format!("agent config {}", path.display()))
-}
-
-fn toml_config(text: &str) -> Result<AgentConfig> {
-    let value: serde_json::Value = serde_json::from_str(text).or_else(|_| {
-        bail!("agent config files are JSON in this version (TOML support pending)")
-    })?;
-    Ok(serde_json::from_value(value)?)
+    let overrides: toml::Table = toml::from_str(&text)
+        .with_context(|| format!("agent config {}", path.display()))?;
+    let mut merged = toml::Table::try_from(base)?;
+    for (k, v) in overrides {
+        merged.insert(k, v);
+    }
+    let config: AgentConfig = merged
+        .try_into()
+        .with_context(|| format!("agent config {}", path.display()))?;
+    if let Err(problem) = config.validate() {
+        bail!("agent config {}: {problem}", path.display());
+    }
+    Ok(config)
 }
 
 /// Runs a resolved spec with the chosen engine, writes the run's files and
 /// prints the human summary.
 fn execute(spec: RunSpec, engine: &str) -> Result<()> {
+    // A run directory holds one run: drop what an earlier run left.
+    for stale in ["joins.jsonl", "world.json", "sim.snapshot.json", "summary.json", "processes.json"] {
+        std::fs::remove_file(spec.out.join(stale)).ok();
+    }
     write_json(&RunSpec::path(&spec.out), &spec)?;
     let initial = crate::nodes::agent::initial_policy(&spec).map_err(bad_input)?;
     let target = match spec.stop {

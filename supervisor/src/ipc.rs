@@ -71,6 +71,7 @@ impl RunIpc {
         // One process (the supervisor) cleans dead nodes; children do not race
         // it on creation (iceoryx2 issue #1880).
         config.global.node.cleanup_dead_nodes_on_creation = false;
+        config.global.service.cleanup_dead_nodes_on_open = false;
         Ok(config)
     }
 

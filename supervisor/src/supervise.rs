@@ -103,6 +103,7 @@ fn supervise(
     let mut sim_finished = false;
     let mut terminating = false;
     let mut stop_sent_at: Option<Instant> = None;
+    let mut watermark = 0u64;
 
     loop {
         let interrupted = node.wait(Duration::from_millis(5)).is_err();
@@ -112,15 +113,16 @@ fn supervise(
             send_control(&ports, ControlKind::STOP, 0)?;
             stop_sent_at = Some(Instant::now());
         }
+        // Status first, then updates: every update of a tick before the
+        // status tick is then in hand (lockstep publishes them before moving on).
+        drain_status(&ports, &mut watermark, progress)?;
         drain_updates(&ports, &mut replica, &mut rejects, n)?;
+        replica.apply_before(watermark);
         // Deliver the snapshot's history to (re)started agents as they subscribe.
         ports.snapshot.update_connections().ok();
         if replica.policy().updates_applied != applied {
             applied = replica.policy().updates_applied;
             publish_snapshot(&ports, &replica)?;
-        }
-        while let Some(s) = ports.status.receive().map_err(|e| anyhow!("{e:?}"))? {
-            progress(s.payload());
         }
         let mut changed = false;
         for i in 0..children.len() {
@@ -136,6 +138,7 @@ fn supervise(
                 }
                 Role::Sim => {
                     warn!(%status, "simulator died");
+                    clean_dead_nodes(ipc);
                     if terminating {
                         children[i].done = true;
                         sim_finished = true;
@@ -218,6 +221,15 @@ fn drain_updates(
             Ok(u) => replica.push(u),
             Err(e) => rejects.count(e),
         }
+    }
+    Ok(())
+}
+
+fn drain_status(ports: &Ports, watermark: &mut u64, progress: &dyn Fn(&Status)) -> Result<()> {
+    while let Some(s) = ports.status.receive().map_err(|e| anyhow!("{e:?}"))? {
+        let status = s.payload();
+        *watermark = (*watermark).max(status.tick);
+        progress(status);
     }
     Ok(())
 }

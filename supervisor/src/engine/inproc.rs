@@ -131,6 +131,7 @@ impl Engine {
         let mut calls = self.town.calls_now();
         loop {
             self.deliver(&calls);
+            self.replica.apply_before(calls.tick + 1);
             self.write_records()?;
             progress(&self.town);
             if self.town.finished() {
@@ -233,6 +234,9 @@ impl Engine {
         }
         if let Some(reward) = self.town.reward(robot) {
             agent.receive_reward(t, reward);
+        }
+        if self.town.goal_ended(robot) {
+            agent.goal_ended();
         }
         self.unshared.clear();
         agent.take_unshared(t, &mut self.unshared);

@@ -5,8 +5,12 @@
 
 use imarl_agent::{Policy, PolicyUpdate};
 
-/// A policy copy with the updates of the newest tick held back until that tick
-/// is complete (a later tick appears, or the run ends).
+/// A policy copy with updates held until every update before a tick is known.
+///
+/// Updates from different agents do not arrive in tick order (a subscriber
+/// drains its publishers one after the other), so the replica applies only
+/// updates older than a watermark its owner knows to be complete: in lockstep,
+/// every update of a tick is published before the simulator moves past it.
 #[derive(Debug, Clone)]
 pub struct Replica {
     policy: Policy,
@@ -24,22 +28,27 @@ impl Replica {
         }
     }
 
-    /// Takes one update. Updates arrive in tick order (the lockstep barrier
-    /// guarantees it); within a tick in any order.
+    /// Takes one update, in any order.
     pub fn push(&mut self, update: PolicyUpdate) {
-        if self.held.first().is_some_and(|h| h.tick < update.tick) {
-            self.flush();
-        }
         self.held.push(update);
     }
 
-    /// Applies every held update (the run ended or the tick is complete).
-    pub fn flush(&mut self) {
+    /// Applies every held update with tick < `tick`, in (tick, robot) order.
+    pub fn apply_before(&mut self, tick: u64) {
+        if self.held.iter().all(|u| u.tick >= tick) {
+            return;
+        }
         self.held.sort_by_key(|u| (u.tick, u.robot));
-        for u in self.held.drain(..) {
+        let n = self.held.partition_point(|u| u.tick < tick);
+        for u in self.held.drain(..n) {
             self.through_tick = self.through_tick.max(u.tick);
             self.policy.apply(&u);
         }
+    }
+
+    /// Applies every held update (the run ended).
+    pub fn flush(&mut self) {
+        self.apply_before(u64::MAX);
     }
 
     /// The policy with every complete tick applied.

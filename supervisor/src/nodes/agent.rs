@@ -78,7 +78,8 @@ pub fn run(dir: &Path, robot: usize, child: bool) -> Result<()> {
     let me = RobotId(robot as u16);
     let config = spec.agent_configs[robot].clone();
     let mut agent = Agent::new(me, scene.clone(), config, agent_seed(spec.seed, robot));
-    let through_tick = resume_policy(&ports, &mut agent)?;
+    let resumed = resume_policy(&ports, &mut agent)?;
+    record_join(dir, robot, &resumed);
     let mut mind = Mind {
         agent,
         me,
@@ -87,7 +88,6 @@ pub fn run(dir: &Path, robot: usize, child: bool) -> Result<()> {
         window: spec.window(),
         realtime: matches!(spec.clock, Clock::Realtime { .. }),
         epoch: 0,
-        skip_updates_through: through_tick,
         staged: Staged {
             frames: Vec::new(),
             cameras: Vec::new(),
@@ -191,9 +191,30 @@ fn open_ports(ipc: &RunIpc, node: &Node<Svc>, robot: usize, robots: usize) -> Re
     })
 }
 
+/// Appends this agent's start to `DIR/joins.jsonl`: what it resumed from, so
+/// a user (and the fault tests) can see that a restarted agent did not start
+/// from zero. One short line per write: appends of it never interleave.
+fn record_join(dir: &Path, robot: usize, snap: &PolicySnapshot) {
+    use std::io::Write;
+    let line = serde_json::json!({
+        "robot": robot,
+        "pid": std::process::id(),
+        "updates_applied": snap.updates_applied,
+        "through_tick": snap.through_tick,
+        "average_reward": snap.average_reward,
+    });
+    let file = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(dir.join("joins.jsonl"));
+    if let Ok(mut f) = file {
+        f.write_all(format!("{line}\n").as_bytes()).ok();
+    }
+}
+
 /// Starts from the team's policy snapshot (the supervisor publishes one before
 /// any agent starts, and keeps it current). Returns its `through_tick`.
-fn resume_policy(ports: &Ports, agent: &mut Agent) -> Result<Option<u64>> {
+fn resume_policy(ports: &Ports, agent: &mut Agent) -> Result<PolicySnapshot> {
     let deadline = Instant::now() + Duration::from_secs(10);
     loop {
         if let Some(s) = ports.snapshot.receive().map_err(|e| anyhow!("{e:?}"))? {
@@ -201,13 +222,15 @@ fn resume_policy(ports: &Ports, agent: &mut Agent) -> Result<Option<u64>> {
             if !snap.average_reward.is_finite() || snap.theta.iter().any(|v| !v.is_finite()) {
                 bail!("the team's policy snapshot holds non-finite numbers");
             }
-            let mut policy = Policy::default();
-            policy.theta.0 = snap.theta;
-            policy.average_reward = snap.average_reward;
-            policy.updates_applied = snap.updates_applied;
+            let policy = Policy::from_snapshot(
+                imarl_agent::Theta(snap.theta),
+                snap.average_reward,
+                snap.updates_applied,
+                snap.through_tick,
+            );
             agent.set_policy(policy);
             debug!(through = snap.through_tick, applied = snap.updates_applied, "policy resumed");
-            return Ok((snap.updates_applied > 0).then_some(snap.through_tick));
+            return Ok(snap);
         }
         if Instant::now() > deadline {
             bail!("no policy snapshot from the supervisor within 10 s");
@@ -258,7 +281,6 @@ struct Mind {
     window: u64,
     realtime: bool,
     epoch: u32,
-    skip_updates_through: Option<u64>,
     staged: Staged,
     rejects: Rejects,
     unshared: Vec<Sighting>,
@@ -289,6 +311,9 @@ impl Mind {
         self.ingest(t);
         if call.rewarded != 0 && call.reward.is_finite() {
             self.agent.receive_reward(t, call.reward);
+        }
+        if call.goal_ended != 0 {
+            self.agent.goal_ended();
         }
         self.share(ports, t, RobotSet(call.deciders))?;
         if call.kind & CallKind::DECIDE == 0 {
@@ -427,7 +452,6 @@ impl Mind {
         }
         while let Some(s) = ports.updates_in.receive().map_err(|e| anyhow!("{e:?}"))? {
             match codec::update_from_wire(s.payload(), self.robots) {
-                Ok(u) if self.skip_updates_through.is_some_and(|t| u.tick <= t) => {}
                 Ok(u) => self.agent.receive_update(u),
                 Err(e) => self.rejects.count(e),
             }

@@ -393,11 +393,17 @@ impl Sim {
                     self.owners[robot.index()] = Some(report.pid);
                     self.town.join(robot);
                 }
-                ReportKind::LEAVE if self.owners[robot.index()] == Some(report.pid) => {
+                _ if self.owners[robot.index()].is_some_and(|pid| pid != report.pid) => {
+                    // Another agent took this robot over: the old one is not heard.
+                    self.rejects.count(codec::Reject::Robot);
+                }
+                ReportKind::LEAVE => {
                     self.town.leave(robot);
                     awaiting.remove(robot);
                 }
-                ReportKind::DECIDED if self.owners[robot.index()] == Some(report.pid) => {
+                ReportKind::DECIDED => {
+                    // A resumed simulator learns the owners from their reports.
+                    self.owners[robot.index()] = Some(report.pid);
                     if report.epoch != self.epoch || tick.is_some_and(|t| t != report.tick) {
                         self.rejects.count(codec::Reject::Tick);
                         continue;

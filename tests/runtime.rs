@@ -1,0 +1,109 @@
+//! End-to-end tests of the runtime: the real `imarl` binary with a simulator
+//! process and one agent process per robot over iceoryx2.
+
+mod support;
+
+use support::*;
+
+#[test]
+fn a_lockstep_run_equals_the_in_process_engine() {
+    let multi = fresh_dir("multi");
+    let inproc = fresh_dir("inproc");
+    for (dir, engine) in [(&multi, "processes"), (&inproc, "inproc")] {
+        run_ok(&[
+            "train", "--iterations", "150", "--seed", "11", "--engine", engine,
+            "--out", dir.to_str().unwrap(),
+        ]);
+    }
+    assert_eq!(comparable_summary(&multi), comparable_summary(&inproc));
+    for file in ["ledger.jsonl", "goals.jsonl", "theta.bin"] {
+        let a = std::fs::read(multi.join(file)).unwrap();
+        let b = std::fs::read(inproc.join(file)).unwrap();
+        assert!(a == b, "{file} differs between processes and inproc");
+    }
+    assert_no_leftovers(&multi);
+}
+
+#[test]
+fn lockstep_runs_with_one_seed_are_identical() {
+    let a = fresh_dir("seed-a");
+    let b = fresh_dir("seed-b");
+    for dir in [&a, &b] {
+        run_ok(&[
+            "train", "--iterations", "100", "--seed", "5", "--agents", "4",
+            "--out", dir.to_str().unwrap(),
+        ]);
+        assert_no_leftovers(dir);
+    }
+    assert_eq!(comparable_summary(&a), comparable_summary(&b));
+    assert_eq!(
+        std::fs::read(a.join("theta.bin")).unwrap(),
+        std::fs::read(b.join("theta.bin")).unwrap()
+    );
+    // And another seed gives another run.
+    let c = fresh_dir("seed-c");
+    run_ok(&["train", "--iterations", "100", "--seed", "6", "--agents", "4", "--out", c.to_str().unwrap()]);
+    assert_ne!(
+        std::fs::read(a.join("ledger.jsonl")).unwrap(),
+        std::fs::read(c.join("ledger.jsonl")).unwrap()
+    );
+}
+
+#[test]
+fn train_then_eval_captures_well_above_random() {
+    // Paper, Table I: random 29.7 %, intent-aware ≈ 60 % after 300+ iterations.
+    // Here: at least 10 points above random, averaged over three seeds.
+    let mut intent = 0.0;
+    let mut random = 0.0;
+    let seeds = ["1", "2", "3"];
+    for seed in seeds {
+        let train = fresh_dir("train");
+        run_ok(&["train", "--iterations", "400", "--seed", seed, "--out", train.to_str().unwrap()]);
+        let s = json(&train, "summary.json");
+        assert_eq!(s["iterations"], 400);
+        assert_eq!(s["agents"], 3);
+        assert_eq!(s["final_goals"].as_array().unwrap().len(), 3);
+        let eval = fresh_dir("eval");
+        let theta = train.join("theta.bin");
+        run_ok(&[
+            "eval", "--theta", theta.to_str().unwrap(), "--entries", "150", "--seed", seed,
+            "--out", eval.to_str().unwrap(),
+        ]);
+        intent += capture_rate(&eval);
+        let base = fresh_dir("random");
+        run_ok(&["eval", "--policy", "random", "--entries", "150", "--seed", seed, "--out", base.to_str().unwrap()]);
+        random += capture_rate(&base);
+        assert_no_leftovers(&eval);
+    }
+    intent /= seeds.len() as f64;
+    random /= seeds.len() as f64;
+    assert!(
+        intent > random + 0.10,
+        "intent-aware {intent:.3} is not well above random {random:.3}"
+    );
+}
+
+#[test]
+fn a_realtime_run_works() {
+    let dir = fresh_dir("realtime");
+    run_ok(&[
+        "train", "--clock", "realtime", "--tick-hz", "4000", "--iterations", "10",
+        "--out", dir.to_str().unwrap(),
+    ]);
+    let s = json(&dir, "summary.json");
+    assert_eq!(s["clock"], "realtime");
+    assert!(s["iterations"].as_u64().unwrap() >= 10);
+    assert_no_leftovers(&dir);
+}
+
+#[test]
+fn processes_json_names_every_child() {
+    let dir = fresh_dir("procs");
+    run_ok(&["train", "--iterations", "5", "--agents", "2", "--out", dir.to_str().unwrap()]);
+    let p = json(&dir, "processes.json");
+    let children = p["children"].as_array().unwrap();
+    assert_eq!(children.len(), 3);
+    assert_eq!(children[0]["role"], "sim");
+    assert_eq!(children[1]["robot"], 0);
+    assert!(children.iter().all(|c| c["pid"].as_u64().unwrap() > 0));
+}

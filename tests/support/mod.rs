@@ -1,0 +1,78 @@
+//! Helpers for the end-to-end tests: run the real `imarl` binary in a fresh
+//! directory and read what it wrote.
+#![allow(dead_code)]
+
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+/// The binary under test.
+pub fn imarl() -> Command {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_imarl"));
+    cmd.env("RUST_LOG", "warn");
+    cmd
+}
+
+/// A fresh, empty directory for one test run (under cargo's target tmp dir).
+pub fn fresh_dir(name: &str) -> PathBuf {
+    static COUNTER: AtomicUsize = AtomicUsize::new(0);
+    let n = COUNTER.fetch_add(1, Ordering::SeqCst);
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join("e2e")
+        .join(format!("{name}-{}-{n}", std::process::id()));
+    std::fs::remove_dir_all(&dir).ok();
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// Runs `imarl args…`, panicking with its output when it fails.
+pub fn run_ok(args: &[&str]) -> Output {
+    let out = imarl().args(args).output().expect("cannot start imarl");
+    assert!(
+        out.status.success(),
+        "imarl {args:?} failed: {}\nstdout: {}\nstderr: {}",
+        out.status,
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
+/// Reads a JSON file of a run directory.
+pub fn json(dir: &Path, name: &str) -> Value {
+    let text = std::fs::read_to_string(dir.join(name))
+        .unwrap_or_else(|e| panic!("cannot read {}: {e}", dir.join(name).display()));
+    serde_json::from_str(&text).unwrap()
+}
+
+/// The summary without the fields that legitimately differ between runs.
+pub fn comparable_summary(dir: &Path) -> Value {
+    let mut s = json(dir, "summary.json");
+    let o = s.as_object_mut().unwrap();
+    o.remove("wall_s");
+    o.remove("engine");
+    s
+}
+
+/// Asserts a run left nothing behind in shared memory or the iceoryx2 root.
+pub fn assert_no_leftovers(dir: &Path) {
+    let spec = json(dir, "run.json");
+    let prefix = spec["ipc"]["prefix"].as_str().unwrap().to_string();
+    let root = PathBuf::from(spec["ipc"]["root"].as_str().unwrap());
+    let left: Vec<String> = std::fs::read_dir("/dev/shm")
+        .map(|d| {
+            d.flatten()
+                .map(|e| e.file_name().to_string_lossy().into_owned())
+                .filter(|n| n.starts_with(&prefix))
+                .collect()
+        })
+        .unwrap_or_default();
+    assert!(left.is_empty(), "left in /dev/shm: {left:?}");
+    assert!(!root.exists(), "iceoryx2 root {} left behind", root.display());
+}
+
+/// `summary.json`'s capture rate.
+pub fn capture_rate(dir: &Path) -> f64 {
+    json(dir, "summary.json")["capture_rate"].as_f64().unwrap()
+}
