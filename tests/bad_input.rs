@@ -21,8 +21,14 @@ fn unknown_cli_values_are_refused() {
     expect_bad_input(&["train", "--policy", "clever"], "clever");
     expect_bad_input(&["train", "--agents", "0"], "agents");
     expect_bad_input(&["train", "--keep-goal", "1.5"], "keep-goal");
-    expect_bad_input(&["train", "--agents", "3", "--keep-goal", "0.9,0.9"], "keep-goal");
-    expect_bad_input(&["train", "--clock", "realtime", "--tick-hz", "0"], "tick-hz");
+    expect_bad_input(
+        &["train", "--agents", "3", "--keep-goal", "0.9,0.9"],
+        "keep-goal",
+    );
+    expect_bad_input(
+        &["train", "--clock", "realtime", "--tick-hz", "0"],
+        "tick-hz",
+    );
 }
 
 #[test]
@@ -32,7 +38,13 @@ fn a_malformed_scene_is_refused_naming_the_file() {
     std::fs::write(&scene, "[map]\nwidth = 100.0\nheight = 100.0\ncolour = 3\n").unwrap();
     let out = dir.join("out");
     expect_bad_input(
-        &["train", "--scene", scene.to_str().unwrap(), "--out", out.to_str().unwrap()],
+        &[
+            "train",
+            "--scene",
+            scene.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ],
         "town.toml",
     );
     expect_bad_input(&["train", "--scene", "/no/such/scene.toml"], "scene.toml");
@@ -42,7 +54,15 @@ fn a_malformed_scene_is_refused_naming_the_file() {
 fn a_corrupt_or_truncated_checkpoint_is_refused() {
     let dir = fresh_dir("bad-theta");
     let train = dir.join("train");
-    run_ok(&["train", "--iterations", "5", "--engine", "inproc", "--out", train.to_str().unwrap()]);
+    run_ok(&[
+        "train",
+        "--iterations",
+        "5",
+        "--engine",
+        "inproc",
+        "--out",
+        train.to_str().unwrap(),
+    ]);
     let theta = std::fs::read(train.join("theta.bin")).unwrap();
     let truncated = dir.join("truncated.bin");
     std::fs::write(&truncated, &theta[..theta.len() / 2]).unwrap();
@@ -53,10 +73,20 @@ fn a_corrupt_or_truncated_checkpoint_is_refused() {
     std::fs::write(&corrupt, &flipped).unwrap();
     let garbage = dir.join("garbage.bin");
     std::fs::write(&garbage, b"not a checkpoint at all").unwrap();
-    for (file, needle) in [(&truncated, "truncated"), (&corrupt, "checksum"), (&garbage, "garbage.bin")] {
+    for (file, needle) in [
+        (&truncated, "truncated"),
+        (&corrupt, "checksum"),
+        (&garbage, "garbage.bin"),
+    ] {
         let out = dir.join("eval");
         expect_bad_input(
-            &["eval", "--theta", file.to_str().unwrap(), "--out", out.to_str().unwrap()],
+            &[
+                "eval",
+                "--theta",
+                file.to_str().unwrap(),
+                "--out",
+                out.to_str().unwrap(),
+            ],
             needle,
         );
     }
@@ -69,5 +99,8 @@ fn an_unwritable_output_directory_is_refused() {
     let file = dir.join("a-file");
     std::fs::write(&file, b"x").unwrap();
     let out = file.join("out");
-    expect_bad_input(&["train", "--out", out.to_str().unwrap()], "output directory");
+    expect_bad_input(
+        &["train", "--out", out.to_str().unwrap()],
+        "output directory",
+    );
 }

@@ -11,8 +11,15 @@ fn a_lockstep_run_equals_the_in_process_engine() {
     let inproc = fresh_dir("inproc");
     for (dir, engine) in [(&multi, "processes"), (&inproc, "inproc")] {
         run_ok(&[
-            "train", "--iterations", "150", "--seed", "11", "--engine", engine,
-            "--out", dir.to_str().unwrap(),
+            "train",
+            "--iterations",
+            "150",
+            "--seed",
+            "11",
+            "--engine",
+            engine,
+            "--out",
+            dir.to_str().unwrap(),
         ]);
     }
     assert_eq!(comparable_summary(&multi), comparable_summary(&inproc));
@@ -30,8 +37,15 @@ fn lockstep_runs_with_one_seed_are_identical() {
     let b = fresh_dir("seed-b");
     for dir in [&a, &b] {
         run_ok(&[
-            "train", "--iterations", "100", "--seed", "5", "--agents", "4",
-            "--out", dir.to_str().unwrap(),
+            "train",
+            "--iterations",
+            "100",
+            "--seed",
+            "5",
+            "--agents",
+            "4",
+            "--out",
+            dir.to_str().unwrap(),
         ]);
         assert_no_leftovers(dir);
     }
@@ -42,7 +56,17 @@ fn lockstep_runs_with_one_seed_are_identical() {
     );
     // And another seed gives another run.
     let c = fresh_dir("seed-c");
-    run_ok(&["train", "--iterations", "100", "--seed", "6", "--agents", "4", "--out", c.to_str().unwrap()]);
+    run_ok(&[
+        "train",
+        "--iterations",
+        "100",
+        "--seed",
+        "6",
+        "--agents",
+        "4",
+        "--out",
+        c.to_str().unwrap(),
+    ]);
     assert_ne!(
         std::fs::read(a.join("ledger.jsonl")).unwrap(),
         std::fs::read(c.join("ledger.jsonl")).unwrap()
@@ -58,7 +82,15 @@ fn train_then_eval_captures_well_above_random() {
     let seeds = ["1", "2", "3"];
     for seed in seeds {
         let train = fresh_dir("train");
-        run_ok(&["train", "--iterations", "400", "--seed", seed, "--out", train.to_str().unwrap()]);
+        run_ok(&[
+            "train",
+            "--iterations",
+            "400",
+            "--seed",
+            seed,
+            "--out",
+            train.to_str().unwrap(),
+        ]);
         let s = json(&train, "summary.json");
         assert_eq!(s["iterations"], 400);
         assert_eq!(s["agents"], 3);
@@ -66,12 +98,29 @@ fn train_then_eval_captures_well_above_random() {
         let eval = fresh_dir("eval");
         let theta = train.join("theta.bin");
         run_ok(&[
-            "eval", "--theta", theta.to_str().unwrap(), "--entries", "150", "--seed", seed,
-            "--out", eval.to_str().unwrap(),
+            "eval",
+            "--theta",
+            theta.to_str().unwrap(),
+            "--entries",
+            "150",
+            "--seed",
+            seed,
+            "--out",
+            eval.to_str().unwrap(),
         ]);
         intent += capture_rate(&eval);
         let base = fresh_dir("random");
-        run_ok(&["eval", "--policy", "random", "--entries", "150", "--seed", seed, "--out", base.to_str().unwrap()]);
+        run_ok(&[
+            "eval",
+            "--policy",
+            "random",
+            "--entries",
+            "150",
+            "--seed",
+            seed,
+            "--out",
+            base.to_str().unwrap(),
+        ]);
         random += capture_rate(&base);
         assert_no_leftovers(&eval);
     }
@@ -87,8 +136,15 @@ fn train_then_eval_captures_well_above_random() {
 fn a_realtime_run_works() {
     let dir = fresh_dir("realtime");
     run_ok(&[
-        "train", "--clock", "realtime", "--tick-hz", "4000", "--iterations", "10",
-        "--out", dir.to_str().unwrap(),
+        "train",
+        "--clock",
+        "realtime",
+        "--tick-hz",
+        "4000",
+        "--iterations",
+        "10",
+        "--out",
+        dir.to_str().unwrap(),
     ]);
     let s = json(&dir, "summary.json");
     assert_eq!(s["clock"], "realtime");
@@ -99,7 +155,15 @@ fn a_realtime_run_works() {
 #[test]
 fn processes_json_names_every_child() {
     let dir = fresh_dir("procs");
-    run_ok(&["train", "--iterations", "5", "--agents", "2", "--out", dir.to_str().unwrap()]);
+    run_ok(&[
+        "train",
+        "--iterations",
+        "5",
+        "--agents",
+        "2",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
     let p = json(&dir, "processes.json");
     let children = p["children"].as_array().unwrap();
     assert_eq!(children.len(), 3);

@@ -70,6 +70,8 @@ impl RobotSet {
 
     /// The robots in ascending order.
     pub fn iter(self) -> impl Iterator<Item = RobotId> {
-        (0..MAX_ROBOTS as u16).filter(move |i| self.0 & (1u64 << i) != 0).map(RobotId)
+        (0..MAX_ROBOTS as u16)
+            .filter(move |i| self.0 & (1u64 << i) != 0)
+            .map(RobotId)
     }
 }

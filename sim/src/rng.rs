@@ -119,7 +119,11 @@ mod tests {
         assert_eq!(first, PINNED_SEED_42.to_vec());
     }
 
-    const PINNED_SEED_42: [u64; 3] = [0x1578_0B2E_0C2E_C716, 0x6104_D986_6D11_3A7E, 0xAE17_5332_39E4_99A1];
+    const PINNED_SEED_42: [u64; 3] = [
+        0x1578_0B2E_0C2E_C716,
+        0x6104_D986_6D11_3A7E,
+        0xAE17_5332_39E4_99A1,
+    ];
 
     #[test]
     fn geometric_mean_matches_one_over_p() {

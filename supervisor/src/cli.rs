@@ -200,7 +200,13 @@ fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Train(a) => {
             let theta_in = a.theta.clone();
-            let spec = build_spec(Mode::Train, &a.common, StopAt::Iterations(a.iterations), a.out, theta_in)?;
+            let spec = build_spec(
+                Mode::Train,
+                &a.common,
+                StopAt::Iterations(a.iterations),
+                a.out,
+                theta_in,
+            )?;
             execute(spec, engine_name(a.common.engine))
         }
         Command::Eval(a) => {
@@ -218,7 +224,13 @@ fn run(cli: Cli) -> Result<()> {
                 }
                 (None, _) => None,
             };
-            let spec = build_spec(Mode::Eval, &a.common, StopAt::Entries(a.entries), a.out, theta)?;
+            let spec = build_spec(
+                Mode::Eval,
+                &a.common,
+                StopAt::Entries(a.entries),
+                a.out,
+                theta,
+            )?;
             execute(spec, engine_name(a.common.engine))
         }
         Command::Agent(a) => crate::nodes::agent::run(&a.run, a.robot, a.child),
@@ -314,11 +326,12 @@ fn build_spec(
         }
     };
     if mode == Mode::Eval && policy == PolicyKind::Intent && theta_in.is_none() {
-        return Err(bad_input(anyhow::anyhow!("eval --policy intent needs --theta FILE")));
+        return Err(bad_input(anyhow::anyhow!(
+            "eval --policy intent needs --theta FILE"
+        )));
     }
     if let Some(path) = &theta_in {
-        imarl_agent::checkpoint::load_policy(path)
-            .map_err(|e| bad_input(anyhow::Error::new(e)))?;
+        imarl_agent::checkpoint::load_policy(path).map_err(|e| bad_input(anyhow::Error::new(e)))?;
     }
     crate::supervise::check_writable(&out).map_err(bad_input)?;
     let out = std::fs::canonicalize(&out)?;
@@ -359,8 +372,8 @@ fn build_spec(
 fn load_agent_config(path: &Path, base: &AgentConfig) -> Result<AgentConfig> {
     let text = std::fs::read_to_string(path)
         .with_context(|| format!("cannot read agent config {}", path.display()))?;
-    let overrides: toml::Table = toml::from_str(&text)
-        .with_context(|| format!("agent config {}", path.display()))?;
+    let overrides: toml::Table =
+        toml::from_str(&text).with_context(|| format!("agent config {}", path.display()))?;
     let mut merged = toml::Table::try_from(base)?;
     for (k, v) in overrides {
         merged.insert(k, v);
@@ -378,7 +391,13 @@ fn load_agent_config(path: &Path, base: &AgentConfig) -> Result<AgentConfig> {
 /// prints the human summary.
 fn execute(spec: RunSpec, engine: &str) -> Result<()> {
     // A run directory holds one run: drop what an earlier run left.
-    for stale in ["joins.jsonl", "world.json", "sim.snapshot.json", "summary.json", "processes.json"] {
+    for stale in [
+        "joins.jsonl",
+        "world.json",
+        "sim.snapshot.json",
+        "summary.json",
+        "processes.json",
+    ] {
         std::fs::remove_file(spec.out.join(stale)).ok();
     }
     write_json(&RunSpec::path(&spec.out), &spec)?;

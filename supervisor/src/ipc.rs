@@ -126,8 +126,7 @@ pub fn pubsub<T: Debug + ZeroCopySend + 'static>(
     name: &str,
     qos: Qos,
 ) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<Svc, T, ()>> {
-    let service_name =
-        ServiceName::new(name).map_err(|e| anyhow!("service name {name}: {e:?}"))?;
+    let service_name = ServiceName::new(name).map_err(|e| anyhow!("service name {name}: {e:?}"))?;
     node.service_builder(&service_name)
         .publish_subscribe::<T>()
         .enable_safe_overflow(true)
@@ -146,8 +145,7 @@ pub fn event(
     node: &Node<Svc>,
     name: &str,
 ) -> Result<iceoryx2::service::port_factory::event::PortFactory<Svc>> {
-    let service_name =
-        ServiceName::new(name).map_err(|e| anyhow!("service name {name}: {e:?}"))?;
+    let service_name = ServiceName::new(name).map_err(|e| anyhow!("service name {name}: {e:?}"))?;
     node.service_builder(&service_name)
         .event()
         .max_notifiers(ipc.max_nodes())

@@ -146,8 +146,7 @@ impl Schedule {
                 .is_some_and(|seen| seen + self.window > tick);
             if !calls.deciders.is_empty() && unshared && recent {
                 calls.sharers.insert(robot);
-            } else if !calls.deciders.contains(robot) && s.pending_updates >= self.catch_up_after
-            {
+            } else if !calls.deciders.contains(robot) && s.pending_updates >= self.catch_up_after {
                 calls.catch_up.insert(robot);
             }
         }
@@ -199,7 +198,10 @@ mod tests {
         for t in 1..10 {
             assert!(s.plan(t, RobotSet::EMPTY, RobotSet::EMPTY).is_empty());
         }
-        assert_eq!(s.plan(10, RobotSet::EMPTY, RobotSet::EMPTY).deciders, set(&[0]));
+        assert_eq!(
+            s.plan(10, RobotSet::EMPTY, RobotSet::EMPTY).deciders,
+            set(&[0])
+        );
     }
 
     #[test]

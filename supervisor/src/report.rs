@@ -244,6 +244,10 @@ pub struct WorldEnd {
     pub final_goals: Vec<String>,
     /// Samples the simulator rejected.
     pub rejected: u64,
+    /// The world's own count of building entries (equals the ledger's).
+    pub entered: u64,
+    /// The world's own count of captured entries.
+    pub captured: u64,
 }
 
 impl WorldEnd {
@@ -262,6 +266,8 @@ impl WorldEnd {
                 .map(|i| goal_label(scene, world.goal(imarl_sim::RobotId(i as u16))))
                 .collect(),
             rejected,
+            entered: world.entered(),
+            captured: world.captured(),
         }
     }
 

@@ -114,7 +114,8 @@ impl RunSpec {
         let path = Self::path(dir);
         let text = std::fs::read_to_string(&path)
             .with_context(|| format!("cannot read run spec {}", path.display()))?;
-        serde_json::from_str(&text).with_context(|| format!("malformed run spec {}", path.display()))
+        serde_json::from_str(&text)
+            .with_context(|| format!("malformed run spec {}", path.display()))
     }
 
     /// The belief window of the agents (all agents of a run share it).

@@ -15,9 +15,7 @@ use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 use imarl_agent::Policy;
-use imarl_schemas::{
-    services, Control, ControlKind, PolicySnapshot, PolicyUpdateMsg, Status,
-};
+use imarl_schemas::{services, Control, ControlKind, PolicySnapshot, PolicyUpdateMsg, Status};
 use std::os::unix::process::CommandExt;
 use std::path::Path;
 use std::process::{Child, Command, ExitStatus};
@@ -50,7 +48,11 @@ struct Ports {
 }
 
 /// Runs a whole town as processes and returns its summary.
-pub fn run(spec: &RunSpec, initial: Policy, progress: &dyn Fn(&Status)) -> Result<(Summary, Policy)> {
+pub fn run(
+    spec: &RunSpec,
+    initial: Policy,
+    progress: &dyn Fn(&Status),
+) -> Result<(Summary, Policy)> {
     let started = Instant::now();
     clean_stale_runs();
     std::fs::create_dir_all(&spec.ipc.root)?;
@@ -83,7 +85,12 @@ fn supervise(
         .buffer_size(ipc::REPLICA_BUFFER)
         .create()
         .map_err(|e| anyhow!("update subscriber: {e:?}"))?,
-        snapshot: ipc::publisher(ipc, &node, services::POLICY_SNAPSHOT, qos::policy_snapshot(n))?,
+        snapshot: ipc::publisher(
+            ipc,
+            &node,
+            services::POLICY_SNAPSHOT,
+            qos::policy_snapshot(n),
+        )?,
         control: ipc::publisher(ipc, &node, services::CONTROL, qos::control())?,
         sim_wake: ipc::notifier(ipc, &node, services::SIM_WAKE)?,
         status: ipc::subscriber(ipc, &node, services::STATUS, qos::status(n))?,
@@ -183,7 +190,9 @@ fn supervise(
             // Agents got STOP; give them a moment, then end them.
             let deadline = Instant::now() + Duration::from_secs(5);
             while Instant::now() < deadline
-                && children.iter_mut().any(|c| !c.done && c.child.is_some() && c.try_wait().ok().flatten().is_none())
+                && children
+                    .iter_mut()
+                    .any(|c| !c.done && c.child.is_some() && c.try_wait().ok().flatten().is_none())
             {
                 std::thread::sleep(Duration::from_millis(5));
             }
@@ -255,7 +264,10 @@ fn send_control(ports: &Ports, kind: u32, robot: u32) -> Result<()> {
         .control
         .send_copy(Control { kind, robot })
         .map_err(|e| anyhow!("control: {e:?}"))?;
-    ports.sim_wake.notify().map_err(|e| anyhow!("notify: {e:?}"))?;
+    ports
+        .sim_wake
+        .notify()
+        .map_err(|e| anyhow!("notify: {e:?}"))?;
     Ok(())
 }
 

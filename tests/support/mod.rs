@@ -69,7 +69,11 @@ pub fn assert_no_leftovers(dir: &Path) {
         })
         .unwrap_or_default();
     assert!(left.is_empty(), "left in /dev/shm: {left:?}");
-    assert!(!root.exists(), "iceoryx2 root {} left behind", root.display());
+    assert!(
+        !root.exists(),
+        "iceoryx2 root {} left behind",
+        root.display()
+    );
 }
 
 /// `summary.json`'s capture rate.

@@ -269,7 +269,10 @@ mod tests {
             Pos::new(10.0, 0.0),
         ];
         let t = TargetId;
-        RoadGraph::new(nodes, vec![(t(0), t(1)), (t(0), t(2)), (t(1), t(2)), (t(1), t(3))])
+        RoadGraph::new(
+            nodes,
+            vec![(t(0), t(1)), (t(0), t(2)), (t(1), t(2)), (t(1), t(3))],
+        )
     }
 
     fn close(a: Pos, b: Pos) -> bool {

@@ -70,7 +70,11 @@ fn the_tiny_fixture_is_valid_and_ids_go_buildings_entrances_crossroads() {
     for (i, t) in s.targets.iter().enumerate() {
         assert_eq!(t.id, TargetId(i as u16));
     }
-    assert_eq!(s.robot_start, vec![Pos::new(50.0, 50.0)], "default: map centre");
+    assert_eq!(
+        s.robot_start,
+        vec![Pos::new(50.0, 50.0)],
+        "default: map centre"
+    );
     assert_eq!(s.camera_radius, 12.0);
     assert_eq!(s.robot_speed, 2.0);
     let h = &s.humans;
@@ -90,9 +94,15 @@ fn integers_are_accepted_where_numbers_are_expected() {
 
 #[test]
 fn an_unknown_key_is_refused_by_name() {
-    refused(&tiny_with("height = 100.0", "height = 100.0\ncolour = 3"), "unknown field `colour`");
+    refused(
+        &tiny_with("height = 100.0", "height = 100.0\ncolour = 3"),
+        "unknown field `colour`",
+    );
     refused(&format!("speling = 1\n{TINY}"), "unknown field `speling`");
-    refused(&tiny_with("name = \"b\"", "name = \"b\"\nheight = 3"), "unknown field `height`");
+    refused(
+        &tiny_with("name = \"b\"", "name = \"b\"\nheight = 3"),
+        "unknown field `height`",
+    );
 }
 
 #[test]
@@ -105,25 +115,46 @@ fn a_toml_syntax_error_is_refused_with_its_line() {
 fn a_missing_required_field_is_refused() {
     refused(&tiny_with("height = 100.0", ""), "missing field `height`");
     refused(&tiny_with("pos = [50.0, 90.0]", ""), "missing field `pos`");
-    refused("[[building]]\nname = \"x\"\npos = [1, 1]\n", "missing field `map`");
+    refused(
+        "[[building]]\nname = \"x\"\npos = [1, 1]\n",
+        "missing field `map`",
+    );
 }
 
 #[test]
 fn a_non_finite_number_is_refused() {
-    refused(&tiny_with("width = 100.0", "width = inf"), "map.width is not a finite number");
-    refused(&tiny_with("pos = [50.0, 90.0]", "pos = [nan, 90.0]"), "building `b` pos is not a finite number");
-    refused(&tiny_with("width = 100.0", "width = 1e300"), "not a finite number");
+    refused(
+        &tiny_with("width = 100.0", "width = inf"),
+        "map.width is not a finite number",
+    );
+    refused(
+        &tiny_with("pos = [50.0, 90.0]", "pos = [nan, 90.0]"),
+        "building `b` pos is not a finite number",
+    );
+    refused(
+        &tiny_with("width = 100.0", "width = 1e300"),
+        "not a finite number",
+    );
 }
 
 #[test]
 fn a_target_outside_the_map_is_refused() {
-    refused(&tiny_with("pos = [50.0, 90.0]", "pos = [50.0, 101.0]"), "building `b` at (50, 101) is outside the map");
-    refused(&tiny_with("pos = [50.0, 50.0]", "pos = [-1.0, 50.0]"), "crossroad `c` at (-1, 50) is outside the map");
+    refused(
+        &tiny_with("pos = [50.0, 90.0]", "pos = [50.0, 101.0]"),
+        "building `b` at (50, 101) is outside the map",
+    );
+    refused(
+        &tiny_with("pos = [50.0, 50.0]", "pos = [-1.0, 50.0]"),
+        "crossroad `c` at (-1, 50) is outside the map",
+    );
 }
 
 #[test]
 fn an_entrance_off_the_border_is_refused() {
-    refused(&tiny_with("pos = [0.0, 50.0]", "pos = [1.5, 50.0]"), "entrance `w` at (1.5, 50) is not on the map border");
+    refused(
+        &tiny_with("pos = [0.0, 50.0]", "pos = [1.5, 50.0]"),
+        "entrance `w` at (1.5, 50) is not on the map border",
+    );
     // Within 1 m of the border is fine.
     let text = tiny_with("pos = [0.0, 50.0]", "pos = [0.9, 50.0]");
     assert!(Scene::from_toml("x", &text).is_ok());
@@ -145,27 +176,42 @@ fn fewer_than_two_entrances_are_refused() {
 
 #[test]
 fn a_road_naming_a_missing_target_is_refused() {
-    refused(&tiny_with("between = [\"c\", \"b\"]", "between = [\"c\", \"nowhere\"]"), "road 3 names a missing target `nowhere`");
+    refused(
+        &tiny_with("between = [\"c\", \"b\"]", "between = [\"c\", \"nowhere\"]"),
+        "road 3 names a missing target `nowhere`",
+    );
 }
 
 #[test]
 fn a_road_from_a_target_to_itself_is_refused() {
-    refused(&tiny_with("between = [\"c\", \"b\"]", "between = [\"b\", \"b\"]"), "road 3 joins `b` to itself");
+    refused(
+        &tiny_with("between = [\"c\", \"b\"]", "between = [\"b\", \"b\"]"),
+        "road 3 joins `b` to itself",
+    );
 }
 
 #[test]
 fn duplicate_target_names_are_refused_across_kinds() {
-    refused(&tiny_with("name = \"c\"", "name = \"b\""), "duplicate target name `b`");
+    refused(
+        &tiny_with("name = \"c\"", "name = \"b\""),
+        "duplicate target name `b`",
+    );
 }
 
 #[test]
 fn duplicate_roads_are_refused_in_either_direction() {
-    refused(&format!("{TINY}\n[[road]]\nbetween = [\"b\", \"c\"]\n"), "duplicate road between `b` and `c`");
+    refused(
+        &format!("{TINY}\n[[road]]\nbetween = [\"b\", \"c\"]\n"),
+        "duplicate road between `b` and `c`",
+    );
 }
 
 #[test]
 fn a_target_no_road_reaches_is_refused() {
-    refused(&tiny_with("[[road]]\nbetween = [\"c\", \"b\"]\n", ""), "no road reaches target `b`");
+    refused(
+        &tiny_with("[[road]]\nbetween = [\"c\", \"b\"]\n", ""),
+        "no road reaches target `b`",
+    );
 }
 
 #[test]
@@ -174,52 +220,103 @@ fn a_disconnected_road_graph_is_refused() {
     let text = format!(
         "{TINY}\n[[crossroad]]\nname = \"x\"\npos = [10.0, 10.0]\n[[crossroad]]\nname = \"y\"\npos = [20.0, 10.0]\n[[road]]\nbetween = [\"x\", \"y\"]\n"
     );
-    refused(&text, "the road graph is not connected: `x`, `y` cannot be reached from `w`");
+    refused(
+        &text,
+        "the road graph is not connected: `x`, `y` cannot be reached from `w`",
+    );
 }
 
 #[test]
 fn non_positive_sizes_and_speeds_are_refused() {
-    refused(&tiny_with("width = 100.0", "width = 0.0"), "map.width must be greater than 0");
-    refused(&tiny_with("height = 100.0", "height = -5.0"), "map.height must be greater than 0");
-    refused(&format!("{TINY}\n[robots]\ncamera_radius = 0\n"), "robots.camera_radius must be greater than 0");
-    refused(&format!("{TINY}\n[robots]\nspeed = -1\n"), "robots.speed must be greater than 0");
+    refused(
+        &tiny_with("width = 100.0", "width = 0.0"),
+        "map.width must be greater than 0",
+    );
+    refused(
+        &tiny_with("height = 100.0", "height = -5.0"),
+        "map.height must be greater than 0",
+    );
+    refused(
+        &format!("{TINY}\n[robots]\ncamera_radius = 0\n"),
+        "robots.camera_radius must be greater than 0",
+    );
+    refused(
+        &format!("{TINY}\n[robots]\nspeed = -1\n"),
+        "robots.speed must be greater than 0",
+    );
 }
 
 #[test]
 fn probabilities_outside_zero_one_are_refused() {
-    refused(&format!("{TINY}\n[humans]\nspawn_probability = 1.5\n"), "humans.spawn_probability is a probability");
-    refused(&format!("{TINY}\n[humans]\nbuilding_probability = -0.1\n"), "humans.building_probability is a probability");
+    refused(
+        &format!("{TINY}\n[humans]\nspawn_probability = 1.5\n"),
+        "humans.spawn_probability is a probability",
+    );
+    refused(
+        &format!("{TINY}\n[humans]\nbuilding_probability = -0.1\n"),
+        "humans.building_probability is a probability",
+    );
 }
 
 #[test]
 fn a_bad_human_speed_range_is_refused() {
-    refused(&format!("{TINY}\n[humans]\nspeed = [1.5, 1.2]\n"), "humans.speed: min 1.5 is greater than max 1.2");
-    refused(&format!("{TINY}\n[humans]\nspeed = [0.0, 1.2]\n"), "humans.speed min must be greater than 0");
-    refused(&format!("{TINY}\n[humans]\nspeed = [1.0]\n"), "invalid length 1");
+    refused(
+        &format!("{TINY}\n[humans]\nspeed = [1.5, 1.2]\n"),
+        "humans.speed: min 1.5 is greater than max 1.2",
+    );
+    refused(
+        &format!("{TINY}\n[humans]\nspeed = [0.0, 1.2]\n"),
+        "humans.speed min must be greater than 0",
+    );
+    refused(
+        &format!("{TINY}\n[humans]\nspeed = [1.0]\n"),
+        "invalid length 1",
+    );
 }
 
 #[test]
 fn bad_building_weights_are_refused() {
-    refused(&format!("{TINY}\n[humans]\nbuilding_weights = [1, 2]\n"), "humans.building_weights has 2 entries but there are 1 buildings");
-    refused(&format!("{TINY}\n[humans]\nbuilding_weights = [-1]\n"), "humans.building_weights[0] is negative");
-    refused(&format!("{TINY}\n[humans]\nbuilding_weights = [0]\n"), "all zero");
+    refused(
+        &format!("{TINY}\n[humans]\nbuilding_weights = [1, 2]\n"),
+        "humans.building_weights has 2 entries but there are 1 buildings",
+    );
+    refused(
+        &format!("{TINY}\n[humans]\nbuilding_weights = [-1]\n"),
+        "humans.building_weights[0] is negative",
+    );
+    refused(
+        &format!("{TINY}\n[humans]\nbuilding_weights = [0]\n"),
+        "all zero",
+    );
 }
 
 #[test]
 fn max_alive_zero_is_refused() {
-    refused(&format!("{TINY}\n[humans]\nmax_alive = 0\n"), "humans.max_alive is 0");
+    refused(
+        &format!("{TINY}\n[humans]\nmax_alive = 0\n"),
+        "humans.max_alive is 0",
+    );
 }
 
 #[test]
 fn bad_robot_start_points_are_refused() {
-    refused(&format!("{TINY}\n[robots]\nstart = []\n"), "robots.start is empty");
-    refused(&format!("{TINY}\n[robots]\nstart = [[10, 10], [10, 200]]\n"), "robots.start[1] = (10, 200) is outside the map");
+    refused(
+        &format!("{TINY}\n[robots]\nstart = []\n"),
+        "robots.start is empty",
+    );
+    refused(
+        &format!("{TINY}\n[robots]\nstart = [[10, 10], [10, 200]]\n"),
+        "robots.start[1] = (10, 200) is outside the map",
+    );
 }
 
 #[test]
 fn an_empty_name_is_refused() {
     refused(&format!("name = \"\"\n{TINY}"), "name is empty");
-    refused(&tiny_with("name = \"c\"", "name = \" \""), "a crossroad has an empty name");
+    refused(
+        &tiny_with("name = \"c\"", "name = \" \""),
+        "a crossroad has an empty name",
+    );
 }
 
 #[test]
@@ -270,20 +367,36 @@ fn both_shipped_scenes_load_and_respect_the_design_constraints() {
         assert_eq!(s.buildings().count(), buildings, "{name}");
         let entrances = s.entrances().count();
         let crossroads = s.targets_of(TargetKind::Crossroad).count();
-        assert!((3..=4).contains(&entrances), "{name}: {entrances} entrances");
-        assert!((3..=4).contains(&crossroads), "{name}: {crossroads} crossroads");
+        assert!(
+            (3..=4).contains(&entrances),
+            "{name}: {entrances} entrances"
+        );
+        assert!(
+            (3..=4).contains(&crossroads),
+            "{name}: {crossroads} crossroads"
+        );
         assert!((10..=12).contains(&s.targets.len()), "{name}");
         assert_eq!(s.robot_start.len(), 1, "{name}: one launch point");
         for b in s.buildings() {
             for t in &s.targets {
                 if t.id != b.id {
                     let d = (t.pos - b.pos).norm();
-                    assert!(d >= 3.0 * s.camera_radius, "{name}: {} near {} ({d} m)", b.name, t.name);
+                    assert!(
+                        d >= 3.0 * s.camera_radius,
+                        "{name}: {} near {} ({d} m)",
+                        b.name,
+                        t.name
+                    );
                 }
             }
             for e in s.entrances() {
                 let route = s.roads.distance(e.id, b.id);
-                assert!((80.0..=200.0).contains(&route), "{name}: {} -> {} is {route} m", e.name, b.name);
+                assert!(
+                    (80.0..=200.0).contains(&route),
+                    "{name}: {} -> {} is {route} m",
+                    e.name,
+                    b.name
+                );
             }
         }
         assert_eq!(Scene::builtin(name).unwrap(), s);

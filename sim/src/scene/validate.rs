@@ -16,7 +16,10 @@ const BORDER_TOLERANCE: f32 = 1.0;
 /// Validates `file` and builds the scene; `default_name` is used when the file
 /// has no `name`.
 pub(super) fn build(file: SceneFile, default_name: &str) -> Result<Scene, String> {
-    let name = file.name.clone().unwrap_or_else(|| default_name.to_string());
+    let name = file
+        .name
+        .clone()
+        .unwrap_or_else(|| default_name.to_string());
     if name.trim().is_empty() {
         return Err("name is empty".into());
     }
@@ -129,7 +132,9 @@ fn probability(key: &str, v: f64) -> Result<f64, String> {
     if (0.0..=1.0).contains(&v) {
         Ok(v)
     } else {
-        Err(format!("{key} is a probability and must lie in [0, 1], got {v}"))
+        Err(format!(
+            "{key} is a probability and must lie in [0, 1], got {v}"
+        ))
     }
 }
 
@@ -168,7 +173,10 @@ fn targets(file: &SceneFile, width: f32, height: f32) -> Result<Vec<Target>, Str
     ];
     let total: usize = groups.iter().map(|g| g.0.len()).sum();
     if total >= u16::MAX as usize {
-        return Err(format!("too many targets ({total}), at most {}", u16::MAX - 1));
+        return Err(format!(
+            "too many targets ({total}), at most {}",
+            u16::MAX - 1
+        ));
     }
     let mut out: Vec<Target> = Vec::with_capacity(total);
     let mut names = HashSet::new();
@@ -215,9 +223,10 @@ fn roads(
     for (i, road) in file.roads.iter().enumerate() {
         let [a, b] = &road.between;
         let id = |name: &String| {
-            by_name.get(name.as_str()).copied().ok_or_else(|| {
-                format!("road {} names a missing target `{name}`", i + 1)
-            })
+            by_name
+                .get(name.as_str())
+                .copied()
+                .ok_or_else(|| format!("road {} names a missing target `{name}`", i + 1))
         };
         let (ia, ib) = (id(a)?, id(b)?);
         if ia == ib {

@@ -249,7 +249,9 @@ impl World {
     ///
     /// Empty for an absent robot.
     pub fn camera(&self, robot: RobotId) -> &[(HumanId, Pos)] {
-        self.cameras.get(robot.index()).map_or(&[], |c| c.as_slice())
+        self.cameras
+            .get(robot.index())
+            .map_or(&[], |c| c.as_slice())
     }
 
     /// Adds a robot in the lowest free slot at `pos` (or the scene start point).
@@ -356,12 +358,10 @@ impl World {
             let target = match r.goal {
                 None => continue,
                 Some(Goal::Monitor(t)) => self.scene.targets[t.index()].pos,
-                Some(Goal::Track(h)) => {
-                    match self.humans.binary_search_by_key(&h, |x| x.id) {
-                        Ok(i) => self.humans[i].at.pos,
-                        Err(_) => continue,
-                    }
-                }
+                Some(Goal::Track(h)) => match self.humans.binary_search_by_key(&h, |x| x.id) {
+                    Ok(i) => self.humans[i].at.pos,
+                    Err(_) => continue,
+                },
             };
             let gap = target - r.pos;
             let d = gap.norm();

@@ -145,7 +145,10 @@ impl World {
                 return fail(format!("human {} is heading for a crossroad", h.id.0));
             }
             if !(h.pos.iter().all(|c| c.is_finite()) && h.speed.is_finite() && h.speed >= 0.0) {
-                return fail(format!("human {} has a non-finite position or speed", h.id.0));
+                return fail(format!(
+                    "human {} has a non-finite position or speed",
+                    h.id.0
+                ));
             }
         }
         if snapshot.robots.len() > MAX_ROBOTS {

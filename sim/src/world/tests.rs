@@ -110,7 +110,11 @@ fn an_unobserved_entry_costs_each_present_robot_one_over_n() {
         let expected = if i == 2 { 0.0 } else { -1.0 / 3.0 };
         assert_eq!(r, expected, "robot {i}");
     }
-    assert_eq!(out.rewarded, RobotSet(0b1011), "the absent robot gets nothing");
+    assert_eq!(
+        out.rewarded,
+        RobotSet(0b1011),
+        "the absent robot gets nothing"
+    );
 }
 
 #[test]
@@ -150,7 +154,10 @@ fn leavers_arrive_and_go_without_reward() {
         let out = world.step();
         assert!(out.entries.is_empty() && out.rewarded.is_empty());
         for h in world.truth_humans() {
-            assert_eq!(world.scene().targets[h.goal.index()].kind, TargetKind::Entrance);
+            assert_eq!(
+                world.scene().targets[h.goal.index()].kind,
+                TargetKind::Entrance
+            );
             seen = seen.max(h.id.0 + 1);
         }
     }
@@ -182,7 +189,9 @@ fn spawns_wait_exactly_more_than_the_gap() {
 /// uniform; speeds are uniform in `[min, max]`.
 #[test]
 fn spawn_statistics_match_the_configured_rates() {
-    let scene = tiny("max_alive = 100000\nspawn_gap = 40\nspawn_probability = 0.025\nbuilding_probability = 0.9");
+    let scene = tiny(
+        "max_alive = 100000\nspawn_gap = 40\nspawn_probability = 0.025\nbuilding_probability = 0.9",
+    );
     let mut world = World::new(scene.clone(), 7, 0);
     let ticks = 400_000u64;
     let (mut spawns, mut to_building, mut from_w) = (0u64, 0u64, 0u64);
@@ -191,7 +200,9 @@ fn spawn_statistics_match_the_configured_rates() {
     let mut gap_sum = 0u64;
     for _ in 0..ticks {
         world.step();
-        let Some(newest) = world.humans.last() else { continue };
+        let Some(newest) = world.humans.last() else {
+            continue;
+        };
         if newest.id.0 as u64 != spawns {
             continue;
         }
@@ -207,10 +218,16 @@ fn spawn_statistics_match_the_configured_rates() {
     let mean_gap = gap_sum as f64 / n;
     // Gap = 40 + K, K geometric with p = 1/40: mean 80, sd √(1−p)/p = 39.5.
     // About 5 000 spawns: standard error 39.5/√5000 ≈ 0.56; ±3 is > 5 σ.
-    assert!((mean_gap - 80.0).abs() < 3.0, "mean gap {mean_gap} over {spawns} spawns");
+    assert!(
+        (mean_gap - 80.0).abs() < 3.0,
+        "mean gap {mean_gap} over {spawns} spawns"
+    );
     // Bernoulli(0.9): standard error √(0.09/5000) ≈ 0.0042; ±0.021 is 5 σ.
     let fraction = to_building as f64 / n;
-    assert!((fraction - 0.9).abs() < 0.021, "building fraction {fraction}");
+    assert!(
+        (fraction - 0.9).abs() < 0.021,
+        "building fraction {fraction}"
+    );
     // Two entrances, Bernoulli(0.5): standard error ≈ 0.0071; ±0.035 is 5 σ.
     let west = from_w as f64 / n;
     assert!((west - 0.5).abs() < 0.035, "west-gate fraction {west}");
@@ -294,16 +311,28 @@ fn humans_walk_on_roads_and_arrive_at_their_goal() {
             }
             // Gone: its last position was within one step of its goal.
             let d = (scene.targets[goal.index()].pos - *last).norm();
-            assert!(d <= scene.humans.speed_max + 1e-3, "human {id:?} left {d} m from its goal");
+            assert!(
+                d <= scene.humans.speed_max + 1e-3,
+                "human {id:?} left {d} m from its goal"
+            );
             arrivals += 1;
             false
         });
         for h in alive {
             let off = scene.roads.distance_to_road(h.pos);
-            assert!(off < 1e-3, "human {:?} is {off} m off the road at {:?}", h.id, h.pos);
+            assert!(
+                off < 1e-3,
+                "human {:?} is {off} m off the road at {:?}",
+                h.id,
+                h.pos
+            );
             let entry = goals.entry(h.id).or_insert((h.goal, world.tick(), h.pos));
             entry.2 = h.pos;
-            assert!(world.tick() - entry.1 < 400, "human {:?} walks for ever", h.id);
+            assert!(
+                world.tick() - entry.1 < 400,
+                "human {:?} walks for ever",
+                h.id
+            );
         }
     }
     assert!(arrivals > 300, "{arrivals} arrivals");
@@ -314,15 +343,21 @@ fn humans_move_exactly_as_predict_walk_predicts_for_their_true_goal() {
     let scene = training();
     let mut world = World::new(scene.clone(), 10, 0);
     let mut checked = 0;
+    let mut newest_seen: Option<HumanId> = None;
     let mut prediction = vec![Pos::origin(); 400];
     while checked < 5 {
         world.step();
-        let Some(h) = world.humans.last().cloned() else { continue };
-        if h.id.0 != checked {
+        let Some(h) = world.humans.last().cloned() else {
+            continue;
+        };
+        if newest_seen == Some(h.id) {
             continue;
         }
-        // Just spawned, standing on its entrance.
-        scene.roads.predict_walk(h.at.pos, h.goal, h.speed, &mut prediction);
+        // Spawned this tick, standing on its entrance.
+        assert_eq!(h.at.pos, scene.targets[h.at.next.index()].pos);
+        scene
+            .roads
+            .predict_walk(h.at.pos, h.goal, h.speed, &mut prediction);
         for expected in &prediction[1..] {
             world.step();
             match world.humans.iter().find(|x| x.id == h.id) {
@@ -333,6 +368,8 @@ fn humans_move_exactly_as_predict_walk_predicts_for_their_true_goal() {
                 }
             }
         }
+        // Humans spawned meanwhile are no longer on their entrance.
+        newest_seen = world.humans.last().map(|x| x.id);
         checked += 1;
     }
 }
@@ -345,7 +382,10 @@ fn a_tracking_robot_keeps_its_human_in_camera_until_it_leaves() {
         world.step();
     }
     let human = world.truth_humans().next().unwrap().id;
-    assert!(world.camera(RobotId(0)).is_empty(), "too far to see it by camera");
+    assert!(
+        world.camera(RobotId(0)).is_empty(),
+        "too far to see it by camera"
+    );
     world.set_goal(RobotId(0), Goal::Track(human)).unwrap();
     let (mut ticks, mut caught) = (0, false);
     loop {
@@ -354,8 +394,16 @@ fn a_tracking_robot_keeps_its_human_in_camera_until_it_leaves() {
         if !out.entries.is_empty() {
             assert!(out.goal_ended.contains(RobotId(0)));
             assert_eq!(out.goal_ended.len(), 1);
-            assert_eq!(out.entries[0].observers, RobotSet(0b01), "the tracker saw the entry");
-            assert_eq!(world.goal(RobotId(0)), None, "hovers once its human is gone");
+            assert_eq!(
+                out.entries[0].observers,
+                RobotSet(0b01),
+                "the tracker saw the entry"
+            );
+            assert_eq!(
+                world.goal(RobotId(0)),
+                None,
+                "hovers once its human is gone"
+            );
             assert!(world.camera(RobotId(0)).is_empty());
             assert!(caught, "it caught up before the human arrived");
             break;
@@ -363,7 +411,10 @@ fn a_tracking_robot_keeps_its_human_in_camera_until_it_leaves() {
         assert_eq!(world.camera(RobotId(0)).len(), 1);
         assert_eq!(world.camera(RobotId(0))[0].0, human);
         assert!(world.camera(RobotId(1)).is_empty());
-        let (r, h) = (world.robot_pos(RobotId(0)).unwrap(), world.camera(RobotId(0))[0].1);
+        let (r, h) = (
+            world.robot_pos(RobotId(0)).unwrap(),
+            world.camera(RobotId(0))[0].1,
+        );
         // Flying 2 m/tick after a human walking at most 1.2: once inside the
         // disc it never leaves it.
         let inside = (r - h).norm() <= world.scene().camera_radius;
@@ -379,11 +430,20 @@ fn a_tracking_robot_keeps_its_human_in_camera_until_it_leaves() {
 fn set_goal_refuses_absent_robots_unknown_targets_and_humans() {
     let mut world = World::new(tiny(""), 12, 2);
     world.remove_robot(RobotId(1));
-    assert!(world.set_goal(RobotId(1), Goal::Monitor(B)).unwrap_err().contains("robot 1"));
+    assert!(world
+        .set_goal(RobotId(1), Goal::Monitor(B))
+        .unwrap_err()
+        .contains("robot 1"));
     assert!(world.set_goal(RobotId(63), Goal::Monitor(B)).is_err());
     assert!(world.set_goal(RobotId(500), Goal::Monitor(B)).is_err());
-    assert!(world.set_goal(RobotId(0), Goal::Monitor(TargetId(4))).unwrap_err().contains("target 4"));
-    assert!(world.set_goal(RobotId(0), Goal::Track(HumanId(0))).unwrap_err().contains("human 0"));
+    assert!(world
+        .set_goal(RobotId(0), Goal::Monitor(TargetId(4)))
+        .unwrap_err()
+        .contains("target 4"));
+    assert!(world
+        .set_goal(RobotId(0), Goal::Track(HumanId(0)))
+        .unwrap_err()
+        .contains("human 0"));
     assert!(world.clear_goal(RobotId(1)).is_err());
     world.set_goal(RobotId(0), Goal::Monitor(B)).unwrap();
     assert_eq!(world.goal(RobotId(0)), Some(Goal::Monitor(B)));
@@ -400,7 +460,11 @@ fn robots_fly_straight_and_hover_at_their_goal() {
     for _ in 0..25 {
         world.step();
     }
-    assert_eq!(world.robot_pos(RobotId(0)), Some(Pos::new(50.0, 90.0)), "exactly on it");
+    assert_eq!(
+        world.robot_pos(RobotId(0)),
+        Some(Pos::new(50.0, 90.0)),
+        "exactly on it"
+    );
 }
 
 #[test]
@@ -408,10 +472,17 @@ fn robots_join_and_leave_between_ticks() {
     let mut world = World::new(tiny(""), 14, 3);
     world.remove_robot(RobotId(1));
     assert_eq!(world.present(), RobotSet(0b101));
-    assert_eq!(world.robots().map(|(id, _)| id).collect::<Vec<_>>(), [RobotId(0), RobotId(2)]);
+    assert_eq!(
+        world.robots().map(|(id, _)| id).collect::<Vec<_>>(),
+        [RobotId(0), RobotId(2)]
+    );
     assert_eq!(world.robot_pos(RobotId(1)), None);
     assert_eq!(world.step().rewards.len(), 3);
-    assert_eq!(world.add_robot(Some(Pos::new(1.0, 2.0))), RobotId(1), "lowest free slot");
+    assert_eq!(
+        world.add_robot(Some(Pos::new(1.0, 2.0))),
+        RobotId(1),
+        "lowest free slot"
+    );
     assert_eq!(world.robot_pos(RobotId(1)), Some(Pos::new(1.0, 2.0)));
     assert_eq!(world.add_robot(None), RobotId(3));
     assert_eq!(world.robot_pos(RobotId(3)), Some(Pos::new(10.0, 90.0)));
@@ -464,7 +535,10 @@ fn the_same_seed_and_goals_give_a_bit_identical_world() {
     let (b, rb, _) = run(42);
     assert!(entered > 20, "the run should see entries ({entered})");
     assert_eq!(a, b);
-    assert_eq!(serde_json::to_string(&a).unwrap(), serde_json::to_string(&b).unwrap());
+    assert_eq!(
+        serde_json::to_string(&a).unwrap(),
+        serde_json::to_string(&b).unwrap()
+    );
     assert_eq!(ra, rb);
     let (c, _, _) = run(43);
     assert_ne!(a, c);

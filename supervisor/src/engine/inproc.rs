@@ -52,9 +52,9 @@ impl<T: Copy> Recent<T> {
     /// Items with tick in `(after, upto]` and inside the window of `upto`.
     fn since(&self, after: Option<u64>, upto: u64) -> impl Iterator<Item = &Stamped<T>> {
         let window = self.window;
-        self.items.iter().filter(move |s| {
-            after.is_none_or(|a| s.tick > a) && in_window(s.tick, upto, window)
-        })
+        self.items
+            .iter()
+            .filter(move |s| after.is_none_or(|a| s.tick > a) && in_window(s.tick, upto, window))
     }
 }
 
@@ -187,10 +187,16 @@ impl Engine {
         for robot in calls.deciders.iter() {
             let i = robot.index();
             let agent = &mut self.agents[i];
-            for b in self.batches.iter().filter(|b| {
-                b.tick == t && b.robot != robot && calls.sharers.contains(b.robot)
-            }) {
-                for s in b.sightings.iter().filter(|s| in_window(s.tick, t, self.window)) {
+            for b in self
+                .batches
+                .iter()
+                .filter(|b| b.tick == t && b.robot != robot && calls.sharers.contains(b.robot))
+            {
+                for s in b
+                    .sightings
+                    .iter()
+                    .filter(|s| in_window(s.tick, t, self.window))
+                {
                     agent.observe_human(s.tick, s.human, s.pos, Source::Teammate);
                 }
             }
@@ -228,7 +234,11 @@ impl Engine {
             .iter()
             .filter(|b| b.robot != robot && b.tick >= from && b.tick < t)
         {
-            for s in b.sightings.iter().filter(|s| in_window(s.tick, t, self.window)) {
+            for s in b
+                .sightings
+                .iter()
+                .filter(|s| in_window(s.tick, t, self.window))
+            {
                 agent.observe_human(s.tick, s.human, s.pos, Source::Teammate);
             }
         }

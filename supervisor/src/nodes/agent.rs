@@ -56,7 +56,10 @@ struct Ports {
 pub fn run(dir: &Path, robot: usize, child: bool) -> Result<()> {
     let spec = RunSpec::load(dir)?;
     if robot >= spec.agents {
-        bail!("robot {robot} does not exist: the run has {} robots", spec.agents);
+        bail!(
+            "robot {robot} does not exist: the run has {} robots",
+            spec.agents
+        );
     }
     if child && !lifeline::tie_to_parent(spec.supervisor_pid) {
         bail!("supervisor {} is gone", spec.supervisor_pid);
@@ -125,7 +128,11 @@ pub fn run(dir: &Path, robot: usize, child: bool) -> Result<()> {
             break;
         }
         let mut stop = false;
-        while let Some(call) = ports.calls.receive().map_err(|e| anyhow!("receive: {e:?}"))? {
+        while let Some(call) = ports
+            .calls
+            .receive()
+            .map_err(|e| anyhow!("receive: {e:?}"))?
+        {
             let call = *call.payload();
             called = true;
             if call.robot as usize != robot {
@@ -229,7 +236,11 @@ fn resume_policy(ports: &Ports, agent: &mut Agent) -> Result<PolicySnapshot> {
                 snap.through_tick,
             );
             agent.set_policy(policy);
-            debug!(through = snap.through_tick, applied = snap.updates_applied, "policy resumed");
+            debug!(
+                through = snap.through_tick,
+                applied = snap.updates_applied,
+                "policy resumed"
+            );
             return Ok(snap);
         }
         if Instant::now() > deadline {
@@ -315,7 +326,12 @@ impl Mind {
         if call.goal_ended != 0 {
             self.agent.goal_ended();
         }
-        self.share(ports, t, RobotSet(call.deciders))?;
+        self.share(
+            ports,
+            t,
+            call.kind & CallKind::SYNC != 0,
+            RobotSet(call.deciders),
+        )?;
         if call.kind & CallKind::DECIDE == 0 {
             return Ok(());
         }
@@ -348,7 +364,10 @@ impl Mind {
         }
         for (tick, from, sightings) in &self.staged.batches {
             if *tick == t && sync_with.contains(*from) {
-                for s in sightings.iter().filter(|s| in_window(s.tick, t, self.window)) {
+                for s in sightings
+                    .iter()
+                    .filter(|s| in_window(s.tick, t, self.window))
+                {
                     self.agent
                         .observe_human(s.tick, s.human, s.pos, Source::Teammate);
                 }
@@ -497,11 +516,14 @@ impl Mind {
         });
     }
 
-    /// Publishes the own-camera sightings not shared yet, and wakes the deciders.
-    fn share(&mut self, ports: &Ports, t: u64, deciders: RobotSet) -> Result<()> {
+    /// Publishes the own-camera sightings not shared yet, and wakes the
+    /// deciders. Called to share (`sync`), it publishes even an empty batch:
+    /// deciders wait for it, and what the agent still holds may differ from
+    /// what the schedule assumed (a tracked human that just left is forgotten).
+    fn share(&mut self, ports: &Ports, t: u64, sync: bool, deciders: RobotSet) -> Result<()> {
         self.unshared.clear();
         self.agent.take_unshared(t, &mut self.unshared);
-        if self.unshared.is_empty() {
+        if self.unshared.is_empty() && !sync {
             return Ok(());
         }
         let sample = ports

@@ -18,8 +18,19 @@ pub fn parent_alive(supervisor_pid: u32) -> bool {
     unsafe { libc::getppid() as u32 == supervisor_pid }
 }
 
-/// Whether a process exists.
+/// Whether a process exists and is not a zombie (a dead child nobody reaped
+/// yet holds no shared memory).
 pub fn process_alive(pid: u32) -> bool {
     // SAFETY: signal 0 only checks for existence and permission.
-    unsafe { libc::kill(pid as libc::pid_t, 0) == 0 }
+    let exists = unsafe { libc::kill(pid as libc::pid_t, 0) == 0 };
+    exists
+        && std::fs::read_to_string(format!("/proc/{pid}/stat"))
+            .map(|s| {
+                // The state follows the parenthesised command name.
+                s.rsplit(')')
+                    .next()
+                    .and_then(|rest| rest.split_whitespace().next())
+                    != Some("Z")
+            })
+            .unwrap_or(true)
 }

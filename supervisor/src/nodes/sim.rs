@@ -113,14 +113,23 @@ pub fn run(dir: &Path, resume: bool, child: bool) -> Result<()> {
         for r in 0..n {
             town.join(RobotId(r as u16));
         }
-        info!(tick = town.world().tick(), epoch = snap.epoch + 1, "resumed from snapshot");
+        info!(
+            tick = town.world().tick(),
+            epoch = snap.epoch + 1,
+            "resumed from snapshot"
+        );
         (town, snap.epoch + 1, ledger, GoalLog::open(dir, true)?)
     } else {
         // A simulator that died before its first snapshot starts over, in a
         // new epoch if agents already knew the old one.
         let epoch = u32::from(snapshot_path(dir).exists() || dir.join("world.json").exists());
         let town = Town::new(scene.clone(), spec.seed, n, window, spec.stop);
-        (town, epoch, LedgerWriter::create(dir)?, GoalLog::open(dir, false)?)
+        (
+            town,
+            epoch,
+            LedgerWriter::create(dir)?,
+            GoalLog::open(dir, false)?,
+        )
     };
     let mut sim = Sim {
         owners: vec![None; n],
@@ -139,7 +148,12 @@ pub fn run(dir: &Path, resume: bool, child: bool) -> Result<()> {
 }
 
 impl Sim {
-    fn run(&mut self, waitset: &WaitSet<Svc>, listener: &Listener<Svc>, resume: bool) -> Result<()> {
+    fn run(
+        &mut self,
+        waitset: &WaitSet<Svc>,
+        listener: &Listener<Svc>,
+        resume: bool,
+    ) -> Result<()> {
         let lockstep = matches!(self.spec.clock, Clock::Lockstep);
         if lockstep && !resume {
             self.await_joins(waitset, listener)?;
@@ -240,7 +254,11 @@ impl Sim {
             };
             frame.count += 1;
         }
-        let sample = self.ports.frame.loan_uninit().map_err(|e| anyhow!("{e:?}"))?;
+        let sample = self
+            .ports
+            .frame
+            .loan_uninit()
+            .map_err(|e| anyhow!("{e:?}"))?;
         sample
             .write_payload(frame)
             .send()
@@ -292,7 +310,11 @@ impl Sim {
         for r in 0..self.spec.agents {
             status.goals[r] = codec::goal_to_wire(world.goal(RobotId(r as u16)));
         }
-        let sample = self.ports.status.loan_uninit().map_err(|e| anyhow!("{e:?}"))?;
+        let sample = self
+            .ports
+            .status
+            .loan_uninit()
+            .map_err(|e| anyhow!("{e:?}"))?;
         sample
             .write_payload(status)
             .send()
@@ -383,7 +405,11 @@ impl Sim {
                 continue;
             };
             if report.schema != SCHEMA_VERSION {
-                warn!(robot = robot.0, schema = report.schema, "refused an agent of another schema version");
+                warn!(
+                    robot = robot.0,
+                    schema = report.schema,
+                    "refused an agent of another schema version"
+                );
                 self.rejects.count(codec::Reject::Field);
                 continue;
             }

@@ -189,7 +189,8 @@ impl Town {
         next_decision: u64,
         updates: usize,
     ) -> bool {
-        self.schedule.decided(robot, next_decision.max(self.world.tick() + 1));
+        self.schedule
+            .decided(robot, next_decision.max(self.world.tick() + 1));
         self.schedule.published_updates(updates);
         let changed = self.world.goal(robot) != Some(goal);
         let ok = self.world.set_goal(robot, goal).is_ok();

@@ -1,0 +1,62 @@
+//! The paper's numbers: Table I of Qi & Zhu (ICRA 2018), "Surveillance capture
+//! rate", in percent. Columns: the training scene after 100, 200, 300, 500 and
+//! 1000 training iterations, then the testing scene with the 1000-iteration model.
+
+/// Training iterations of Table I's training-scene columns.
+pub const ITERATIONS: [u64; 5] = [100, 200, 300, 500, 1000];
+
+/// The number of Table I columns: five training-scene columns and the testing scene.
+pub const COLUMNS: usize = ITERATIONS.len() + 1;
+
+/// The methods of Table I, in its row order.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Method {
+    /// A random goal kept for a random time (section V-C 1).
+    Random,
+    /// Track a human whenever one is observed, else random (section V-C 2).
+    Greedy,
+    /// The RNN-POMDP baseline (section V-C 3, eq. 13).
+    RnnPomdp,
+    /// The intent-aware agent.
+    Ours,
+}
+
+impl Method {
+    /// Every method in Table I's row order.
+    pub const ALL: [Method; 4] = [Method::Random, Method::Greedy, Method::RnnPomdp, Method::Ours];
+
+    /// The row label, as in the paper.
+    pub fn label(self) -> &'static str {
+        match self {
+            Method::Random => "random",
+            Method::Greedy => "greedy",
+            Method::RnnPomdp => "RNN-POMDP",
+            Method::Ours => "ours",
+        }
+    }
+
+    /// The `--policy` of `imarl train`/`eval` that runs it (`None`: not implemented here).
+    pub fn policy(self) -> Option<&'static str> {
+        match self {
+            Method::Random => Some("random"),
+            Method::Greedy => Some("greedy"),
+            Method::RnnPomdp => None,
+            Method::Ours => Some("intent"),
+        }
+    }
+
+    /// Whether the method learns (its training-scene columns differ).
+    pub fn learns(self) -> bool {
+        matches!(self, Method::RnnPomdp | Method::Ours)
+    }
+
+    /// The paper's capture rates (%) of this row, Table I.
+    pub fn paper(self) -> [f64; COLUMNS] {
+        match self {
+            Method::Random => [29.7, 29.7, 29.7, 29.7, 29.7, 34.4],
+            Method::Greedy => [31.4, 31.4, 31.4, 31.4, 31.4, 35.2],
+            Method::RnnPomdp => [17.3, 22.9, 20.8, 21.0, 23.6, 14.3],
+            Method::Ours => [13.8, 19.1, 60.3, 62.4, 59.3, 77.3],
+        }
+    }
+}

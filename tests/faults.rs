@@ -1,0 +1,257 @@
+//! Faults: agents and the simulator killed with SIGKILL mid-run, the
+//! supervisor killed, and what must survive each (issue: nothing lost).
+
+mod support;
+
+use serde_json::Value;
+use std::path::Path;
+use std::process::{Child, Stdio};
+use std::time::{Duration, Instant};
+use support::*;
+
+/// Starts `imarl args…` in the background.
+fn start(args: &[&str]) -> Child {
+    imarl()
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+/// Waits (bounded) until `cond` holds; a watchdog, not a timing assertion.
+fn wait_until(what: &str, mut cond: impl FnMut() -> bool) {
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while !cond() {
+        assert!(Instant::now() < deadline, "timed out waiting for {what}");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+fn ledger_lines(dir: &Path) -> Vec<Value> {
+    std::fs::read_to_string(dir.join("ledger.jsonl"))
+        .unwrap_or_default()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect()
+}
+
+fn pid_of(dir: &Path, index: usize) -> Option<u32> {
+    let text = std::fs::read_to_string(dir.join("processes.json")).ok()?;
+    let v: Value = serde_json::from_str(&text).ok()?;
+    v["children"][index]["pid"].as_u64().map(|p| p as u32)
+}
+
+fn kill9(pid: u32) {
+    unsafe { libc::kill(pid as i32, libc::SIGKILL) };
+}
+
+fn finish(child: Child) -> std::process::Output {
+    let out = child.wait_with_output().unwrap();
+    assert!(
+        out.status.success(),
+        "run failed: {}\n{}",
+        out.status,
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
+/// The ledger accounts for every entry, and the summary equals it.
+fn assert_ledger_whole(dir: &Path) {
+    let ledger = ledger_lines(dir);
+    let summary = json(dir, "summary.json");
+    let captured = ledger.iter().filter(|l| l["captured"] == true).count() as u64;
+    assert_eq!(summary["entered"].as_u64().unwrap(), ledger.len() as u64);
+    assert_eq!(summary["captured"].as_u64().unwrap(), captured);
+    let world = json(dir, "world.json");
+    assert_eq!(
+        world["entered"].as_u64().unwrap(),
+        ledger.len() as u64,
+        "world and ledger disagree"
+    );
+    let mut humans: Vec<u64> = ledger
+        .iter()
+        .map(|l| l["human"].as_u64().unwrap())
+        .collect();
+    humans.sort();
+    humans.dedup();
+    assert_eq!(
+        humans.len(),
+        ledger.len(),
+        "a human entered twice in the ledger"
+    );
+    let ticks: Vec<u64> = ledger.iter().map(|l| l["tick"].as_u64().unwrap()).collect();
+    assert!(
+        ticks.windows(2).all(|w| w[0] <= w[1]),
+        "ledger ticks go back"
+    );
+}
+
+fn joins(dir: &Path) -> Vec<Value> {
+    std::fs::read_to_string(dir.join("joins.jsonl"))
+        .unwrap_or_default()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect()
+}
+
+#[test]
+fn a_killed_agent_restarts_with_the_teams_policy_and_nothing_is_lost() {
+    let dir = fresh_dir("kill-agent");
+    let child = start(&[
+        "train",
+        "--iterations",
+        "3000",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    wait_until("training under way", || ledger_lines(&dir).len() >= 200);
+    let victim = pid_of(&dir, 2).unwrap();
+    kill9(victim);
+    wait_until("a new agent for robot 1", || {
+        pid_of(&dir, 2).is_some_and(|p| p != victim)
+    });
+    finish(child);
+    let summary = json(&dir, "summary.json");
+    assert_eq!(summary["restarts"], 1);
+    assert_eq!(summary["iterations"], 3000);
+    assert_ledger_whole(&dir);
+    // The restarted agent resumed from the team's θ, not from zero.
+    let robot1: Vec<Value> = joins(&dir)
+        .into_iter()
+        .filter(|j| j["robot"] == 1)
+        .collect();
+    assert_eq!(robot1.len(), 2, "{robot1:?}");
+    assert!(
+        robot1[1]["updates_applied"].as_u64().unwrap() > 0,
+        "{robot1:?}"
+    );
+    assert_no_leftovers(&dir);
+}
+
+#[test]
+fn the_restart_limit_holds() {
+    let dir = fresh_dir("restart-limit");
+    let child = start(&[
+        "train",
+        "--clock",
+        "realtime",
+        "--tick-hz",
+        "2000",
+        "--iterations",
+        "60",
+        "--max-restarts",
+        "2",
+        "--restart-delay",
+        "0.01",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    wait_until("the run under way", || pid_of(&dir, 1).is_some());
+    for round in 0..3 {
+        let victim = pid_of(&dir, 1).unwrap();
+        kill9(victim);
+        if round < 2 {
+            wait_until("a restarted agent", || {
+                pid_of(&dir, 1).is_some_and(|p| p != victim)
+            });
+        }
+    }
+    finish(child);
+    let summary = json(&dir, "summary.json");
+    assert_eq!(summary["restarts"], 2, "{summary}");
+    let procs = json(&dir, "processes.json");
+    assert_eq!(procs["children"][1]["restarts"], 2);
+    assert_ledger_whole(&dir);
+}
+
+#[test]
+fn a_killed_simulator_resumes_from_its_snapshot() {
+    let dir = fresh_dir("kill-sim");
+    let child = start(&[
+        "train",
+        "--iterations",
+        "3000",
+        "--snapshot-every",
+        "200",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    wait_until("training under way", || ledger_lines(&dir).len() >= 300);
+    let victim = pid_of(&dir, 0).unwrap();
+    kill9(victim);
+    finish(child);
+    let summary = json(&dir, "summary.json");
+    assert_eq!(summary["restarts"], 1);
+    assert_eq!(summary["iterations"], 3000);
+    assert_ledger_whole(&dir);
+    assert_no_leftovers(&dir);
+}
+
+#[test]
+fn a_killed_supervisor_leaves_no_orphan_and_the_next_run_cleans_up() {
+    let dir = fresh_dir("kill-supervisor");
+    let child = start(&[
+        "train",
+        "--clock",
+        "realtime",
+        "--tick-hz",
+        "1000",
+        "--iterations",
+        "100000",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    wait_until("all children started", || pid_of(&dir, 3).is_some());
+    let pids: Vec<u32> = (0..4).map(|i| pid_of(&dir, i).unwrap()).collect();
+    kill9(child.id());
+    let mut child = child;
+    child.wait().unwrap();
+    wait_until("children gone", || {
+        pids.iter()
+            .all(|&p| unsafe { libc::kill(p as i32, 0) } != 0 || is_zombie(p))
+    });
+    // The dead run's shared memory is still there; the next run removes it.
+    let next = fresh_dir("after-kill");
+    run_ok(&[
+        "train",
+        "--iterations",
+        "3",
+        "--engine",
+        "processes",
+        "--out",
+        next.to_str().unwrap(),
+    ]);
+    assert_no_leftovers(&dir);
+    assert_no_leftovers(&next);
+}
+
+fn is_zombie(pid: u32) -> bool {
+    std::fs::read_to_string(format!("/proc/{pid}/stat"))
+        .map(|s| s.split_whitespace().nth(2) == Some("Z"))
+        .unwrap_or(true)
+}
+
+#[test]
+fn sigterm_on_the_supervisor_stops_cleanly_and_writes_the_summary() {
+    let dir = fresh_dir("sigterm");
+    let child = start(&[
+        "train",
+        "--clock",
+        "realtime",
+        "--tick-hz",
+        "1000",
+        "--iterations",
+        "100000",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    wait_until("the run under way", || ledger_lines(&dir).len() >= 2);
+    unsafe { libc::kill(child.id() as i32, libc::SIGTERM) };
+    finish(child);
+    let summary = json(&dir, "summary.json");
+    assert!(summary["iterations"].as_u64().unwrap() < 100000);
+    assert_ledger_whole(&dir);
+    assert_no_leftovers(&dir);
+}
