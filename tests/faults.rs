@@ -255,3 +255,47 @@ fn sigterm_on_the_supervisor_stops_cleanly_and_writes_the_summary() {
     assert_ledger_whole(&dir);
     assert_no_leftovers(&dir);
 }
+
+#[test]
+fn an_agent_started_by_hand_takes_over_its_robot() {
+    let dir = fresh_dir("takeover");
+    let child = start(&[
+        "train",
+        "--clock",
+        "realtime",
+        "--tick-hz",
+        "3000",
+        "--iterations",
+        "150",
+        "--restart",
+        "never",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    wait_until("training under way", || ledger_lines(&dir).len() >= 30);
+    let victim = pid_of(&dir, 2).unwrap();
+    kill9(victim);
+    // The user brings robot 1 back by hand.
+    let by_hand = imarl()
+        .args(["agent", "--run", dir.to_str().unwrap(), "--robot", "1"])
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let hand_pid = by_hand.id() as u64;
+    finish(child);
+    let out = by_hand.wait_with_output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let robot1: Vec<Value> = joins(&dir)
+        .into_iter()
+        .filter(|j| j["robot"] == 1)
+        .collect();
+    assert_eq!(robot1.len(), 2, "{robot1:?}");
+    assert_eq!(robot1[1]["pid"].as_u64(), Some(hand_pid));
+    assert!(robot1[1]["updates_applied"].as_u64().unwrap() > 0);
+    assert_ledger_whole(&dir);
+    assert_no_leftovers(&dir);
+}

@@ -134,4 +134,9 @@ pub struct AgentCall {
     pub goal_ended: u32,
     /// The robot called.
     pub robot: u32,
+    /// Process id of the agent the simulator listens to for this robot (0:
+    /// none yet). An agent with another pid was taken over and leaves.
+    pub owner: u32,
+    /// Padding, zero.
+    pub reserved: u32,
 }

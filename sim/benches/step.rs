@@ -9,8 +9,9 @@ use std::sync::Arc;
 use std::time::Instant;
 
 /// Runs `ticks` steps of a world with `robots` robots and a crowd capped at
-/// `humans`; returns (mean µs per step, mean humans alive).
-fn measure(robots: usize, humans: usize, ticks: u32) -> (f64, f64) {
+/// `humans`; returns (mean µs per step, mean humans alive, mean camera
+/// entries per step over all robots).
+fn measure(robots: usize, humans: usize, ticks: u32) -> (f64, f64, f64) {
     let mut scene = Scene::builtin("training").unwrap();
     if humans > 10 {
         // Spawn every tick and walk slowly so the cap is reached and held.
@@ -22,12 +23,12 @@ fn measure(robots: usize, humans: usize, ticks: u32) -> (f64, f64) {
     }
     let targets = scene.targets.len() as u16;
     let mut world = World::new(Arc::new(scene), 1, robots);
-    let mut drive = |world: &mut World| {
+    let drive = |world: &mut World| {
         let t = world.tick();
         for r in 0..robots as u16 {
-            if (t + u64::from(r) * 7) % 100 == 0 {
+            if (t + u64::from(r) * 7).is_multiple_of(100) {
                 let goal = match world.camera(RobotId(r)).first() {
-                    Some(&(h, _)) if r % 3 == 0 => Goal::Track(h),
+                    Some(&(h, _)) if r.is_multiple_of(3) => Goal::Track(h),
                     _ => Goal::Monitor(TargetId((t as u16 / 100 + r) % targets)),
                 };
                 world.set_goal(RobotId(r), goal).unwrap();
@@ -38,7 +39,7 @@ fn measure(robots: usize, humans: usize, ticks: u32) -> (f64, f64) {
         drive(&mut world);
         world.step();
     }
-    let mut alive = 0usize;
+    let (mut alive, mut seen) = (0usize, 0usize);
     let mut elapsed = 0.0;
     for _ in 0..ticks {
         drive(&mut world);
@@ -46,17 +47,25 @@ fn measure(robots: usize, humans: usize, ticks: u32) -> (f64, f64) {
         black_box(world.step());
         elapsed += start.elapsed().as_secs_f64();
         alive += world.human_count();
+        seen += (0..robots as u16)
+            .map(|r| world.camera(RobotId(r)).len())
+            .sum::<usize>();
     }
+    let per_tick = |x: usize| x as f64 / f64::from(ticks);
     (
         elapsed * 1e6 / f64::from(ticks),
-        alive as f64 / f64::from(ticks),
+        per_tick(alive),
+        per_tick(seen),
     )
 }
 
 fn main() {
-    println!("{:>7} {:>12} {:>12}", "robots", "humans", "µs/step");
+    println!(
+        "{:>7} {:>12} {:>14} {:>10}",
+        "robots", "humans", "camera rows", "µs/step"
+    );
     for (robots, humans) in [(3, 10), (8, 10), (64, 10), (64, 200)] {
-        let (us, alive) = measure(robots, humans, 20_000);
-        println!("{robots:>7} {alive:>12.1} {us:>12.3}");
+        let (us, alive, seen) = measure(robots, humans, 20_000);
+        println!("{robots:>7} {alive:>12.1} {seen:>14.1} {us:>10.3}");
     }
 }

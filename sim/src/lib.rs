@@ -1,9 +1,10 @@
 //! imarl's town-surveillance world as a pure library (no IPC, no files but the
 //! scene loader): a continuous 2-D town with buildings, entrances and crossroads
 //! joined by roads, humans who walk to a building or leave, and aerial robots
-//! whose goals are set from outside each tick.
+//! whose goals are set from outside each tick. Start with [`Scene::load`] and
+//! [`World::new`]; the scene file format is documented in `sim/SCENES.md`.
 //!
-//! ```no_run
+//! ```
 //! use std::sync::Arc;
 //! use imarl_sim::{Goal, RobotId, Scene, TargetId, World};
 //! let scene = Arc::new(Scene::builtin("training").unwrap());

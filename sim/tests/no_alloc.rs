@@ -8,6 +8,7 @@
 use imarl_sim::{Goal, RobotId, Scene, TargetId, World};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
+use std::hint::black_box;
 use std::sync::Arc;
 
 struct Counting;
@@ -42,12 +43,12 @@ fn steady_state_steps_do_not_allocate() {
     let scene = Arc::new(Scene::builtin("training").unwrap());
     let targets = scene.targets.len() as u16;
     let mut world = World::new(scene, 5, 8);
-    let mut drive = |world: &mut World| {
+    let drive = |world: &mut World| {
         let t = world.tick();
         for r in 0..8u16 {
-            if (t + u64::from(r) * 13) % 50 == 0 {
+            if (t + u64::from(r) * 13).is_multiple_of(50) {
                 let goal = match world.camera(RobotId(r)).first() {
-                    Some(&(h, _)) if r % 2 == 0 => Goal::Track(h),
+                    Some(&(h, _)) if r.is_multiple_of(2) => Goal::Track(h),
                     _ => Goal::Monitor(TargetId((t as u16 / 50 + r) % targets)),
                 };
                 world.set_goal(RobotId(r), goal).unwrap();
@@ -69,4 +70,7 @@ fn steady_state_steps_do_not_allocate() {
         "the measured stretch has entries"
     );
     assert_eq!(allocations() - before, 0, "allocations during 20 000 steps");
+    // The counter does count (the test would pass vacuously otherwise).
+    let v = black_box(vec![1u8; 64]);
+    assert!(allocations() > before, "{}", v.len());
 }

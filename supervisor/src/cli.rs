@@ -37,11 +37,18 @@ enum Command {
     /// Run the simulator of a run (started by the supervisor).
     #[command(hide = true)]
     Sim(SimArgs),
+    /// A bounded fault drill: SIGKILL random agents (and with --sim the
+    /// simulator) during a realtime evaluation; report what survived.
+    Chaos(ChaosArgs),
     /// Print a θ checkpoint as the labelled table of section IV-B.
     Explain {
         /// The checkpoint.
         theta: PathBuf,
     },
+    /// Reproduce Table I (runs `imarl train`/`eval` per cell); writes DIR/table1.md, table1.json, figures/.
+    Table1(crate::evidence::Table1Args),
+    /// Draw Fig. 7, Fig. 8, the learning curve and the map as PNG and SVG into DIR/figures.
+    Figures(crate::evidence::FiguresArgs),
 }
 
 /// Which engine runs the town.
@@ -118,6 +125,9 @@ struct CommonArgs {
     /// The simulator snapshots its state every this many ticks.
     #[arg(long, default_value_t = 500)]
     snapshot_every: u64,
+    /// Stop after this many ticks instead (for scenes without humans, drills).
+    #[arg(long)]
+    ticks: Option<u64>,
 }
 
 #[derive(Debug, Args)]
@@ -161,6 +171,31 @@ struct AgentArgs {
     /// Started by the supervisor: exit when it dies.
     #[arg(long, hide = true)]
     child: bool,
+}
+
+#[derive(Debug, Args)]
+struct ChaosArgs {
+    /// θ to evaluate (default runs/train/theta.bin if present, else the random policy).
+    #[arg(long)]
+    theta: Option<PathBuf>,
+    /// Length of the drill, seconds.
+    #[arg(long, default_value_t = 20.0)]
+    seconds: f64,
+    /// Number of kills.
+    #[arg(long, default_value_t = 5)]
+    kills: u32,
+    /// Kill the simulator too, now and then.
+    #[arg(long)]
+    sim: bool,
+    /// Seed of the run and of the drill.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// World ticks per second.
+    #[arg(long, default_value_t = 1000.0)]
+    tick_hz: f64,
+    /// The run directory.
+    #[arg(long, default_value = "runs/chaos")]
+    out: PathBuf,
 }
 
 #[derive(Debug, Args)]
@@ -235,6 +270,29 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::Agent(a) => crate::nodes::agent::run(&a.run, a.robot, a.child),
         Command::Sim(a) => crate::nodes::sim::run(&a.run, a.resume, a.child),
+        Command::Table1(a) => crate::evidence::table1(a),
+        Command::Figures(a) => crate::evidence::figures(a),
+        Command::Chaos(a) => {
+            let theta = a.theta.or_else(|| {
+                let p = PathBuf::from("runs/train/theta.bin");
+                p.exists().then_some(p)
+            });
+            crate::supervise::check_writable(&a.out).map_err(bad_input)?;
+            let report = crate::chaos::run(&crate::chaos::Drill {
+                theta,
+                seconds: a.seconds,
+                kills: a.kills,
+                sim: a.sim,
+                seed: a.seed,
+                tick_hz: a.tick_hz,
+                out: a.out,
+            })?;
+            crate::chaos::print(&report);
+            if report.lost_ledger_entries != 0 {
+                bail!("the ledger lost {} entries", report.lost_ledger_entries);
+            }
+            Ok(())
+        }
         Command::Explain { theta } => {
             let policy = imarl_agent::checkpoint::load_policy(&theta).map_err(bad_input)?;
             let text = imarl_agent::explain::markdown(&policy.theta, 0.01);

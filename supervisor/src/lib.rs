@@ -6,10 +6,12 @@
 //! The one call a user makes first: `imarl_supervisor::cli::main()`.
 #![warn(missing_docs)]
 
+pub mod chaos;
 pub mod cli;
 pub mod codec;
 pub mod engine;
 pub mod errors;
+pub mod evidence;
 pub mod ipc;
 pub mod lockstep;
 pub mod nodes;

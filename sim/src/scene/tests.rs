@@ -434,3 +434,15 @@ proptest! {
         let _ = Scene::from_toml("fuzz", &text);
     }
 }
+
+/// The complete example in `sim/SCENES.md` is a valid scene.
+#[test]
+fn the_documented_example_scene_is_valid() {
+    let doc = include_str!("../../SCENES.md");
+    let start = doc.find("```toml\n").expect("an example") + "```toml\n".len();
+    let end = start + doc[start..].find("```").unwrap();
+    let s = Scene::from_toml("SCENES.md example", &doc[start..end]).unwrap();
+    assert_eq!(s.name, "village");
+    assert_eq!(s.buildings().count(), 2);
+    assert_eq!(s.humans.building_weights, Some(vec![2.0, 1.0]));
+}

@@ -37,9 +37,11 @@
 //! buffers are cleared and refilled, humans live in a `Vec` reserved for
 //! `max_alive`.
 
+mod grid;
 mod humans;
 mod outcome;
 mod snapshot;
+mod step;
 
 #[cfg(test)]
 mod tests;
@@ -47,11 +49,12 @@ mod tests;
 pub use outcome::{EntryEvent, StepOutcome};
 pub use snapshot::{HumanSnapshot, RestoreError, RobotSnapshot, WorldSnapshot};
 
-use crate::goal::{Goal, TargetKind};
+use crate::goal::Goal;
 use crate::ids::{HumanId, RobotId, RobotSet, TargetId, MAX_ROBOTS};
 use crate::rng::Rng;
-use crate::scene::{RoadPoint, Scene};
+use crate::scene::Scene;
 use crate::Pos;
+use grid::Grid;
 use humans::{Human, Spawner};
 use std::sync::Arc;
 
@@ -101,6 +104,8 @@ pub struct World {
     captured: u64,
     outcome: StepOutcome,
     spawner: Spawner,
+    /// Humans bucketed by position as of the last camera update.
+    grid: Grid,
 }
 
 impl World {
@@ -126,6 +131,7 @@ impl World {
         let reserve = scene.humans.max_alive.min(HUMANS_RESERVE_CAP);
         World {
             spawner: Spawner::new(&scene),
+            grid: Grid::new(scene.width, scene.height, scene.camera_radius),
             scene,
             tick: 0,
             rng,
@@ -349,111 +355,5 @@ impl World {
     /// Index of human `id` in `humans` (kept sorted by id).
     fn human_index(&self, id: HumanId) -> Option<usize> {
         self.humans.binary_search_by_key(&id, |h| h.id).ok()
-    }
-
-    /// Step (2): every present robot flies toward its goal.
-    fn move_robots(&mut self) {
-        let speed = self.scene.robot_speed;
-        for r in self.robots.iter_mut().filter(|r| r.present) {
-            let target = match r.goal {
-                None => continue,
-                Some(Goal::Monitor(t)) => self.scene.targets[t.index()].pos,
-                Some(Goal::Track(h)) => match self.humans.binary_search_by_key(&h, |x| x.id) {
-                    Ok(i) => self.humans[i].at.pos,
-                    Err(_) => continue,
-                },
-            };
-            let gap = target - r.pos;
-            let d = gap.norm();
-            if d <= speed {
-                r.pos = target;
-            } else {
-                r.pos += gap * (speed / d);
-            }
-        }
-    }
-
-    /// Whether robot `r` observes a human at `pos` (disc or tracking).
-    fn observes(r: &Robot, radius2: f32, id: HumanId, pos: Pos) -> bool {
-        (pos - r.pos).norm_squared() <= radius2 || r.goal == Some(Goal::Track(id))
-    }
-
-    /// Step (4): reward every entry into a building.
-    fn pay_entries(&mut self) {
-        let radius2 = self.scene.camera_radius * self.scene.camera_radius;
-        for h in self.humans.iter().filter(|h| h.arrived) {
-            if self.scene.targets[h.goal.index()].kind != TargetKind::Building {
-                continue;
-            }
-            let mut observers = RobotSet::EMPTY;
-            for (i, r) in self.robots.iter().enumerate() {
-                if r.present && Self::observes(r, radius2, h.id, h.at.pos) {
-                    observers.insert(RobotId(i as u16));
-                }
-            }
-            let event = EntryEvent::new(self.tick, h.id, h.goal, observers, self.present);
-            self.entered += 1;
-            self.captured += u64::from(event.captured());
-            self.outcome.pay(event);
-        }
-    }
-
-    /// Step (5): remove arrived humans; their trackers hover.
-    fn remove_arrived(&mut self) {
-        for h in self.humans.iter().filter(|h| h.arrived) {
-            for (i, r) in self.robots.iter_mut().enumerate() {
-                if r.goal == Some(Goal::Track(h.id)) {
-                    r.goal = None;
-                    self.outcome.goal_ended.insert(RobotId(i as u16));
-                }
-            }
-        }
-        self.humans.retain(|h| !h.arrived);
-    }
-
-    /// Step (6): maybe one new human at an entrance.
-    fn spawn(&mut self) {
-        let since = self.tick.saturating_sub(self.last_spawn_tick);
-        let drawn = self
-            .spawner
-            .draw(&self.scene, &mut self.rng, self.humans.len(), since);
-        if let Some((entrance, goal, speed)) = drawn {
-            self.humans.push(Human {
-                id: HumanId(self.next_human),
-                at: RoadPoint {
-                    pos: self.scene.targets[entrance.index()].pos,
-                    next: entrance,
-                },
-                goal,
-                speed,
-                arrived: false,
-            });
-            self.next_human += 1;
-            self.last_spawn_tick = self.tick;
-        }
-    }
-
-    /// Step (7): every robot's camera list.
-    fn update_cameras(&mut self) {
-        for slot in 0..self.robots.len() {
-            self.update_camera(slot);
-        }
-    }
-
-    /// The camera list of one slot (empty when absent), in human id order.
-    fn update_camera(&mut self, slot: usize) {
-        let radius2 = self.scene.camera_radius * self.scene.camera_radius;
-        let r = &self.robots[slot];
-        let camera = &mut self.cameras[slot];
-        camera.clear();
-        if !r.present {
-            return;
-        }
-        camera.extend(
-            self.humans
-                .iter()
-                .filter(|h| Self::observes(r, radius2, h.id, h.at.pos))
-                .map(|h| (h.id, h.at.pos)),
-        );
     }
 }

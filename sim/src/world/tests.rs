@@ -2,6 +2,7 @@
 //! rule's statistics, road-bound walking, tracking, determinism and snapshots.
 
 use super::*;
+use crate::goal::TargetKind;
 use crate::ids::TargetId;
 use std::collections::HashMap;
 
@@ -62,14 +63,14 @@ fn training() -> Arc<Scene> {
 /// robot picks the next target, or tracks the first human in its camera.
 fn drive(world: &mut World) {
     let t = world.tick();
-    if t % 37 != 0 {
+    if !t.is_multiple_of(37) {
         return;
     }
     let targets = world.scene().targets.len() as u64;
     let robots: Vec<RobotId> = world.robots().map(|(id, _)| id).collect();
     for r in robots {
         let goal = match world.camera(r).first() {
-            Some(&(h, _)) if (t / 37 + r.0 as u64) % 3 == 0 => Goal::Track(h),
+            Some(&(h, _)) if (t / 37 + r.0 as u64).is_multiple_of(3) => Goal::Track(h),
             _ => Goal::Monitor(TargetId(((t / 37 + 3 * r.0 as u64) % targets) as u16)),
         };
         world.set_goal(r, goal).unwrap();
@@ -512,7 +513,10 @@ fn cameras_hold_humans_inside_the_disc_in_id_order() {
             };
             let expected: Vec<(HumanId, Pos)> = humans
                 .iter()
-                .filter(|h| (h.pos - pos).norm() <= scene.camera_radius || tracked == Some(h.id))
+                .filter(|h| {
+                    let r2 = scene.camera_radius * scene.camera_radius;
+                    (h.pos - pos).norm_squared() <= r2 || tracked == Some(h.id)
+                })
                 .map(|h| (h.id, h.pos))
                 .collect();
             assert_eq!(camera, expected.as_slice());

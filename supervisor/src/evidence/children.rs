@@ -60,7 +60,11 @@ pub struct ChildRun {
 impl ChildRun {
     /// The command-line arguments after the binary.
     pub fn args(&self, engine: &str) -> Vec<String> {
-        let stop = if self.command == "train" { "--iterations" } else { "--entries" };
+        let stop = if self.command == "train" {
+            "--iterations"
+        } else {
+            "--entries"
+        };
         let mut args = vec![
             self.command.to_string(),
             "--policy".into(),

@@ -36,7 +36,13 @@ pub fn train_dir(out: &Path, seed: u64, iterations: u64) -> PathBuf {
 
 /// The run directory of an evaluation of `method` on `scene` (for ours, of the
 /// θ trained `iterations`).
-pub fn eval_dir(out: &Path, seed: u64, method: Method, iterations: Option<u64>, scene: &str) -> PathBuf {
+pub fn eval_dir(
+    out: &Path,
+    seed: u64,
+    method: Method,
+    iterations: Option<u64>,
+    scene: &str,
+) -> PathBuf {
     let name = match iterations {
         Some(k) => format!("{}-{k}-{scene}", method.policy().unwrap_or("none")),
         None => format!("{}-{scene}", method.policy().unwrap_or("none")),
@@ -82,28 +88,40 @@ pub fn run(settings: &Settings, runner: &Runner) -> Result<Vec<RunRecord>> {
         let es = eval_seed(seed);
         for k in ITERATIONS {
             let tdir = train_dir(out, seed, k);
-            let train = progress.step(runner, &format!("seed {seed}: train intent {k} iterations"), &ChildRun {
-                command: "train",
-                policy: "intent",
-                scene: "training",
-                seed,
-                stop: k,
-                theta: None,
-                out: tdir.clone(),
-            })?;
+            let train = progress.step(
+                runner,
+                &format!("seed {seed}: train intent {k} iterations"),
+                &ChildRun {
+                    command: "train",
+                    policy: "intent",
+                    scene: "training",
+                    seed,
+                    stop: k,
+                    theta: None,
+                    out: tdir.clone(),
+                },
+            )?;
             let theta = tdir.join("theta.bin");
-            let scenes: &[&'static str] = if k == 1000 { &["training", "testing"] } else { &["training"] };
+            let scenes: &[&'static str] = if k == 1000 {
+                &["training", "testing"]
+            } else {
+                &["training"]
+            };
             for &scene in scenes {
                 let dir = eval_dir(out, seed, Method::Ours, Some(k), scene);
-                let eval = progress.step(runner, &format!("seed {seed}: eval θ@{k} on {scene}"), &ChildRun {
-                    command: "eval",
-                    policy: "intent",
-                    scene,
-                    seed: es,
-                    stop: settings.entries,
-                    theta: Some(theta.clone()),
-                    out: dir.clone(),
-                })?;
+                let eval = progress.step(
+                    runner,
+                    &format!("seed {seed}: eval θ@{k} on {scene}"),
+                    &ChildRun {
+                        command: "eval",
+                        policy: "intent",
+                        scene,
+                        seed: es,
+                        stop: settings.entries,
+                        theta: Some(theta.clone()),
+                        out: dir.clone(),
+                    },
+                )?;
                 records.push(RunRecord {
                     method: Method::Ours.label().into(),
                     seed,
@@ -121,15 +139,19 @@ pub fn run(settings: &Settings, runner: &Runner) -> Result<Vec<RunRecord>> {
             let policy = method.policy().unwrap_or("random");
             for scene in ["training", "testing"] {
                 let dir = eval_dir(out, seed, method, None, scene);
-                let eval = progress.step(runner, &format!("seed {seed}: eval {policy} on {scene}"), &ChildRun {
-                    command: "eval",
-                    policy,
-                    scene,
-                    seed: es,
-                    stop: settings.entries,
-                    theta: None,
-                    out: dir.clone(),
-                })?;
+                let eval = progress.step(
+                    runner,
+                    &format!("seed {seed}: eval {policy} on {scene}"),
+                    &ChildRun {
+                        command: "eval",
+                        policy,
+                        scene,
+                        seed: es,
+                        stop: settings.entries,
+                        theta: None,
+                        out: dir.clone(),
+                    },
+                )?;
                 records.push(RunRecord {
                     method: method.label().into(),
                     seed,
@@ -148,7 +170,10 @@ pub fn run(settings: &Settings, runner: &Runner) -> Result<Vec<RunRecord>> {
 }
 
 fn relative(base: &Path, path: &Path) -> String {
-    path.strip_prefix(base).unwrap_or(path).display().to_string()
+    path.strip_prefix(base)
+        .unwrap_or(path)
+        .display()
+        .to_string()
 }
 
 struct Progress {

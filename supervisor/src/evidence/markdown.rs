@@ -30,16 +30,30 @@ then the paper's number. Capture rate = observed / entered building entries \
         t.agents
     );
     let n = t.columns.len();
-    let _ = writeln!(s, "| | Training scene{} | Testing scene |", " |".repeat(n - 2));
+    let _ = writeln!(
+        s,
+        "| | Training scene{} | Testing scene |",
+        " |".repeat(n - 2)
+    );
     let _ = writeln!(s, "|---{}|", "|---".repeat(n));
     let headers: Vec<String> = t
         .columns
         .iter()
-        .map(|c| if c.scene == "testing" { "—".to_string() } else { c.label.clone() })
+        .map(|c| {
+            if c.scene == "testing" {
+                "—".to_string()
+            } else {
+                c.label.clone()
+            }
+        })
         .collect();
     let _ = writeln!(s, "| Training iterations | {} |", headers.join(" | "));
     for row in &t.rows {
-        let cells: Vec<String> = row.cells.iter().map(|c| cell_text(c, &row.status)).collect();
+        let cells: Vec<String> = row
+            .cells
+            .iter()
+            .map(|c| cell_text(c, &row.status))
+            .collect();
         let _ = writeln!(s, "| {} | {} |", row.method, cells.join(" | "));
     }
     let _ = writeln!(
@@ -62,7 +76,11 @@ fn per_seed(s: &mut String, t: &Table1) {
             let values: Vec<String> = row
                 .cells
                 .iter()
-                .map(|c| c.per_seed_percent.get(i).map_or("—".into(), |v| format!("{v:.1}")))
+                .map(|c| {
+                    c.per_seed_percent
+                        .get(i)
+                        .map_or("—".into(), |v| format!("{v:.1}"))
+                })
                 .collect();
             let _ = writeln!(s, "| {} | {seed} | {} |", row.method, values.join(" | "));
         }
@@ -73,8 +91,18 @@ fn provenance(s: &mut String, t: &Table1) {
     let _ = writeln!(s, "\n## How these numbers were made\n");
     let seeds: Vec<String> = t.seeds.iter().map(|v| v.to_string()).collect();
     let eval: Vec<String> = t.eval_seeds.iter().map(|v| v.to_string()).collect();
-    let _ = writeln!(s, "- training seeds: {}; evaluation world seeds: {}", seeds.join(", "), eval.join(", "));
-    let _ = writeln!(s, "- engine: {}{}", t.engine, if t.quick { " (quick setting)" } else { "" });
+    let _ = writeln!(
+        s,
+        "- training seeds: {}; evaluation world seeds: {}",
+        seeds.join(", "),
+        eval.join(", ")
+    );
+    let _ = writeln!(
+        s,
+        "- engine: {}{}",
+        t.engine,
+        if t.quick { " (quick setting)" } else { "" }
+    );
     let _ = writeln!(
         s,
         "- imarl {}, schema {}, θ layout {:#010x}",
@@ -104,7 +132,14 @@ mod tests {
             paper_percent: 60.3,
         };
         assert_eq!(cell_text(&cell, "measured"), "55.0 ± 7.1 (paper 60.3)");
-        let empty = Cell { per_seed_percent: vec![], spread_percent: None, paper_percent: 14.3 };
-        assert_eq!(cell_text(&empty, "not yet implemented"), "not yet implemented (paper 14.3)");
+        let empty = Cell {
+            per_seed_percent: vec![],
+            spread_percent: None,
+            paper_percent: 14.3,
+        };
+        assert_eq!(
+            cell_text(&empty, "not yet implemented"),
+            "not yet implemented (paper 14.3)"
+        );
     }
 }

@@ -23,7 +23,12 @@ pub enum Method {
 
 impl Method {
     /// Every method in Table I's row order.
-    pub const ALL: [Method; 4] = [Method::Random, Method::Greedy, Method::RnnPomdp, Method::Ours];
+    pub const ALL: [Method; 4] = [
+        Method::Random,
+        Method::Greedy,
+        Method::RnnPomdp,
+        Method::Ours,
+    ];
 
     /// The row label, as in the paper.
     pub fn label(self) -> &'static str {

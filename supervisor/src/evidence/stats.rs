@@ -29,7 +29,12 @@ impl Spread {
         });
         let min = values.iter().copied().fold(f64::INFINITY, f64::min);
         let max = values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        Some(Spread { mean, std, min, max })
+        Some(Spread {
+            mean,
+            std,
+            min,
+            max,
+        })
     }
 }
 

@@ -126,7 +126,12 @@ fn belongs(run: &RunRecord, method: Method, column: &Column) -> bool {
 
 impl Table1 {
     /// Assembles the table from the runs.
-    pub fn assemble(settings: &Settings, engine: &str, agents: usize, runs: Vec<RunRecord>) -> Result<Table1> {
+    pub fn assemble(
+        settings: &Settings,
+        engine: &str,
+        agents: usize,
+        runs: Vec<RunRecord>,
+    ) -> Result<Table1> {
         let columns = columns();
         let rows = Method::ALL
             .iter()
@@ -153,7 +158,12 @@ impl Table1 {
                     .collect();
                 Row {
                     method: method.label().into(),
-                    status: if method.policy().is_some() { "measured" } else { "not yet implemented" }.into(),
+                    status: if method.policy().is_some() {
+                        "measured"
+                    } else {
+                        "not yet implemented"
+                    }
+                    .into(),
                     cells,
                 }
             })
@@ -163,7 +173,11 @@ impl Table1 {
             columns,
             rows,
             seeds: settings.seeds.clone(),
-            eval_seeds: settings.seeds.iter().map(|&s| super::experiment::eval_seed(s)).collect(),
+            eval_seeds: settings
+                .seeds
+                .iter()
+                .map(|&s| super::experiment::eval_seed(s))
+                .collect(),
             entries: settings.entries,
             agents,
             engine: engine.into(),
@@ -190,8 +204,8 @@ impl Table1 {
 
     /// Reads a `table1.json`.
     pub fn load(path: &Path) -> Result<Table1> {
-        let text =
-            std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("cannot read {}", path.display()))?;
         serde_json::from_str(&text).with_context(|| format!("malformed {}", path.display()))
     }
 }

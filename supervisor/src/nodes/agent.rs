@@ -143,6 +143,11 @@ pub fn run(dir: &Path, robot: usize, child: bool) -> Result<()> {
                 stop = true;
                 break;
             }
+            if call.owner != 0 && call.owner != std::process::id() {
+                info!(owner = call.owner, "another agent took this robot over");
+                stop = true;
+                break;
+            }
             mind.handle(&ports, &listener, &waitset, call)?;
         }
         if stop {

@@ -336,6 +336,8 @@ impl Sim {
             rewarded: reward.is_some() as u32,
             goal_ended: self.town.goal_ended(robot) as u32,
             robot: robot.0 as u32,
+            owner: self.owners[robot.index()].unwrap_or(0),
+            reserved: 0,
         };
         self.ports.calls[robot.index()]
             .send_copy(call)

@@ -126,7 +126,12 @@ pub fn goal_colour(scene: &Scene, label: &str) -> RGBColor {
 pub fn goal_legend(scene: &Scene) -> Vec<(String, RGBColor)> {
     let mut out: Vec<(String, RGBColor)> = scene
         .targets_of(TargetKind::Building)
-        .map(|b| (format!("building {}", b.name), goal_colour(scene, &format!("building:{}", b.name))))
+        .map(|b| {
+            (
+                format!("building {}", b.name),
+                goal_colour(scene, &format!("building:{}", b.name)),
+            )
+        })
         .collect();
     out.push(("an entrance".into(), ENTRANCE));
     out.push(("a crossroad".into(), CROSSROAD));
@@ -136,8 +141,16 @@ pub fn goal_legend(scene: &Scene) -> Vec<(String, RGBColor)> {
 
 /// A diverging colour for `v` on `[-max, max]`: blue below zero, white at zero, red above.
 pub fn diverging(v: f32, max: f32) -> RGBColor {
-    let t = if max > 0.0 { (v / max).clamp(-1.0, 1.0) } else { 0.0 };
-    let (end, t) = if t >= 0.0 { ((178.0, 24.0, 43.0), t) } else { ((33.0, 102.0, 172.0), -t) };
+    let t = if max > 0.0 {
+        (v / max).clamp(-1.0, 1.0)
+    } else {
+        0.0
+    };
+    let (end, t) = if t >= 0.0 {
+        ((178.0, 24.0, 43.0), t)
+    } else {
+        ((33.0, 102.0, 172.0), -t)
+    };
     let mix = |e: f32| (255.0 + (e - 255.0) * t).round() as u8;
     RGBColor(mix(end.0), mix(end.1), mix(end.2))
 }

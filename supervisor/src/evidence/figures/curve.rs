@@ -42,11 +42,20 @@ impl CurveFigure {
             .iter()
             .filter_map(|&m| {
                 let cell = self.table.row(m)?.cells.last()?;
-                let mean = cell.spread_percent.map_or("—".into(), |s| format!("{:.1}", s.mean));
-                Some(format!("{} {mean} % (paper {:.1})", m.label(), cell.paper_percent))
+                let mean = cell
+                    .spread_percent
+                    .map_or("—".into(), |s| format!("{:.1}", s.mean));
+                Some(format!(
+                    "{} {mean} % (paper {:.1})",
+                    m.label(),
+                    cell.paper_percent
+                ))
             })
             .collect();
-        format!("Testing scene with the 1000-iteration θ: {}", parts.join(", "))
+        format!(
+            "Testing scene with the 1000-iteration θ: {}",
+            parts.join(", ")
+        )
     }
 }
 
@@ -72,6 +81,8 @@ impl Figure for CurveFigure {
             .configure_mesh()
             .x_desc("training iterations (reward ticks)")
             .y_desc("capture rate (%)")
+            .x_label_formatter(&|v| format!("{v:.0}"))
+            .y_label_formatter(&|v| format!("{v:.0}"))
             .label_style(text(15))
             .axis_desc_style(text(16))
             .light_line_style(RGBColor(235, 235, 235))
@@ -86,41 +97,82 @@ impl Figure for CurveFigure {
                 .draw_series(std::iter::once(Polygon::new(band, OURS.mix(0.18).filled())))
                 .map_err(plot_err)?
                 .label(format!("ours: range over {n} seed(s)"))
-                .legend(|(x, y)| Rectangle::new([(x, y - 6), (x + 20, y + 6)], OURS.mix(0.18).filled()));
+                .legend(|(x, y)| {
+                    Rectangle::new([(x, y - 6), (x + 20, y + 6)], OURS.mix(0.18).filled())
+                });
             chart
-                .draw_series(ours.iter().flat_map(|p| p.4.iter().map(move |&v| Circle::new((p.0, v), 3, OURS.mix(0.6).filled()))))
+                .draw_series(ours.iter().flat_map(|p| {
+                    p.4.iter()
+                        .map(move |&v| Circle::new((p.0, v), 3, OURS.mix(0.6).filled()))
+                }))
                 .map_err(plot_err)?;
             chart
-                .draw_series(LineSeries::new(ours.iter().map(|p| (p.0, p.1)), OURS.stroke_width(3)).point_size(5))
+                .draw_series(LineSeries::new(
+                    ours.iter().map(|p| (p.0, p.1)),
+                    OURS.stroke_width(3),
+                ))
                 .map_err(plot_err)?
                 .label("ours: mean (dots: each seed)")
                 .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], OURS.stroke_width(3)));
         }
-        let paper: Vec<(f64, f64)> = ITERATIONS.iter().zip(Method::Ours.paper()).map(|(&k, v)| (k as f64, v)).collect();
+        let paper: Vec<(f64, f64)> = ITERATIONS
+            .iter()
+            .zip(Method::Ours.paper())
+            .map(|(&k, v)| (k as f64, v))
+            .collect();
         chart
-            .draw_series(DashedLineSeries::new(paper.clone(), 8, 6, OURS.mix(0.7).stroke_width(2)))
+            .draw_series(DashedLineSeries::new(
+                paper.clone(),
+                8,
+                6,
+                OURS.mix(0.7).stroke_width(2),
+            ))
             .map_err(plot_err)?
-            .label("ours: paper (Table I)")
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], OURS.mix(0.7).stroke_width(1)));
+            .label("ours: paper (Table I, triangles)")
+            .legend(|(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], OURS.mix(0.7).stroke_width(1))
+            });
         chart
-            .draw_series(paper.iter().map(|&p| Circle::new(p, 5, OURS.stroke_width(2))))
+            .draw_series(
+                paper
+                    .iter()
+                    .map(|&p| TriangleMarker::new(p, 7, OURS.mix(0.7).stroke_width(2))),
+            )
+            .map_err(plot_err)?;
+        chart
+            .draw_series(
+                ours.iter()
+                    .map(|p| Circle::new((p.0, p.1), 5, OURS.filled())),
+            )
             .map_err(plot_err)?;
 
         for (method, colour) in [(Method::Random, RANDOM), (Method::Greedy, GREEDY)] {
             if let Some(p) = self.points(method)?.first() {
                 let mean = p.1;
                 chart
-                    .draw_series(LineSeries::new([(0.0, mean), (1050.0, mean)], colour.stroke_width(2)))
+                    .draw_series(LineSeries::new(
+                        [(0.0, mean), (1050.0, mean)],
+                        colour.stroke_width(2),
+                    ))
                     .map_err(plot_err)?
                     .label(format!("{}: {mean:.1} % (does not learn)", method.label()))
-                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2)));
+                    .legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
+                    });
             }
             let pv = method.paper()[0];
             chart
-                .draw_series(DashedLineSeries::new([(0.0, pv), (1050.0, pv)], 4, 6, colour.mix(0.6).stroke_width(1)))
+                .draw_series(DashedLineSeries::new(
+                    [(0.0, pv), (1050.0, pv)],
+                    4,
+                    6,
+                    colour.mix(0.6).stroke_width(1),
+                ))
                 .map_err(plot_err)?
                 .label(format!("{}: paper {pv:.1} %", method.label()))
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.mix(0.6).stroke_width(1)));
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], colour.mix(0.6).stroke_width(1))
+                });
         }
         chart
             .configure_series_labels()

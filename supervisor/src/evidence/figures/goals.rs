@@ -33,11 +33,19 @@ impl Timeline {
     /// Parses the lines of a `goals.jsonl`.
     pub fn parse(text: &str, robots: usize, end: u64) -> Result<Timeline> {
         let mut changes = vec![Vec::new(); robots];
-        for (i, raw) in text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty()) {
+        for (i, raw) in text
+            .lines()
+            .enumerate()
+            .filter(|(_, l)| !l.trim().is_empty())
+        {
             let line: Line =
                 serde_json::from_str(raw).with_context(|| format!("line {}", i + 1))?;
             let Some(robot) = changes.get_mut(line.robot) else {
-                bail!("line {}: robot {} of a {robots}-robot run", i + 1, line.robot);
+                bail!(
+                    "line {}: robot {} of a {robots}-robot run",
+                    i + 1,
+                    line.robot
+                );
             };
             robot.push((line.tick, line.goal));
         }
@@ -103,9 +111,16 @@ mod tests {
         let t = Timeline::parse(TEXT, 2, 200).unwrap();
         assert_eq!(
             t.segments(0, u64::MAX),
-            vec![(0, 40, "building:museum"), (40, 90, "entrance:west-gate"), (90, 200, "building:bank")]
+            vec![
+                (0, 40, "building:museum"),
+                (40, 90, "entrance:west-gate"),
+                (90, 200, "building:bank")
+            ]
         );
-        assert_eq!(t.segments(0, 50), vec![(0, 40, "building:museum"), (40, 50, "entrance:west-gate")]);
+        assert_eq!(
+            t.segments(0, 50),
+            vec![(0, 40, "building:museum"), (40, 50, "entrance:west-gate")]
+        );
     }
 
     #[test]

@@ -27,7 +27,8 @@ pub struct Recording {
     /// Per tick, whether every robot hovers over its own building ([`crate::town::distinct_buildings`]).
     pub distinct: Vec<bool>,
     /// Ticks at which a robot's goal differed from the run's `goals.jsonl`
-    /// (0: the replay is the recorded run).
+    /// (0: the replay is the recorded run; a robot hovering with no goal after
+    /// its tracked human left is not counted).
     pub goal_mismatches: u64,
 }
 
@@ -40,8 +41,9 @@ pub fn record(run_dir: &Path, timeline: &Timeline, window: u64, every: u64) -> R
     );
     let policy = match &spec.theta_in {
         None => Policy::default(),
-        Some(path) => imarl_agent::checkpoint::load_policy(path)
-            .with_context(|| format!("cannot load θ {} of {}", path.display(), run_dir.display()))?,
+        Some(path) => imarl_agent::checkpoint::load_policy(path).with_context(|| {
+            format!("cannot load θ {} of {}", path.display(), run_dir.display())
+        })?,
     };
     let mut engine = Engine::new(&spec, scene.clone(), policy, false)?;
     let robots = spec.agents;
@@ -60,9 +62,12 @@ pub fn record(run_dir: &Path, timeline: &Timeline, window: u64, every: u64) -> R
                 }
             }
         }
-        let differs = (0..robots).any(|r| {
-            let now = goal_label(world.scene(), world.goal(RobotId(r as u16)));
-            timeline.goal_at(r, tick).unwrap_or("none") != now
+        let differs = (0..robots).any(|r| match world.goal(RobotId(r as u16)) {
+            // Hovering after a tracked human left is not a goal change.
+            None => false,
+            Some(goal) => {
+                timeline.goal_at(r, tick) != Some(goal_label(world.scene(), Some(goal)).as_str())
+            }
         });
         goal_mismatches += differs as u64;
     })?;

@@ -50,8 +50,7 @@ impl ThetaFigure {
                     GoalType::ALL
                         .iter()
                         .map(|&l| {
-                            (!same || same_slot_used(agent, k, l))
-                                .then(|| self.theta.get(agent, k, l, same))
+                            slot_used(agent, k, l, same).then(|| self.theta.get(agent, k, l, same))
                         })
                         .collect()
                 })
@@ -67,7 +66,21 @@ impl ThetaFigure {
     }
 
     fn max_abs(&self) -> f32 {
-        self.theta.0.iter().fold(0.0f32, |m, v| m.max(v.abs())).max(1e-6)
+        self.theta
+            .0
+            .iter()
+            .fold(0.0f32, |m, v| m.max(v.abs()))
+            .max(1e-6)
+    }
+}
+
+/// Whether `θ[agent][k][l]` (same or different target) can ever be non-zero:
+/// a human's goals are buildings and entrances only.
+fn slot_used(agent: AgentType, k: GoalType, l: GoalType, same: bool) -> bool {
+    if same {
+        same_slot_used(agent, k, l)
+    } else {
+        agent != AgentType::Human || matches!(l, GoalType::Building | GoalType::Entrance)
     }
 }
 
@@ -102,10 +115,16 @@ fn draw_panel<DB: DrawingBackend>(
                 Some(v) => (diverging(*v, max), format!("{v:+.3}")),
                 None => (RGBColor(225, 225, 225), "—".to_string()),
             };
-            root.draw(&Rectangle::new([(x, y), (x + CELL_W, y + CELL_H)], fill.filled()))
-                .map_err(plot_err)?;
-            root.draw(&Rectangle::new([(x, y), (x + CELL_W, y + CELL_H)], WHITE.stroke_width(2)))
-                .map_err(plot_err)?;
+            root.draw(&Rectangle::new(
+                [(x, y), (x + CELL_W, y + CELL_H)],
+                fill.filled(),
+            ))
+            .map_err(plot_err)?;
+            root.draw(&Rectangle::new(
+                [(x, y), (x + CELL_W, y + CELL_H)],
+                WHITE.stroke_width(2),
+            ))
+            .map_err(plot_err)?;
             let strong = v.is_some_and(|v| v.abs() > 0.6 * max);
             let style = centred(14).color(if strong { &WHITE } else { &BLACK });
             root.draw(&Text::new(label, (x + CELL_W / 2, y + CELL_H / 2), style))
@@ -121,14 +140,21 @@ fn draw_colour_bar<DB: DrawingBackend>(
     height: i32,
     max: f32,
 ) -> Result<()> {
-    root.draw(&Text::new("θ", (x0, y0 - 28), bold(17))).map_err(plot_err)?;
+    root.draw(&Text::new("θ", (x0, y0 - 28), bold(17)))
+        .map_err(plot_err)?;
     for p in 0..height {
         let v = max * (1.0 - 2.0 * p as f32 / height as f32);
-        root.draw(&Rectangle::new([(x0, y0 + p), (x0 + 26, y0 + p + 1)], diverging(v, max).filled()))
-            .map_err(plot_err)?;
-    }
-    root.draw(&Rectangle::new([(x0, y0), (x0 + 26, y0 + height)], BLACK.stroke_width(1)))
+        root.draw(&Rectangle::new(
+            [(x0, y0 + p), (x0 + 26, y0 + p + 1)],
+            diverging(v, max).filled(),
+        ))
         .map_err(plot_err)?;
+    }
+    root.draw(&Rectangle::new(
+        [(x0, y0), (x0 + 26, y0 + height)],
+        BLACK.stroke_width(1),
+    ))
+    .map_err(plot_err)?;
     for (frac, v) in [(0.0, max), (0.5, 0.0), (1.0, -max)] {
         let y = y0 + (frac * height as f32) as i32;
         let style = text(14).pos(Pos::new(HPos::Left, VPos::Center));
@@ -164,11 +190,15 @@ impl Figure for ThetaFigure {
             "Each cell θ[a][k][l] (eq. 10): the value influence on the deciding robot pursuing a goal of type k (row)",
             "of an agent of type a (robot or human) intending a goal of type l (column), weighted by the belief p(g_jl | h).",
             "Same target: l is the very target of k (a robot on the same building; a human walking into the building monitored,",
-            "or the human tracked). Grey: a slot that can never be non-zero. Colour scale symmetric at ±max |θ|.",
+            "or the human tracked). Grey: a slot that can never be non-zero (a human's goals are buildings and entrances). Colour scale symmetric at ±max |θ|.",
         ];
         for (i, line) in notes.iter().enumerate() {
-            root.draw(&Text::new(line.to_string(), (20, 790 + 22 * i as i32), text(14)))
-                .map_err(plot_err)?;
+            root.draw(&Text::new(
+                line.to_string(),
+                (20, 790 + 22 * i as i32),
+                text(14),
+            ))
+            .map_err(plot_err)?;
         }
         Ok(())
     }

@@ -1,0 +1,168 @@
+//! `decision_us` and `belief_update_us`: one agent on the training scene, in
+//! process, fed a full window of synthetic observations of R − 1 other robots
+//! (half hovering over a target, half flying a road toward one) and H humans
+//! (walking from a gate toward a building or a gate). Each repetition times
+//! [`Agent::update_beliefs`] (eq. 11–12 over every known agent) and then
+//! [`Agent::choose_goal`] (the utility of every candidate goal from those
+//! beliefs, eq. 5–6 and 10, and the ε-greedy choice, eq. 4).
+//!
+//! The criterion benches in `agent/benches/` time the same calls on the same
+//! kind of input, one function at a time.
+
+use crate::results::Results;
+use crate::stats::Spread;
+use crate::Size;
+use anyhow::{Context, Result};
+use imarl_agent::{Agent, AgentConfig, Policy, PolicyKind, Source, Theta};
+use imarl_sim::{HumanId, Pos, Rng, RobotId, Scene, TargetKind};
+use std::sync::Arc;
+use std::time::Instant;
+
+/// Robots × humans measured, with their key.
+const SIZES: [(u16, u32, &str); 3] = [(3, 10, "3x10"), (16, 50, "16x50"), (64, 200, "64x200")];
+
+/// Timings of one size.
+struct Timing {
+    beliefs_us: Vec<f64>,
+    decisions_us: Vec<f64>,
+    candidates: usize,
+}
+
+/// Measures every size and records the figures.
+pub fn measure(size: Size, results: &mut Results) -> Result<()> {
+    let scene = Arc::new(Scene::builtin("training").context("training scene")?);
+    for (robots, humans, key) in SIZES {
+        let reps = size.pick(1000, 5000);
+        let t = time(&scene, robots, humans, reps)?;
+        let d = Spread::of(&t.decisions_us).context("no decision timed")?;
+        let b = Spread::of(&t.beliefs_us).context("no belief update timed")?;
+        let limit = match key {
+            "3x10" => Some(50.0),
+            "64x200" => Some(1000.0),
+            _ => None,
+        };
+        results.figure(&format!("decision_us.{key}.p50"), d.p50, 2, "", None);
+        match limit {
+            Some(l) => results.figure(
+                &format!("decision_us.{key}.p99"),
+                d.p99,
+                2,
+                &format!("≤ {l} µs"),
+                Some(d.p99 <= l),
+            ),
+            None => results.figure(&format!("decision_us.{key}.p99"), d.p99, 2, "report", None),
+        }
+        results.figure(
+            &format!("belief_update_us.{key}"),
+            b.p50,
+            1,
+            "report (p50)",
+            None,
+        );
+        results.set(
+            &format!("belief_update_p99_us.{key}"),
+            crate::results::number(b.p99),
+        );
+        results.set(&format!("decision_candidates.{key}"), t.candidates);
+        results.set(&format!("decision_repetitions.{key}"), reps);
+    }
+    Ok(())
+}
+
+/// `reps` timed repetitions (after 50 untimed ones) at one size.
+fn time(scene: &Arc<Scene>, robots: u16, humans: u32, reps: usize) -> Result<Timing> {
+    let (mut agent, tick) = setup(scene, robots, humans)?;
+    let mut t = Timing {
+        beliefs_us: Vec::with_capacity(reps),
+        decisions_us: Vec::with_capacity(reps),
+        candidates: 0,
+    };
+    for i in 0..reps + 50 {
+        let start = Instant::now();
+        agent.update_beliefs(tick);
+        let mid = Instant::now();
+        std::hint::black_box(agent.choose_goal(tick));
+        let end = Instant::now();
+        if i >= 50 {
+            t.beliefs_us.push((mid - start).as_secs_f64() * 1e6);
+            t.decisions_us.push((end - mid).as_secs_f64() * 1e6);
+        }
+    }
+    t.candidates = agent.values().len();
+    Ok(t)
+}
+
+/// Robot 0's agent with a random θ and a full window of observations of
+/// `robots − 1` other robots and `humans` humans; returns it with the tick of
+/// the last observation.
+pub fn setup(scene: &Arc<Scene>, robots: u16, humans: u32) -> Result<(Agent, u64)> {
+    let config = AgentConfig::training(PolicyKind::Intent);
+    let window = config.window;
+    let mut agent = Agent::new(RobotId(0), scene.clone(), config, 1);
+    let mut rng = Rng::new(3);
+    let mut theta = Theta::zeros();
+    for v in theta.0.iter_mut() {
+        *v = rng.range_f32(-1.0, 1.0);
+    }
+    agent.set_policy(Policy {
+        theta,
+        ..Policy::default()
+    });
+    let gates: Vec<Pos> = scene
+        .targets_of(TargetKind::Entrance)
+        .map(|t| t.pos)
+        .collect();
+    let goals: Vec<_> = scene
+        .targets
+        .iter()
+        .filter(|t| t.kind != TargetKind::Crossroad)
+        .collect();
+    if gates.is_empty() || goals.is_empty() {
+        anyhow::bail!("scene {} has no gate or no goal", scene.name);
+    }
+    let steps = window as usize + 200;
+    let walk = |from: Pos, speed: f32, rng: &mut Rng| {
+        let to = goals[rng.below(goals.len() as u64) as usize];
+        let mut out = vec![Pos::origin(); steps];
+        scene.roads.predict_walk(from, to.id, speed, &mut out);
+        let offset = rng.below(150) as usize;
+        out.drain(..offset);
+        out
+    };
+    let mut tracks: Vec<Vec<Pos>> = Vec::new();
+    for r in 0..robots {
+        if r % 2 == 1 {
+            // Hovering over a target, with a little jitter.
+            let at = goals[rng.below(goals.len() as u64) as usize].pos;
+            tracks.push(
+                (0..window)
+                    .map(|_| {
+                        Pos::new(
+                            at.x + rng.range_f32(-0.5, 0.5),
+                            at.y + rng.range_f32(-0.5, 0.5),
+                        )
+                    })
+                    .collect(),
+            );
+        } else {
+            let from = scene.robot_start.first().copied().unwrap_or(gates[0]);
+            tracks.push(walk(from, scene.robot_speed, &mut rng));
+        }
+    }
+    let walkers: Vec<Vec<Pos>> = (0..humans)
+        .map(|_| {
+            let from = gates[rng.below(gates.len() as u64) as usize];
+            let speed = rng.range_f32(0.8, 1.2);
+            walk(from, speed, &mut rng)
+        })
+        .collect();
+    for t in 0..window {
+        for (r, track) in tracks.iter().enumerate() {
+            agent.observe_robot(t, RobotId(r as u16), track[t as usize]);
+        }
+        for (h, track) in walkers.iter().enumerate() {
+            agent.observe_human(t, HumanId(h as u32), track[t as usize], Source::Teammate);
+        }
+    }
+    Ok((agent, window - 1))
+}

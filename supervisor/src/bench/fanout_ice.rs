@@ -1,0 +1,246 @@
+//! `fanout8_us.iceoryx2`: one [`BigFrame`] (64 robots, 200 humans) published
+//! once and delivered to 8 subscriber processes, each asleep on its own
+//! event (as the runtime wakes each agent), until the last one has read it.
+//! Each subscriber stamps the time it finished reading with the machine-wide
+//! monotonic clock; the latency of a frame is the latest stamp minus the
+//! publisher's stamp before it wrote the frame. Frames are spaced so every
+//! subscriber is asleep again when the next one comes.
+
+use crate::clock::monotonic_ns;
+use crate::frame::{BigFrame, READY, STOP};
+use crate::peer::{BenchIpc, Peer, Role, PEER_IDLE};
+use crate::Size;
+use anyhow::{anyhow, bail, Context, Result};
+use iceoryx2::port::update_connections::UpdateConnections;
+use iceoryx2::prelude::*;
+use iceoryx2::waitset::WaitSetRunResult;
+use imarl_supervisor::ipc::{self, Qos, Svc};
+use std::fmt::Write as _;
+use std::time::{Duration, Instant};
+
+/// Subscriber processes.
+pub const SUBSCRIBERS: usize = 8;
+const FRAMES: &str = "bench/big-frame";
+const READY_SERVICE: &str = "bench/big-ready";
+
+fn wake(index: usize) -> String {
+    format!("bench/big-wake-{index}")
+}
+
+fn frame_qos() -> Qos {
+    Qos {
+        buffer: 4,
+        history: 0,
+        publishers: 2,
+        subscribers: SUBSCRIBERS + 2,
+    }
+}
+
+fn ready_qos() -> Qos {
+    Qos {
+        buffer: 2 * SUBSCRIBERS,
+        history: 0,
+        publishers: SUBSCRIBERS + 2,
+        subscribers: 2,
+    }
+}
+
+/// What one fan-out measurement saw.
+#[derive(Debug, Clone)]
+pub struct Fanout {
+    /// Per frame that every subscriber read: publish to last read, µs.
+    pub latencies_us: Vec<f64>,
+    /// Frames some subscriber never read.
+    pub lost: usize,
+}
+
+/// Frames sent and the pause between them.
+pub fn frames_and_gap(size: Size) -> (usize, Duration) {
+    (size.pick(200, 1000), Duration::from_millis(4))
+}
+
+/// Runs the iceoryx2 fan-out.
+pub fn measure(size: Size) -> Result<Fanout> {
+    let run = BenchIpc::fresh("fo", SUBSCRIBERS)?;
+    let ipc = &run.ipc;
+    let node = ipc.node("bench-publisher")?;
+    let publisher = ipc::publisher::<BigFrame>(ipc, &node, FRAMES, frame_qos())?;
+    let ready = ipc::subscriber::<u64>(ipc, &node, READY_SERVICE, ready_qos())?;
+    let mut peers = Vec::with_capacity(SUBSCRIBERS);
+    for i in 0..SUBSCRIBERS {
+        let index = i.to_string();
+        peers.push(Peer::spawn(
+            Role::IceFanoutSub,
+            &["--id", &run.id, "--index", &index],
+        )?);
+    }
+    let deadline = Instant::now() + Duration::from_secs(20);
+    let mut up = [false; SUBSCRIBERS];
+    while !up.iter().all(|&u| u) {
+        while let Some(s) = ready.receive().map_err(|e| anyhow!("receive: {e:?}"))? {
+            if let Some(u) = up.get_mut(*s.payload() as usize) {
+                *u = true;
+            }
+        }
+        for p in peers.iter_mut() {
+            p.check_running()?;
+        }
+        if Instant::now() > deadline {
+            bail!(
+                "only {} of {SUBSCRIBERS} subscribers came up",
+                up.iter().filter(|&&u| u).count()
+            );
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    let notifiers = (0..SUBSCRIBERS)
+        .map(|i| ipc::notifier(ipc, &node, &wake(i)))
+        .collect::<Result<Vec<_>>>()?;
+    publisher
+        .update_connections()
+        .map_err(|e| anyhow!("update connections: {e:?}"))?;
+    let (n, gap) = frames_and_gap(size);
+    let mut sent = Vec::with_capacity(n);
+    for seq in 0..=n as u64 {
+        std::thread::sleep(gap);
+        let seq = if seq == n as u64 { STOP } else { seq };
+        let now = monotonic_ns();
+        let mut sample = publisher.loan().map_err(|e| anyhow!("loan: {e:?}"))?;
+        sample.payload_mut().fill(seq, now);
+        sample.send().map_err(|e| anyhow!("send: {e:?}"))?;
+        for w in &notifiers {
+            w.notify().map_err(|e| anyhow!("notify: {e:?}"))?;
+        }
+        if seq != STOP {
+            sent.push(now);
+        }
+    }
+    let mut receipts = Vec::with_capacity(SUBSCRIBERS);
+    for p in peers {
+        receipts.push(parse_receipts(&p.finish(Duration::from_secs(10))?)?);
+    }
+    Ok(latencies(&sent, &receipts))
+}
+
+/// One subscriber: sleeps on its event, reads each frame, stamps it; prints
+/// `seq stamp_ns` lines at the end.
+pub fn subscriber(id: &str, index: usize) -> Result<()> {
+    let ipc = BenchIpc::join(id, SUBSCRIBERS);
+    let node = ipc.node(&format!("bench-subscriber-{index}"))?;
+    let frames = ipc::subscriber::<BigFrame>(&ipc, &node, FRAMES, frame_qos())?;
+    let ready = ipc::publisher::<u64>(&ipc, &node, READY_SERVICE, ready_qos())?;
+    let listener = ipc::listener(&ipc, &node, &wake(index))?;
+    let waitset = WaitSetBuilder::new()
+        .create::<Svc>()
+        .map_err(|e| anyhow!("waitset: {e:?}"))?;
+    let _guard = waitset
+        .attach_notification(&listener)
+        .map_err(|e| anyhow!("waitset attach: {e:?}"))?;
+    ready
+        .send_copy(index as u64)
+        .map_err(|e| anyhow!("send: {e:?}"))?;
+    let mut got: Vec<(u64, u64)> = Vec::with_capacity(2048);
+    let mut heard = Instant::now();
+    loop {
+        let r = waitset
+            .wait_and_process_once_with_timeout(
+                |_| CallbackProgression::Continue,
+                Duration::from_secs(1),
+            )
+            .map_err(|e| anyhow!("waitset: {e:?}"))?;
+        listener.try_wait(|_| {}).ok();
+        if matches!(
+            r,
+            WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt
+        ) {
+            bail!("interrupted");
+        }
+        while let Some(s) = frames.receive().map_err(|e| anyhow!("receive: {e:?}"))? {
+            let frame = s.payload();
+            if frame.seq == STOP || frame.seq == READY {
+                print_receipts(&got);
+                return Ok(());
+            }
+            std::hint::black_box(frame.checksum());
+            got.push((frame.seq, monotonic_ns()));
+            heard = Instant::now();
+        }
+        if heard.elapsed() > PEER_IDLE {
+            bail!("no frame for {PEER_IDLE:?}");
+        }
+    }
+}
+
+/// Prints `seq stamp_ns` lines.
+pub fn print_receipts(got: &[(u64, u64)]) {
+    let mut text = String::with_capacity(got.len() * 24);
+    for (seq, ns) in got {
+        writeln!(text, "{seq} {ns}").ok();
+    }
+    print!("{text}");
+}
+
+/// Parses what [`print_receipts`] printed.
+pub fn parse_receipts(text: &str) -> Result<Vec<(u64, u64)>> {
+    text.lines()
+        .filter(|l| !l.trim().is_empty())
+        .map(|l| {
+            let (seq, ns) = l
+                .split_once(' ')
+                .with_context(|| format!("bad receipt line {l:?}"))?;
+            Ok((seq.parse()?, ns.parse()?))
+        })
+        .collect()
+}
+
+/// Publish-to-last-read latency of every frame all subscribers read.
+pub fn latencies(sent: &[u64], receipts: &[Vec<(u64, u64)>]) -> Fanout {
+    let mut last = vec![Some(0u64); sent.len()];
+    for r in receipts {
+        let mut seen = vec![false; sent.len()];
+        for &(seq, ns) in r {
+            if let Some(s) = seen.get_mut(seq as usize) {
+                *s = true;
+                if let Some(Some(l)) = last.get_mut(seq as usize) {
+                    *l = (*l).max(ns);
+                }
+            }
+        }
+        for (l, s) in last.iter_mut().zip(seen) {
+            if !s {
+                *l = None;
+            }
+        }
+    }
+    let mut out = Fanout {
+        latencies_us: Vec::with_capacity(sent.len()),
+        lost: 0,
+    };
+    for (sent, last) in sent.iter().zip(last) {
+        match last {
+            Some(l) => out
+                .latencies_us
+                .push(l.saturating_sub(*sent) as f64 / 1000.0),
+            None => out.lost += 1,
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_frame_counts_when_every_subscriber_read_it_and_takes_the_last_read() {
+        let sent = [1_000, 2_000, 3_000];
+        let a = vec![(0, 1_500), (1, 2_100), (2, 3_900)];
+        let b = vec![(0, 1_200), (2, 3_100)];
+        let f = latencies(&sent, &[a, b]);
+        assert_eq!(f.latencies_us, vec![0.5, 0.9]);
+        assert_eq!(f.lost, 1);
+        let text = "0 1500\n1 2100\n";
+        assert_eq!(parse_receipts(text).unwrap(), vec![(0, 1_500), (1, 2_100)]);
+        assert!(parse_receipts("x").is_err());
+    }
+}

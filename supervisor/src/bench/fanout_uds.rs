@@ -1,0 +1,89 @@
+//! `fanout8_us.uds`: the baseline of [`crate::fanout_ice`]. The same frame as
+//! a serde struct, bincode-encoded once and written to 8 Unix stream sockets,
+//! one per subscriber process, each blocked in `read` (asleep) until it
+//! comes; each decodes and reads it, then stamps it. Also the table rows of
+//! both fan-out figures.
+
+use crate::clock::monotonic_ns;
+use crate::fanout_ice::{
+    frames_and_gap, latencies, parse_receipts, print_receipts, Fanout, SUBSCRIBERS,
+};
+use crate::frame::{encode, receive, send, WireBigFrame};
+use crate::ipc_uds::{accept_from, connect};
+use crate::peer::{Peer, Role, SocketPath, PEER_IDLE};
+use crate::results::{number, Results};
+use crate::stats::{median, quantile};
+use crate::Size;
+use anyhow::Result;
+use std::os::unix::net::UnixListener;
+use std::path::Path;
+use std::time::Duration;
+
+/// Runs the Unix-socket fan-out.
+pub fn measure(size: Size) -> Result<Fanout> {
+    let path = SocketPath::fresh("fo");
+    let listener = UnixListener::bind(&path.0)?;
+    let mut peers = Vec::with_capacity(SUBSCRIBERS);
+    for _ in 0..SUBSCRIBERS {
+        peers.push(Peer::spawn(Role::UdsFanoutSub, &["--socket", path.arg()?])?);
+    }
+    let mut streams = accept_from(&listener, SUBSCRIBERS, &mut |_| {
+        peers.iter_mut().try_for_each(|p| p.check_running())
+    })?;
+    let (n, gap) = frames_and_gap(size);
+    let mut sent = Vec::with_capacity(n);
+    let mut wire = WireBigFrame::default();
+    let mut buf = Vec::new();
+    for seq in 0..n as u64 {
+        std::thread::sleep(gap);
+        let now = monotonic_ns();
+        wire.fill(seq, now);
+        encode(&wire, &mut buf)?;
+        for s in streams.iter_mut() {
+            send(s, &buf)?;
+        }
+        sent.push(now);
+    }
+    drop(streams);
+    let mut receipts = Vec::with_capacity(SUBSCRIBERS);
+    for p in peers {
+        receipts.push(parse_receipts(&p.finish(Duration::from_secs(10))?)?);
+    }
+    Ok(latencies(&sent, &receipts))
+}
+
+/// One subscriber: blocks in `read`, decodes and reads each frame, stamps it;
+/// prints `seq stamp_ns` lines when the socket closes.
+pub fn subscriber(path: &Path) -> Result<()> {
+    let mut stream = connect(path)?;
+    stream.set_read_timeout(Some(PEER_IDLE))?;
+    let mut inbox = Vec::new();
+    let mut got: Vec<(u64, u64)> = Vec::with_capacity(2048);
+    while let Some(frame) = receive::<WireBigFrame>(&mut stream, &mut inbox)? {
+        std::hint::black_box(frame.checksum());
+        got.push((frame.seq, monotonic_ns()));
+    }
+    print_receipts(&got);
+    Ok(())
+}
+
+/// Records `fanout8_us.*` (medians) and their p99s.
+pub fn report(results: &mut Results, ice: &Fanout, uds: &Fanout) {
+    let m = |f: &Fanout| median(&f.latencies_us).unwrap_or(f64::NAN);
+    let (i, u) = (m(ice), m(uds));
+    results.figure(
+        "fanout8_us.iceoryx2",
+        i,
+        1,
+        &format!("≤ uds (is {:.2}× uds)", i / u),
+        Some(i <= u),
+    );
+    results.figure("fanout8_us.uds", u, 1, "baseline", None);
+    let p99 = |f: &Fanout| quantile(&f.latencies_us, 0.99).map_or(serde_json::Value::Null, number);
+    results.set("fanout8_p99_us.iceoryx2", p99(ice));
+    results.set("fanout8_p99_us.uds", p99(uds));
+    results.set("fanout8_frames.iceoryx2", ice.latencies_us.len());
+    results.set("fanout8_frames.uds", uds.latencies_us.len());
+    results.set("fanout8_lost.iceoryx2", ice.lost);
+    results.set("fanout8_lost.uds", uds.lost);
+}

@@ -1,0 +1,39 @@
+//! The machine the figures come from (`nproc`, CPU model name, kernel).
+
+use serde::Serialize;
+
+/// What the figures depend on.
+#[derive(Debug, Clone, Serialize)]
+pub struct Machine {
+    /// Cores this process may run on (`nproc`).
+    pub nproc: usize,
+    /// The CPU's model name (`lscpu`'s "Model name").
+    pub cpu: String,
+    /// The kernel release (`uname -r`).
+    pub kernel: String,
+    /// Load average over the last minute when the run started (other work on
+    /// the machine shows here).
+    pub load_1min: Option<f64>,
+}
+
+impl Machine {
+    /// Reads /proc.
+    pub fn probe() -> Machine {
+        let read = |p: &str| std::fs::read_to_string(p).unwrap_or_default();
+        let cpu = read("/proc/cpuinfo")
+            .lines()
+            .find(|l| l.starts_with("model name"))
+            .and_then(|l| l.split_once(':'))
+            .map(|(_, v)| v.trim().to_string())
+            .unwrap_or_else(|| "unknown".into());
+        Machine {
+            nproc: std::thread::available_parallelism().map_or(1, |n| n.get()),
+            cpu,
+            kernel: read("/proc/sys/kernel/osrelease").trim().to_string(),
+            load_1min: read("/proc/loadavg")
+                .split_whitespace()
+                .next()
+                .and_then(|v| v.parse().ok()),
+        }
+    }
+}

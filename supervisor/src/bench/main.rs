@@ -1,0 +1,179 @@
+//! `imarl-bench`: imarl's performance benchmarks (issue 7). It measures one
+//! thing per module, prints a table (key, value, target, met?) and writes the
+//! figures as JSON. `scripts/bench.sh` builds in release and runs it.
+//!
+//! Every figure is a median (or a percentile) over repeated runs, and every
+//! ratio is taken within one invocation, so machine noise cancels. A missed
+//! target is reported, not failed: the exit code is 0 unless a measurement
+//! could not be made at all (then 1) or the command line is wrong (2).
+//!
+//! The two-process measurements spawn this same binary as their peer
+//! (`imarl-bench --role …`, hidden from `--help`).
+
+mod clock;
+mod decision;
+mod fanout_ice;
+mod fanout_uds;
+mod frame;
+mod ipc_event;
+mod ipc_poll;
+mod ipc_uds;
+mod machine;
+mod peer;
+mod results;
+mod rss;
+mod runs;
+mod scaling;
+mod stats;
+mod train;
+
+use anyhow::{Context, Result};
+use clap::{Parser, ValueEnum};
+use results::Results;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// imarl's performance benchmarks: prints a table and writes a JSON file.
+#[derive(Debug, Parser)]
+#[command(name = "imarl-bench", version, about)]
+struct Cli {
+    /// A smaller version: about a minute on a 2-core machine.
+    #[arg(long)]
+    quick: bool,
+    /// Where to write the JSON figures.
+    #[arg(long, default_value = "target/bench/bench.json")]
+    out: PathBuf,
+    /// The `imarl` binary to run (default: the one beside this binary).
+    #[arg(long)]
+    imarl: Option<PathBuf>,
+    /// Run only these groups (default: all).
+    #[arg(long, value_enum, value_delimiter = ',')]
+    only: Vec<Group>,
+    /// Internal: run as the peer process of a two-process measurement.
+    #[command(flatten)]
+    peer: peer::PeerArgs,
+}
+
+/// A group of measurements, in the order they run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum Group {
+    /// `decision_us`, `belief_update_us` (in-process, one agent).
+    Decision,
+    /// `ipc_one_way_us` (two processes).
+    Ipc,
+    /// `fanout8_us` (nine processes).
+    Fanout,
+    /// `train_wall_s` (the `imarl` binary).
+    Train,
+    /// `scaling_ticks_per_s` (the `imarl` binary).
+    Scaling,
+    /// `rss_mb` (the `imarl` binary).
+    Rss,
+}
+
+/// How big the run is.
+#[derive(Debug, Clone, Copy)]
+pub struct Size {
+    /// `--quick`.
+    pub quick: bool,
+}
+
+impl Size {
+    /// `quick` in quick mode, else `full`.
+    pub fn pick<T>(self, quick: T, full: T) -> T {
+        if self.quick {
+            quick
+        } else {
+            full
+        }
+    }
+}
+
+fn main() -> ExitCode {
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) => {
+            let code = if e.use_stderr() { 2 } else { 0 };
+            e.print().ok();
+            return ExitCode::from(code);
+        }
+    };
+    if let Some(role) = cli.peer.role {
+        return match peer::run(role, &cli.peer) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("imarl-bench peer: error: {e:#}");
+                ExitCode::from(1)
+            }
+        };
+    }
+    iceoryx2::prelude::set_log_level(iceoryx2::prelude::LogLevel::Error);
+    match run(&cli) {
+        Ok(true) => ExitCode::SUCCESS,
+        Ok(false) => ExitCode::from(1),
+        Err(e) => {
+            eprintln!("imarl-bench: error: {e:#}");
+            ExitCode::from(1)
+        }
+    }
+}
+
+/// Runs the chosen groups; `Ok(false)` when one of them failed outright.
+fn run(cli: &Cli) -> Result<bool> {
+    let size = Size { quick: cli.quick };
+    let imarl = match &cli.imarl {
+        Some(p) => p.clone(),
+        None => std::env::current_exe()
+            .context("cannot find this binary")?
+            .with_file_name("imarl"),
+    };
+    let mut results = Results::new(machine::Machine::probe(), cli.quick);
+    let groups = [
+        Group::Decision,
+        Group::Ipc,
+        Group::Fanout,
+        Group::Train,
+        Group::Scaling,
+        Group::Rss,
+    ];
+    let mut ok = true;
+    for group in groups {
+        if !cli.only.is_empty() && !cli.only.contains(&group) {
+            continue;
+        }
+        let name = format!("{group:?}").to_lowercase();
+        eprintln!("imarl-bench: {name} …");
+        let outcome = match group {
+            Group::Decision => decision::measure(size, &mut results),
+            Group::Ipc => measure_ipc(size, &mut results),
+            Group::Fanout => measure_fanout(size, &mut results),
+            Group::Train => train::measure(size, &imarl, &mut results),
+            Group::Scaling => scaling::measure(size, &imarl, &mut results),
+            Group::Rss => rss::measure(size, &imarl, &mut results),
+        };
+        if let Err(e) = outcome {
+            eprintln!("imarl-bench: {name} failed: {e:#}");
+            results.error(&name, &format!("{e:#}"));
+            ok = false;
+        }
+    }
+    print!("{}", results.table());
+    results.write(&cli.out)?;
+    println!("figures written to {}", cli.out.display());
+    Ok(ok)
+}
+
+fn measure_ipc(size: Size, results: &mut Results) -> Result<()> {
+    let event = ipc_event::measure(size)?;
+    let poll = ipc_poll::measure(size)?;
+    let uds = ipc_uds::measure(size)?;
+    ipc_uds::report(results, &event, &poll, &uds);
+    Ok(())
+}
+
+fn measure_fanout(size: Size, results: &mut Results) -> Result<()> {
+    let ice = fanout_ice::measure(size)?;
+    let uds = fanout_uds::measure(size)?;
+    fanout_uds::report(results, &ice, &uds);
+    Ok(())
+}

@@ -1,0 +1,109 @@
+//! `rss_mb`: peak resident memory (`VmHWM`) of each process kind of a
+//! 3-agent processes run, polled every 10 ms from /proc until the run ends
+//! (or hits the cap and is stopped). Also what the peak is made of
+//! (anonymous, file-backed, shared memory) when it was last read.
+
+use crate::results::{number, Results};
+use crate::runs::{self, read_json, Scratch, Train};
+use crate::Size;
+use anyhow::{Context, Result};
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::time::Duration;
+
+/// Bytes in a "MB" of the table: MiB, as /proc counts kB = KiB.
+const MIB: f64 = 1024.0 * 1024.0;
+
+/// One process's memory, bytes.
+#[derive(Debug, Clone, Copy, Default)]
+struct Memory {
+    hwm: u64,
+    anon: u64,
+    file: u64,
+    shmem: u64,
+}
+
+fn read_memory(pid: u32) -> Option<Memory> {
+    let text = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
+    let field = |name: &str| -> u64 {
+        text.lines()
+            .find(|l| l.starts_with(name))
+            .and_then(|l| l.split_whitespace().nth(1))
+            .and_then(|v| v.parse::<u64>().ok())
+            .map_or(0, |kib| kib * 1024)
+    };
+    Some(Memory {
+        hwm: field("VmHWM:"),
+        anon: field("RssAnon:"),
+        file: field("RssFile:"),
+        shmem: field("RssShmem:"),
+    })
+}
+
+/// Runs and records `rss_mb.*`.
+pub fn measure(size: Size, imarl: &Path, results: &mut Results) -> Result<()> {
+    let scratch = Scratch::new("rss")?;
+    let run = Train {
+        imarl,
+        engine: "processes",
+        agents: 3,
+        iterations: Some(4000),
+        cap: Duration::from_secs(size.pick(5, 30)),
+    };
+    let mut peak: BTreeMap<&'static str, Memory> = BTreeMap::new();
+    let mut hook = |out: &Path, supervisor: u32| {
+        let mut pids = vec![("supervisor", supervisor)];
+        if let Some(doc) = read_json(&out.join("processes.json")) {
+            for c in doc["children"].as_array().into_iter().flatten() {
+                let kind = match c["role"].as_str() {
+                    Some("sim") => "sim",
+                    Some("agent") => "agent",
+                    _ => continue,
+                };
+                if let Some(pid) = c["pid"].as_u64() {
+                    pids.push((kind, pid as u32));
+                }
+            }
+        }
+        for (kind, pid) in pids {
+            if let Some(m) = read_memory(pid) {
+                let e = peak.entry(kind).or_default();
+                if m.hwm >= e.hwm {
+                    *e = m;
+                }
+            }
+        }
+    };
+    let o = runs::train(&run, &scratch.run_dir("rss"), &mut hook).context("processes run")?;
+    for kind in ["agent", "sim", "supervisor"] {
+        let Some(m) = peak.get(kind) else {
+            results.set(&format!("rss_mb.{kind}"), serde_json::Value::Null);
+            results.row(&format!("rss_mb.{kind}"), "not seen", "", None);
+            continue;
+        };
+        let mb = m.hwm as f64 / MIB;
+        if kind == "agent" {
+            results.figure("rss_mb.agent", mb, 2, "≤ 10 MiB (VmHWM)", Some(mb <= 10.0));
+        } else {
+            results.figure(&format!("rss_mb.{kind}"), mb, 2, "report (VmHWM)", None);
+        }
+        results.set(
+            &format!("rss_now_mb.{kind}.anon"),
+            number(m.anon as f64 / MIB),
+        );
+        results.set(
+            &format!("rss_now_mb.{kind}.file"),
+            number(m.file as f64 / MIB),
+        );
+        results.set(
+            &format!("rss_now_mb.{kind}.shmem"),
+            number(m.shmem as f64 / MIB),
+        );
+    }
+    results.set("rss_run.wall_s", number(o.wall_s));
+    results.set("rss_run.capped", o.timed_out);
+    if let Some(t) = o.ticks {
+        results.set("rss_run.ticks", t);
+    }
+    Ok(())
+}

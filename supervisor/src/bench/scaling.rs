@@ -1,0 +1,111 @@
+//! `scaling_ticks_per_s`: lockstep ticks per second of `imarl train` as
+//! processes with N agents, and the cost of one agent-tick (wall / (ticks ·
+//! N)). The target holds when that cost grows at most linearly with N: the
+//! slope of log(cost) against log(N) is at most 1.
+
+use crate::results::{number, Results};
+use crate::runs::{self, Scratch, Train};
+use crate::Size;
+use anyhow::{Context, Result};
+use std::path::Path;
+use std::time::Duration;
+
+/// Agent counts measured.
+pub const AGENTS: [u16; 5] = [1, 3, 8, 16, 32];
+
+/// Iterations per run (fewer for many agents: each tick costs more).
+fn iterations(size: Size, agents: u16) -> u64 {
+    match (size.quick, agents) {
+        (true, 0..=8) => 200,
+        (true, 9..=16) => 100,
+        (true, _) => 50,
+        (false, 0..=3) => 1000,
+        (false, 4..=8) => 500,
+        (false, 9..=16) => 300,
+        (false, _) => 200,
+    }
+}
+
+/// Runs and records `scaling_*`.
+pub fn measure(size: Size, imarl: &Path, results: &mut Results) -> Result<()> {
+    let cap = Duration::from_secs(size.pick(6, 60));
+    let scratch = Scratch::new("scaling")?;
+    let mut points = Vec::new();
+    for n in AGENTS {
+        let run = Train {
+            imarl,
+            engine: "processes",
+            agents: n,
+            iterations: Some(iterations(size, n)),
+            cap,
+        };
+        let o = runs::train(&run, &scratch.run_dir(&format!("n{n}")), &mut |_, _| {})
+            .with_context(|| format!("{n} agents"))?;
+        let ticks = o.ticks.unwrap_or(0) as f64;
+        let tps = ticks / o.wall_s;
+        let per_agent_tick_us = o.wall_s * 1e6 / (ticks * n as f64);
+        eprintln!(
+            "  {n} agents: {ticks} ticks in {:.2} s{}",
+            o.wall_s,
+            if o.timed_out { " (hit the cap)" } else { "" }
+        );
+        let note = if o.timed_out {
+            format!("capped at {:.0} s", cap.as_secs_f64())
+        } else {
+            format!("{} iterations", iterations(size, n))
+        };
+        results.figure(&format!("scaling_ticks_per_s.{n}"), tps, 0, &note, None);
+        results.figure(
+            &format!("scaling_us_per_agent_tick.{n}"),
+            per_agent_tick_us,
+            1,
+            "",
+            None,
+        );
+        results.set(&format!("scaling_capped.{n}"), o.timed_out);
+        results.set(&format!("scaling_batch_timeouts.{n}"), o.batch_timeouts);
+        if per_agent_tick_us.is_finite() && per_agent_tick_us > 0.0 {
+            points.push((n as f64, per_agent_tick_us));
+        }
+    }
+    match loglog_slope(&points) {
+        Some(slope) => results.figure(
+            "scaling_cost_slope",
+            slope,
+            2,
+            "≤ 1 (cost per agent-tick at most linear in N)",
+            Some(slope <= 1.0),
+        ),
+        None => results.set("scaling_cost_slope", number(f64::NAN)),
+    }
+    Ok(())
+}
+
+/// Least-squares slope of ln(y) on ln(x); `None` with fewer than 2 points.
+pub fn loglog_slope(points: &[(f64, f64)]) -> Option<f64> {
+    if points.len() < 2 {
+        return None;
+    }
+    let n = points.len() as f64;
+    let xs: Vec<f64> = points.iter().map(|p| p.0.ln()).collect();
+    let ys: Vec<f64> = points.iter().map(|p| p.1.ln()).collect();
+    let mx = xs.iter().sum::<f64>() / n;
+    let my = ys.iter().sum::<f64>() / n;
+    let sxy: f64 = xs.iter().zip(&ys).map(|(x, y)| (x - mx) * (y - my)).sum();
+    let sxx: f64 = xs.iter().map(|x| (x - mx).powi(2)).sum();
+    (sxx > 0.0).then(|| sxy / sxx)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_slope_of_a_power_law_is_its_exponent() {
+        let linear: Vec<_> = [1.0, 2.0, 8.0].iter().map(|&x| (x, 3.0 * x)).collect();
+        assert!((loglog_slope(&linear).unwrap() - 1.0).abs() < 1e-9);
+        let flat: Vec<_> = [1.0, 4.0].iter().map(|&x| (x, 5.0)).collect();
+        assert!(loglog_slope(&flat).unwrap().abs() < 1e-9);
+        assert_eq!(loglog_slope(&[(1.0, 1.0)]), None);
+    }
+}

@@ -1,0 +1,68 @@
+//! The command-line arguments of `imarl table1` and `imarl figures`.
+
+use clap::{Args, ValueEnum};
+use std::path::PathBuf;
+
+/// Which engine the child runs use.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum EngineArg {
+    /// One process per robot plus the simulator, over iceoryx2 (the runtime).
+    Processes,
+    /// The same libraries in one process.
+    Inproc,
+}
+
+impl EngineArg {
+    /// The `--engine` value of the children.
+    pub fn name(self) -> &'static str {
+        match self {
+            EngineArg::Processes => "processes",
+            EngineArg::Inproc => "inproc",
+        }
+    }
+}
+
+/// `imarl table1`.
+#[derive(Debug, Args)]
+pub struct Table1Args {
+    /// The output directory: table1.md, table1.json, runs/, figures/.
+    #[arg(long, default_value = "runs/table1")]
+    pub out: PathBuf,
+    /// Train with seeds 1..=N [default: 5, or 2 with --quick].
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=1000))]
+    pub seeds: Option<u64>,
+    /// Building entries per evaluation [default: 300, or 100 with --quick].
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
+    pub entries: Option<u64>,
+    /// Fewer seeds and entries: a quick look, not the evidence.
+    #[arg(long)]
+    pub quick: bool,
+    /// Processes (the runtime) or inproc (the same libraries in one process).
+    #[arg(long, value_enum, default_value_t = EngineArg::Processes)]
+    pub engine: EngineArg,
+    /// Do not draw the figures at the end.
+    #[arg(long)]
+    pub no_figures: bool,
+}
+
+/// `imarl figures`.
+#[derive(Debug, Args)]
+pub struct FiguresArgs {
+    /// An `imarl table1` output directory: the inputs default to its files
+    /// (seed 1's 1000-iteration θ and its evaluation, table1.json) and the
+    /// figures go to DIR/figures.
+    #[arg(long, default_value = "runs/table1")]
+    pub out: PathBuf,
+    /// The θ checkpoint of Fig. 7.
+    #[arg(long)]
+    pub theta: Option<PathBuf>,
+    /// The evaluation run directory of Fig. 8 and the map.
+    #[arg(long)]
+    pub run: Option<PathBuf>,
+    /// The table1.json of the learning curve.
+    #[arg(long)]
+    pub table: Option<PathBuf>,
+    /// Ticks of the run's start shown in the zoomed timeline and on the map.
+    #[arg(long, default_value_t = 1500, value_parser = clap::value_parser!(u64).range(1..))]
+    pub ticks: u64,
+}

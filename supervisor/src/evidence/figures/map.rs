@@ -1,0 +1,163 @@
+//! The scene's map (roads, buildings, entrances and crossroads with their
+//! names) with the robots' paths over the start of a run.
+
+use super::canvas::{bold, plot_err, robot_colour, text, Figure};
+use super::recording::Recording;
+use anyhow::Result;
+use imarl_sim::TargetKind;
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+const ROAD: RGBColor = RGBColor(200, 200, 200);
+const BUILDING: RGBColor = RGBColor(120, 30, 30);
+const ENTRANCE: RGBColor = RGBColor(30, 110, 50);
+const CROSSROAD: RGBColor = RGBColor(110, 110, 110);
+
+/// The map-and-paths figure of one replayed run.
+pub struct MapFigure {
+    /// What the replay saw.
+    pub recording: Recording,
+    /// Where the run came from (shown in the title).
+    pub source: String,
+}
+
+const PLOT: u32 = 820;
+
+impl Figure for MapFigure {
+    fn size(&self) -> (u32, u32) {
+        let s = &self.recording.scene;
+        let h = (PLOT as f32 * s.height / s.width.max(1.0)) as u32;
+        (PLOT + 120, h + 210)
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()> {
+        let rec = &self.recording;
+        let scene = &rec.scene;
+        let (title, rest) = root.split_vertically(60);
+        title
+            .draw(&Text::new(
+                format!(
+                    "{} scene: the robots' paths over ticks 0–{}",
+                    scene.name, rec.window
+                ),
+                (20, 8),
+                bold(22),
+            ))
+            .map_err(plot_err)?;
+        title
+            .draw(&Text::new(self.source.clone(), (20, 36), text(13)))
+            .map_err(plot_err)?;
+        let (plot, footer) = rest.split_vertically(rest.dim_in_pixel().1 - 90);
+        let mut chart = ChartBuilder::on(&plot)
+            .margin(14)
+            .x_label_area_size(34)
+            .y_label_area_size(50)
+            .build_cartesian_2d(0f32..scene.width, 0f32..scene.height)
+            .map_err(plot_err)?;
+        chart
+            .configure_mesh()
+            .disable_mesh()
+            .x_desc("x (m)")
+            .y_desc("y (m)")
+            .x_label_formatter(&|v| format!("{v:.0}"))
+            .y_label_formatter(&|v| format!("{v:.0}"))
+            .label_style(text(13))
+            .axis_desc_style(text(14))
+            .draw()
+            .map_err(plot_err)?;
+        let at = |t: imarl_sim::TargetId| {
+            let p = scene.targets[t.index()].pos;
+            (p.x, p.y)
+        };
+        chart
+            .draw_series(
+                scene
+                    .roads
+                    .roads()
+                    .iter()
+                    .map(|&(a, b)| PathElement::new(vec![at(a), at(b)], ROAD.stroke_width(6))),
+            )
+            .map_err(plot_err)?;
+        for (i, path) in rec.paths.iter().enumerate() {
+            let colour = robot_colour(i);
+            chart
+                .draw_series(LineSeries::new(
+                    path.iter().copied(),
+                    colour.mix(0.55).stroke_width(2),
+                ))
+                .map_err(plot_err)?
+                .label(format!("robot {i}"))
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(3))
+                });
+        }
+        for t in &scene.targets {
+            let p = (t.pos.x, t.pos.y);
+            let (colour, label) = match t.kind {
+                TargetKind::Building => (BUILDING, bold(14).color(&BUILDING)),
+                TargetKind::Entrance => (ENTRANCE, text(13).color(&ENTRANCE)),
+                TargetKind::Crossroad => (CROSSROAD, text(12).color(&CROSSROAD)),
+            };
+            let marker = EmptyElement::at(p)
+                + match t.kind {
+                    TargetKind::Building => {
+                        Rectangle::new([(-7, -7), (7, 7)], colour.filled()).into_dyn()
+                    }
+                    TargetKind::Entrance => {
+                        TriangleMarker::new((0, 0), 8, colour.filled()).into_dyn()
+                    }
+                    TargetKind::Crossroad => Circle::new((0, 0), 4, colour.filled()).into_dyn(),
+                }
+                + Text::new(t.name.clone(), (9, -18), label);
+            chart.plotting_area().draw(&marker).map_err(plot_err)?;
+        }
+        for (i, path) in rec.paths.iter().enumerate() {
+            let colour = robot_colour(i);
+            if let Some(&start) = path.first() {
+                chart
+                    .plotting_area()
+                    .draw(&Cross::new(start, 6, colour.stroke_width(2)))
+                    .map_err(plot_err)?;
+            }
+            if let Some(&end) = path.last() {
+                let marker = EmptyElement::at(end)
+                    + Circle::new((0, 0), 7, colour.filled())
+                    + Text::new(
+                        format!("r{i}"),
+                        (9, 16 * i as i32 - 8),
+                        bold(14).color(&colour),
+                    );
+                chart.plotting_area().draw(&marker).map_err(plot_err)?;
+            }
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .background_style(WHITE.mix(0.9))
+            .border_style(RGBColor(180, 180, 180))
+            .label_font(text(14))
+            .draw()
+            .map_err(plot_err)?;
+        let notes = [
+            format!(
+                "Squares: buildings of interest (doors), triangles: entrances, dots: crossroads; grey: roads. Paths sampled every {} ticks;",
+                rec.every
+            ),
+            format!(
+                "x: where the robots start, filled dot: where each is at tick {}. Positions from an in-process replay of the run{}.",
+                rec.window,
+                if rec.goal_mismatches == 0 {
+                    " (its goals equal goals.jsonl at every tick)".to_string()
+                } else {
+                    format!(" (goals differ from goals.jsonl on {} ticks)", rec.goal_mismatches)
+                }
+            ),
+        ];
+        for (i, line) in notes.iter().enumerate() {
+            footer
+                .draw(&Text::new(line.clone(), (20, 14 + 22 * i as i32), text(13)))
+                .map_err(plot_err)?;
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,145 @@
+//! The reproduction as files (issue 6): `imarl table1` runs the real binary for
+//! every cell of Table I and writes table1.md, table1.json and the figures;
+//! `imarl figures` redraws them from those files.
+
+mod support;
+
+use std::path::Path;
+use support::*;
+
+/// Table I's numbers, row by row (random, greedy, RNN-POMDP, ours).
+const PAPER: [[f64; 6]; 4] = [
+    [29.7, 29.7, 29.7, 29.7, 29.7, 34.4],
+    [31.4, 31.4, 31.4, 31.4, 31.4, 35.2],
+    [17.3, 22.9, 20.8, 21.0, 23.6, 14.3],
+    [13.8, 19.1, 60.3, 62.4, 59.3, 77.3],
+];
+const FIGURES: [&str; 4] = ["fig7_theta", "learning_curve", "fig8_timeline", "map_paths"];
+
+/// Asserts `path` is a PNG of a plausible size: the signature, then the IHDR
+/// width and height.
+fn assert_png(path: &Path) {
+    let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    assert!(
+        bytes.len() > 10_000,
+        "{} is only {} bytes",
+        path.display(),
+        bytes.len()
+    );
+    assert_eq!(
+        &bytes[..8],
+        b"\x89PNG\r\n\x1a\n",
+        "{} is not a PNG",
+        path.display()
+    );
+    let width = u32::from_be_bytes(bytes[16..20].try_into().unwrap());
+    let height = u32::from_be_bytes(bytes[20..24].try_into().unwrap());
+    assert!(
+        width >= 600 && height >= 400,
+        "{}: {width}×{height}",
+        path.display()
+    );
+}
+
+fn assert_figures(dir: &Path) {
+    for name in FIGURES {
+        assert_png(&dir.join(format!("{name}.png")));
+        let svg = std::fs::read_to_string(dir.join(format!("{name}.svg"))).unwrap();
+        assert!(
+            svg.starts_with("<svg") && svg.contains("<text"),
+            "{name}.svg has no text"
+        );
+    }
+}
+
+#[test]
+fn table1_quick_writes_every_cell_and_every_figure() {
+    let out = fresh_dir("table1");
+    let o = out.to_str().unwrap();
+    run_ok(&["table1", "--quick", "--seeds", "1", "--out", o]);
+
+    let md = std::fs::read_to_string(out.join("table1.md")).unwrap();
+    for (method, paper) in ["random", "greedy", "RNN-POMDP", "ours"].iter().zip(PAPER) {
+        let line = md
+            .lines()
+            .find(|l| l.starts_with(&format!("| {method} |")))
+            .unwrap_or_else(|| panic!("no {method} row in table1.md:\n{md}"));
+        let cells: Vec<&str> = line.trim_matches('|').split('|').skip(1).collect();
+        assert_eq!(cells.len(), 6, "{line}");
+        for (cell, p) in cells.iter().zip(paper) {
+            assert!(
+                cell.contains(&format!("(paper {p:.1})")),
+                "{method}: {cell}"
+            );
+            if *method == "RNN-POMDP" {
+                assert!(cell.contains("not yet implemented"), "{cell}");
+            } else {
+                assert!(cell.contains(" ± "), "{method}: {cell}");
+            }
+        }
+    }
+    assert!(
+        md.contains("| Training iterations | 100 | 200 | 300 | 500 | 1000 | — |"),
+        "{md}"
+    );
+
+    let table = json(&out, "table1.json");
+    assert_eq!(table["seeds"], serde_json::json!([1]));
+    assert_eq!(table["engine"], "processes");
+    assert_eq!(table["columns"].as_array().unwrap().len(), 6);
+    let rows = table["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 4);
+    for (row, paper) in rows.iter().zip(PAPER) {
+        let cells = row["cells"].as_array().unwrap();
+        for (cell, p) in cells.iter().zip(paper) {
+            assert_eq!(cell["paper_percent"].as_f64(), Some(p));
+            let measured = row["status"] == "measured";
+            assert_eq!(
+                cell["per_seed_percent"].as_array().unwrap().len(),
+                measured as usize,
+                "{row}"
+            );
+        }
+    }
+    // Every number is a child run's summary: ours after 1000 iterations on the training scene.
+    let ours = &rows[3]["cells"][4];
+    let rate = capture_rate(&out.join("runs/seed-1/intent-1000-training"));
+    assert_eq!(ours["per_seed_percent"][0].as_f64(), Some(100.0 * rate));
+    let runs = table["runs"].as_array().unwrap();
+    assert_eq!(
+        runs.len(),
+        6 + 4,
+        "5 + 1 intent evaluations and 2 × 2 baseline ones"
+    );
+    for run in runs {
+        let dir = out.join(run["dir"].as_str().unwrap());
+        assert_eq!(json(&dir, "summary.json")["mode"], "eval");
+        assert_no_leftovers(&dir);
+    }
+    assert!(out.join("runs/seed-1/train-1000/theta.bin").exists());
+    assert_figures(&out.join("figures"));
+
+    // `imarl figures` redraws them from the files alone.
+    std::fs::remove_dir_all(out.join("figures")).unwrap();
+    run_ok(&["figures", "--out", o, "--ticks", "400"]);
+    assert_figures(&out.join("figures"));
+}
+
+#[test]
+fn figures_refuses_a_missing_input() {
+    let out = fresh_dir("figures-missing");
+    let o = out.to_str().unwrap();
+    let result = imarl()
+        .args(["figures", "--out", o, "--theta", "no/such/theta.bin"])
+        .output()
+        .unwrap();
+    assert_eq!(result.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&result.stderr).contains("no/such/theta.bin"));
+    let result = imarl().args(["figures", "--out", o]).output().unwrap();
+    assert_eq!(
+        result.status.code(),
+        Some(2),
+        "{}",
+        String::from_utf8_lossy(&result.stderr)
+    );
+}
