@@ -1,100 +1,136 @@
-//! Timing of one agent's decision, printed as a table (no criterion: a plain
-//! `harness = false` bench). Run: `cargo bench -p imarl-agent`.
+//! Criterion micro-benchmarks of one agent's decision, at robots × humans
+//! 3×10, 16×50 and 64×200 on the training scene:
 //!
-//! * "belief update": eq. 11–12 for every other robot and human
+//! * `belief_update`: eq. 11–12 for every other robot and human
 //!   ([`Agent::update_beliefs`]);
-//! * "decision": the utility of every candidate goal from the current beliefs
-//!   plus the choice ([`Agent::choose_goal`]).
+//! * `choose_goal`: the utility of every candidate goal from the current
+//!   beliefs plus the ε-greedy choice ([`Agent::choose_goal`], eq. 4–6, 10);
+//! * `aggregates`: the once-per-decision sums of the beliefs that every
+//!   candidate's φ is read from ([`Aggregates::update`]).
+//!
+//! The input is the one `imarl-bench` times end to end
+//! (`supervisor/src/bench/decision.rs`, `setup`): R − 1 other robots, half
+//! hovering over a target and half flying a road, and H humans walking from
+//! a gate, over a full 16-tick window. Run: `cargo bench -p imarl-agent --bench decide`.
 
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
+use imarl_agent::features::Aggregates;
 use imarl_agent::{Agent, AgentConfig, Policy, PolicyKind, Source, Theta};
 use imarl_sim::{HumanId, Pos, Rng, RobotId, Scene, TargetKind};
+use std::hint::black_box;
 use std::sync::Arc;
-use std::time::Instant;
+use std::time::Duration;
 
-fn percentiles(mut ns: Vec<u128>) -> (f64, f64, f64) {
-    ns.sort_unstable();
-    let at = |q: f64| ns[((ns.len() - 1) as f64 * q) as usize] as f64 / 1000.0;
-    (at(0.5), at(0.99), at(1.0))
-}
+const SIZES: [(u16, u32); 3] = [(3, 10), (16, 50), (64, 200)];
 
-fn setup(scene: &Arc<Scene>, robots: u16, humans: u32) -> Agent {
-    let mut a = Agent::new(
-        RobotId(0),
-        scene.clone(),
-        AgentConfig::evaluation(PolicyKind::Intent),
-        1,
-    );
-    let mut theta = Theta::zeros();
+/// Robot 0's agent with a random θ and a full window of observations of
+/// `robots − 1` other robots and `humans` humans, and the last tick.
+fn setup(scene: &Arc<Scene>, robots: u16, humans: u32) -> (Agent, u64) {
+    let config = AgentConfig::training(PolicyKind::Intent);
+    let window = config.window;
+    let mut agent = Agent::new(RobotId(0), scene.clone(), config, 1);
     let mut rng = Rng::new(3);
-    for t in theta.0.iter_mut() {
-        *t = rng.range_f32(-1.0, 1.0);
+    let mut theta = Theta::zeros();
+    for v in theta.0.iter_mut() {
+        *v = rng.range_f32(-1.0, 1.0);
     }
-    a.set_policy(Policy {
+    agent.set_policy(Policy {
         theta,
         ..Policy::default()
     });
-    let gates: Vec<_> = scene.targets_of(TargetKind::Entrance).collect();
+    let gates: Vec<Pos> = scene
+        .targets_of(TargetKind::Entrance)
+        .map(|t| t.pos)
+        .collect();
     let goals: Vec<_> = scene
         .targets
         .iter()
         .filter(|t| t.kind != TargetKind::Crossroad)
         .collect();
-    let mut walks = Vec::new();
-    for _ in 0..humans {
-        let from = gates[rng.below(gates.len() as u64) as usize].pos;
-        let to = goals[rng.below(goals.len() as u64) as usize].id;
-        let mut out = vec![Pos::origin(); 200];
-        scene
-            .roads
-            .predict_walk(from, to, rng.range_f32(0.8, 1.2), &mut out);
-        walks.push((rng.below(150) as usize, out));
+    let steps = window as usize + 200;
+    let walk = |from: Pos, speed: f32, rng: &mut Rng| {
+        let to = goals[rng.below(goals.len() as u64) as usize];
+        let mut out = vec![Pos::origin(); steps];
+        scene.roads.predict_walk(from, to.id, speed, &mut out);
+        let offset = rng.below(150) as usize;
+        out.drain(..offset);
+        out
+    };
+    let mut tracks: Vec<Vec<Pos>> = Vec::new();
+    for r in 0..robots {
+        if r % 2 == 1 {
+            let at = goals[rng.below(goals.len() as u64) as usize].pos;
+            tracks.push(
+                (0..window)
+                    .map(|_| {
+                        Pos::new(
+                            at.x + rng.range_f32(-0.5, 0.5),
+                            at.y + rng.range_f32(-0.5, 0.5),
+                        )
+                    })
+                    .collect(),
+            );
+        } else {
+            let from = scene.robot_start.first().copied().unwrap_or(gates[0]);
+            tracks.push(walk(from, scene.robot_speed, &mut rng));
+        }
     }
-    let dirs: Vec<(Pos, nalgebra::Vector2<f32>)> = (0..robots)
+    let walkers: Vec<Vec<Pos>> = (0..humans)
         .map(|_| {
-            let p = Pos::new(rng.range_f32(0.0, 200.0), rng.range_f32(0.0, 200.0));
-            let angle = rng.range_f32(0.0, std::f32::consts::TAU);
-            (p, nalgebra::Vector2::new(angle.cos(), angle.sin()))
+            let from = gates[rng.below(gates.len() as u64) as usize];
+            let speed = rng.range_f32(0.8, 1.2);
+            walk(from, speed, &mut rng)
         })
         .collect();
-    for t in 0..16u64 {
-        for (r, (p, d)) in dirs.iter().enumerate() {
-            a.observe_robot(t, RobotId(r as u16), p + d * (2.0 * t as f32));
+    for t in 0..window {
+        for (r, track) in tracks.iter().enumerate() {
+            agent.observe_robot(t, RobotId(r as u16), track[t as usize]);
         }
-        for (h, (offset, w)) in walks.iter().enumerate() {
-            a.observe_human(
-                t,
-                HumanId(h as u32),
-                w[offset + t as usize],
-                Source::Teammate,
-            );
+        for (h, track) in walkers.iter().enumerate() {
+            agent.observe_human(t, HumanId(h as u32), track[t as usize], Source::Teammate);
         }
     }
-    a
+    (agent, window - 1)
 }
 
-fn main() {
-    let scene = Arc::new(Scene::builtin("training").expect("training scene"));
-    println!("| robots | humans | candidate goals | belief update p50 / p99 (µs) | decision p50 / p99 / max (µs) |");
-    println!("|---:|---:|---:|---:|---:|");
-    for (robots, humans) in [(3u16, 10u32), (10, 50), (64, 200)] {
-        let mut a = setup(&scene, robots, humans);
-        let (mut beliefs, mut decisions) = (Vec::new(), Vec::new());
-        for i in 0..400 {
-            let start = Instant::now();
-            a.update_beliefs(15);
-            let mid = Instant::now();
-            std::hint::black_box(a.choose_goal(15));
-            let end = Instant::now();
-            if i >= 20 {
-                beliefs.push((mid - start).as_nanos());
-                decisions.push((end - mid).as_nanos());
-            }
-        }
-        let (b50, b99, _) = percentiles(beliefs);
-        let (d50, d99, dmax) = percentiles(decisions);
-        println!(
-            "| {robots} | {humans} | {} | {b50:.1} / {b99:.1} | {d50:.2} / {d99:.2} / {dmax:.2} |",
-            a.values().len()
+fn bench_decision(c: &mut Criterion) {
+    let scene = Arc::new(Scene::builtin("training").expect("the training scene ships"));
+    let mut group = c.benchmark_group("belief_update");
+    group
+        .sample_size(20)
+        .measurement_time(Duration::from_secs(3));
+    for (robots, humans) in SIZES {
+        let (mut agent, tick) = setup(&scene, robots, humans);
+        group.bench_function(
+            BenchmarkId::from_parameter(format!("{robots}x{humans}")),
+            |b| b.iter(|| agent.update_beliefs(black_box(tick))),
         );
     }
+    group.finish();
+
+    let mut group = c.benchmark_group("choose_goal");
+    for (robots, humans) in SIZES {
+        let (mut agent, tick) = setup(&scene, robots, humans);
+        agent.update_beliefs(tick);
+        group.bench_function(
+            BenchmarkId::from_parameter(format!("{robots}x{humans}")),
+            |b| b.iter(|| agent.choose_goal(black_box(tick))),
+        );
+    }
+    group.finish();
+
+    let mut group = c.benchmark_group("aggregates");
+    for (robots, humans) in SIZES {
+        let (mut agent, tick) = setup(&scene, robots, humans);
+        agent.update_beliefs(tick);
+        let mut aggregates = Aggregates::default();
+        group.bench_function(
+            BenchmarkId::from_parameter(format!("{robots}x{humans}")),
+            |b| b.iter(|| aggregates.update(black_box(agent.beliefs()), &scene)),
+        );
+    }
+    group.finish();
 }
+
+criterion_group!(benches, bench_decision);
+criterion_main!(benches);

@@ -235,13 +235,11 @@ fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Train(a) => {
             let theta_in = a.theta.clone();
-            let spec = build_spec(
-                Mode::Train,
-                &a.common,
-                StopAt::Iterations(a.iterations),
-                a.out,
-                theta_in,
-            )?;
+            let stop = a
+                .common
+                .ticks
+                .map_or(StopAt::Iterations(a.iterations), StopAt::Ticks);
+            let spec = build_spec(Mode::Train, &a.common, stop, a.out, theta_in)?;
             execute(spec, engine_name(a.common.engine))
         }
         Command::Eval(a) => {
@@ -262,7 +260,9 @@ fn run(cli: Cli) -> Result<()> {
             let spec = build_spec(
                 Mode::Eval,
                 &a.common,
-                StopAt::Entries(a.entries),
+                a.common
+                    .ticks
+                    .map_or(StopAt::Entries(a.entries), StopAt::Ticks),
                 a.out,
                 theta,
             )?;

@@ -174,8 +174,10 @@ mod tests {
 
     #[test]
     fn garbage_updates_are_rejected() {
-        let mut msg = PolicyUpdateMsg::default();
-        msg.robot = 9;
+        let mut msg = PolicyUpdateMsg {
+            robot: 9,
+            ..PolicyUpdateMsg::default()
+        };
         assert_eq!(update_from_wire(&msg, 3), Err(Reject::Robot));
         msg.robot = 0;
         msg.alpha_delta = f32::NAN;

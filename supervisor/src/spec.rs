@@ -120,10 +120,7 @@ impl RunSpec {
 
     /// The belief window of the agents (all agents of a run share it).
     pub fn window(&self) -> u64 {
-        self.agent_configs
-            .first()
-            .map(|c| c.window as u64)
-            .unwrap_or(16)
+        self.agent_configs.first().map(|c| c.window).unwrap_or(16)
     }
 }
 

@@ -30,10 +30,17 @@ impl Machine {
             nproc: std::thread::available_parallelism().map_or(1, |n| n.get()),
             cpu,
             kernel: read("/proc/sys/kernel/osrelease").trim().to_string(),
-            load_1min: read("/proc/loadavg")
-                .split_whitespace()
-                .next()
-                .and_then(|v| v.parse().ok()),
+            load_1min: load_1min(),
         }
     }
+}
+
+/// The load average over the last minute (`/proc/loadavg`).
+pub fn load_1min() -> Option<f64> {
+    std::fs::read_to_string("/proc/loadavg")
+        .ok()?
+        .split_whitespace()
+        .next()?
+        .parse()
+        .ok()
 }

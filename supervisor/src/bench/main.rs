@@ -109,8 +109,9 @@ fn main() -> ExitCode {
     }
     iceoryx2::prelude::set_log_level(iceoryx2::prelude::LogLevel::Error);
     match run(&cli) {
-        Ok(true) => ExitCode::SUCCESS,
-        Ok(false) => ExitCode::from(1),
+        Ok(Exit::Measured) => ExitCode::SUCCESS,
+        Ok(Exit::Failed) => ExitCode::from(1),
+        Ok(Exit::BadInput) => ExitCode::from(2),
         Err(e) => {
             eprintln!("imarl-bench: error: {e:#}");
             ExitCode::from(1)
@@ -118,8 +119,18 @@ fn main() -> ExitCode {
     }
 }
 
-/// Runs the chosen groups; `Ok(false)` when one of them failed outright.
-fn run(cli: &Cli) -> Result<bool> {
+/// How a run ended.
+enum Exit {
+    /// Every group was measured (targets met or not).
+    Measured,
+    /// A group could not be measured.
+    Failed,
+    /// The command line or the environment is wrong.
+    BadInput,
+}
+
+/// Runs the chosen groups.
+fn run(cli: &Cli) -> Result<Exit> {
     let size = Size { quick: cli.quick };
     let imarl = match &cli.imarl {
         Some(p) => p.clone(),
@@ -128,6 +139,23 @@ fn run(cli: &Cli) -> Result<bool> {
             .with_file_name("imarl"),
     };
     let mut results = Results::new(machine::Machine::probe(), cli.quick);
+    let wanted = |g: Group| cli.only.is_empty() || cli.only.contains(&g);
+    if [Group::Train, Group::Scaling, Group::Rss]
+        .into_iter()
+        .any(wanted)
+        && !imarl.is_file()
+    {
+        eprintln!(
+            "imarl-bench: no imarl binary at {} (build it: cargo build --release, or pass --imarl)",
+            imarl.display()
+        );
+        return Ok(Exit::BadInput);
+    }
+    // Fail on an unwritable --out now, not after the measurements.
+    if let Err(e) = results.write(&cli.out) {
+        eprintln!("imarl-bench: {e:#}");
+        return Ok(Exit::BadInput);
+    }
     let groups = [
         Group::Decision,
         Group::Ipc,
@@ -138,11 +166,15 @@ fn run(cli: &Cli) -> Result<bool> {
     ];
     let mut ok = true;
     for group in groups {
-        if !cli.only.is_empty() && !cli.only.contains(&group) {
+        if !wanted(group) {
             continue;
         }
         let name = format!("{group:?}").to_lowercase();
         eprintln!("imarl-bench: {name} …");
+        results.set(
+            &format!("meta.load_1min_before.{name}"),
+            machine::load_1min(),
+        );
         let outcome = match group {
             Group::Decision => decision::measure(size, &mut results),
             Group::Ipc => measure_ipc(size, &mut results),
@@ -160,7 +192,7 @@ fn run(cli: &Cli) -> Result<bool> {
     print!("{}", results.table());
     results.write(&cli.out)?;
     println!("figures written to {}", cli.out.display());
-    Ok(ok)
+    Ok(if ok { Exit::Measured } else { Exit::Failed })
 }
 
 fn measure_ipc(size: Size, results: &mut Results) -> Result<()> {

@@ -190,6 +190,6 @@ mod tests {
         assert_eq!(r.doc["a"]["b"], serde_json::json!(1.235));
         assert_eq!(r.doc["a"]["c"], serde_json::json!(3));
         assert_eq!(r.doc["targets"]["a.b"]["met"], serde_json::json!(true));
-        assert!(r.table().contains("| a.b | 1.23 | ≤ 2 | yes |"));
+        assert!(r.table().contains("| a.b |  1.23 | ≤ 2 | yes |"));
     }
 }

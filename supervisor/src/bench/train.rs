@@ -18,6 +18,7 @@ pub fn measure(size: Size, imarl: &Path, results: &mut Results) -> Result<()> {
     let scratch = Scratch::new("train")?;
     let (mut multi, mut inproc) = (Vec::new(), Vec::new());
     let (mut timeouts, mut batch_timeouts, mut ticks) = (0usize, Vec::new(), None);
+    let (mut warnings, mut engine_wall) = (Vec::new(), Vec::new());
     for i in 0..reps {
         // Once a processes run hits the cap, more of them cannot change the verdict.
         if timeouts == 0 {
@@ -36,6 +37,8 @@ pub fn measure(size: Size, imarl: &Path, results: &mut Results) -> Result<()> {
             .context("processes run")?;
             timeouts += o.timed_out as usize;
             batch_timeouts.push(o.batch_timeouts as f64);
+            warnings.push(o.warnings as f64);
+            engine_wall.extend(o.summary_wall_s);
             multi.push(o.wall_s);
             if !o.timed_out {
                 ticks = o.ticks.or(ticks);
@@ -107,6 +110,13 @@ pub fn measure(size: Size, imarl: &Path, results: &mut Results) -> Result<()> {
     results.set("train_wall_s.cap_s", cap.as_secs());
     if let Some(t) = ticks {
         results.set("train_wall_s.ticks", t);
+    }
+    results.set(
+        "train_wall_s.multi_summary_wall_s",
+        engine_wall.iter().map(|&v| number(v)).collect::<Vec<_>>(),
+    );
+    if let Some(w) = median(&warnings) {
+        results.set("train_wall_s.multi_warnings", number(w));
     }
     if let Some(b) = median(&batch_timeouts) {
         results.figure(

@@ -79,6 +79,7 @@ pub struct Engine {
     ledger: Option<LedgerWriter>,
     goals: Option<GoalLog>,
     unshared: Vec<Sighting>,
+    pending: Option<Calls>,
 }
 
 impl Engine {
@@ -121,6 +122,7 @@ impl Engine {
             ledger,
             goals,
             unshared: Vec::new(),
+            pending: None,
         };
         engine.record_observations();
         Ok(engine)
@@ -128,20 +130,38 @@ impl Engine {
 
     /// Runs to the end condition; `progress` is called after every tick.
     pub fn run(&mut self, mut progress: impl FnMut(&Town)) -> Result<()> {
-        let mut calls = self.town.calls_now();
-        loop {
-            self.deliver(&calls);
-            self.replica.apply_before(calls.tick + 1);
-            self.write_records()?;
+        while self.step()? {
             progress(&self.town);
-            if self.town.finished() {
-                break;
-            }
-            calls = self.town.advance();
-            self.record_observations();
         }
+        progress(&self.town);
         self.replica.flush();
         Ok(())
+    }
+
+    /// Runs until the world reaches `tick` (its decisions made) or the run ends.
+    pub fn run_until(&mut self, tick: u64) -> Result<()> {
+        while self.town.world().tick() < tick && self.step()? {}
+        Ok(())
+    }
+
+    /// Delivers the current tick's calls; then, unless the run is over,
+    /// advances the world one tick. Returns whether the run goes on.
+    fn step(&mut self) -> Result<bool> {
+        let calls = self.pending.take().unwrap_or_else(|| self.town.calls_now());
+        self.deliver(&calls);
+        self.replica.apply_before(calls.tick + 1);
+        self.write_records()?;
+        if self.town.finished() {
+            return Ok(false);
+        }
+        self.pending = Some(self.town.advance());
+        self.record_observations();
+        Ok(true)
+    }
+
+    /// The agents, mutably (tests inspect their beliefs and values).
+    pub fn agents_mut(&mut self) -> &mut [Agent] {
+        &mut self.agents
     }
 
     /// The town (world, counters).

@@ -173,7 +173,7 @@ impl Sim {
             }
             self.write_records()?;
             let tick = self.town.world().tick();
-            if tick > 0 && tick % self.spec.snapshot_every.max(1) == 0 {
+            if tick > 0 && tick.is_multiple_of(self.spec.snapshot_every.max(1)) {
                 self.snapshot()?;
             }
             if self.town.finished() || self.stop_requested {
@@ -288,7 +288,7 @@ impl Sim {
                 .send()
                 .map_err(|e| anyhow!("camera: {e:?}"))?;
         }
-        if tick % 16 == 0 {
+        if tick.is_multiple_of(16) {
             self.publish_status(false)?;
         }
         Ok(())
@@ -387,7 +387,7 @@ impl Sim {
             }
             self.drain_reports(Some(calls.tick), &mut awaiting)?;
             let dead = self.drain_control(Some(&mut awaiting))?;
-            if !(dead.0 & calls.sharers.0 == 0) {
+            if dead.0 & calls.sharers.0 != 0 {
                 // A sharer died: tell the waiting deciders not to wait for it.
                 calls.sharers = RobotSet(calls.sharers.0 & !dead.0);
                 for robot in awaiting.iter() {

@@ -19,9 +19,18 @@ const OURS: RGBColor = QUALITATIVE[3];
 const RANDOM: RGBColor = QUALITATIVE[0];
 const GREEDY: RGBColor = QUALITATIVE[2];
 
+/// One training-scene column of a method: iterations, then percent.
+struct Point {
+    iterations: f64,
+    mean: f64,
+    min: f64,
+    max: f64,
+    per_seed: Vec<f64>,
+}
+
 impl CurveFigure {
-    /// `(iterations, mean, min, max, per-seed)` of a method's training-scene columns.
-    fn points(&self, method: Method) -> Result<Vec<(f64, f64, f64, f64, Vec<f64>)>> {
+    /// A method's training-scene columns that have numbers.
+    fn points(&self, method: Method) -> Result<Vec<Point>> {
         let row = self
             .table
             .row(method)
@@ -31,8 +40,13 @@ impl CurveFigure {
             .iter()
             .zip(ITERATIONS)
             .filter_map(|(c, k)| {
-                c.spread_percent
-                    .map(|s| (k as f64, s.mean, s.min, s.max, c.per_seed_percent.clone()))
+                c.spread_percent.map(|s| Point {
+                    iterations: k as f64,
+                    mean: s.mean,
+                    min: s.min,
+                    max: s.max,
+                    per_seed: c.per_seed_percent.clone(),
+                })
             })
             .collect())
     }
@@ -91,8 +105,8 @@ impl Figure for CurveFigure {
 
         let ours = self.points(Method::Ours)?;
         if !ours.is_empty() {
-            let mut band: Vec<(f64, f64)> = ours.iter().map(|p| (p.0, p.3)).collect();
-            band.extend(ours.iter().rev().map(|p| (p.0, p.2)));
+            let mut band: Vec<(f64, f64)> = ours.iter().map(|p| (p.iterations, p.max)).collect();
+            band.extend(ours.iter().rev().map(|p| (p.iterations, p.min)));
             chart
                 .draw_series(std::iter::once(Polygon::new(band, OURS.mix(0.18).filled())))
                 .map_err(plot_err)?
@@ -102,13 +116,14 @@ impl Figure for CurveFigure {
                 });
             chart
                 .draw_series(ours.iter().flat_map(|p| {
-                    p.4.iter()
-                        .map(move |&v| Circle::new((p.0, v), 3, OURS.mix(0.6).filled()))
+                    p.per_seed
+                        .iter()
+                        .map(move |&v| Circle::new((p.iterations, v), 3, OURS.mix(0.6).filled()))
                 }))
                 .map_err(plot_err)?;
             chart
                 .draw_series(LineSeries::new(
-                    ours.iter().map(|p| (p.0, p.1)),
+                    ours.iter().map(|p| (p.iterations, p.mean)),
                     OURS.stroke_width(3),
                 ))
                 .map_err(plot_err)?
@@ -142,13 +157,13 @@ impl Figure for CurveFigure {
         chart
             .draw_series(
                 ours.iter()
-                    .map(|p| Circle::new((p.0, p.1), 5, OURS.filled())),
+                    .map(|p| Circle::new((p.iterations, p.mean), 5, OURS.filled())),
             )
             .map_err(plot_err)?;
 
         for (method, colour) in [(Method::Random, RANDOM), (Method::Greedy, GREEDY)] {
             if let Some(p) = self.points(method)?.first() {
-                let mean = p.1;
+                let mean = p.mean;
                 chart
                     .draw_series(LineSeries::new(
                         [(0.0, mean), (1050.0, mean)],

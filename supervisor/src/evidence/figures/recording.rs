@@ -55,7 +55,7 @@ pub fn record(run_dir: &Path, timeline: &Timeline, window: u64, every: u64) -> R
         let world = town.world();
         let tick = world.tick();
         distinct.push(crate::town::distinct_buildings(world));
-        if tick <= window && tick % every == 0 {
+        if tick <= window && tick.is_multiple_of(every) {
             for (robot, pos) in world.robots() {
                 if let Some(path) = paths.get_mut(robot.index()) {
                     path.push((pos.x, pos.y));
