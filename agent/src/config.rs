@@ -63,7 +63,9 @@ pub struct AgentConfig {
     /// Default 0.2.
     pub epsilon: f64,
     /// α, β and ε are each multiplied by `decay` every `decay_every` ticks:
-    /// `α_t = α · decay^⌊t / decay_every⌋`. Default 0.95.
+    /// `α_t = α · decay^⌊t / decay_every⌋`. Default 0.97 (the authors used
+    /// 0.95, which on our scenes froze learning before 300 iterations on some
+    /// seeds; README, "Learning").
     pub decay: f64,
     /// See `decay`. Default 1000 ticks.
     pub decay_every: u64,
@@ -78,7 +80,7 @@ pub struct AgentConfig {
     /// Default 3.
     pub dtw_band: usize,
     /// β of the Gibbs likelihood `exp(−β · d)` (eq. 12), per metre of mean DTW
-    /// distance. Default 2.0 /m (tuned, see [`crate::inference`]).
+    /// distance. Default 0.5 /m (tuned, see [`crate::inference`]).
     pub inverse_temperature: f64,
     /// The prior `p(g)` of eq. 11. Default `uniform`.
     pub prior: Prior,
@@ -110,12 +112,12 @@ impl Default for AgentConfig {
             alpha: 0.05,
             beta: 0.05,
             epsilon: 0.2,
-            decay: 0.95,
+            decay: 0.97,
             decay_every: 1000,
             n_step: 1,
             window: 16,
             dtw_band: 3,
-            inverse_temperature: 2.0,
+            inverse_temperature: 0.5,
             prior: Prior::Uniform,
             switch_margin: 1e-4,
             movement_cost: 0.0,
@@ -217,7 +219,7 @@ mod tests {
         assert_eq!(c.keep_goal_probability, 0.98);
         assert_eq!((c.alpha, c.beta, c.epsilon), (0.05, 0.05, 0.2));
         assert_eq!((c.n_step, c.window, c.dtw_band), (1, 16, 3));
-        assert_eq!(c.inverse_temperature, 2.0);
+        assert_eq!(c.inverse_temperature, 0.5);
         assert!(c.learn && c.shared_policy);
         assert_eq!(c.movement_cost, 0.0);
         c.validate().unwrap();
@@ -241,8 +243,8 @@ mod tests {
     fn decay_is_stepwise_per_decay_every_ticks() {
         let c = AgentConfig::default();
         assert_eq!(c.decayed(0.05, 999), 0.05);
-        assert!((c.decayed(0.05, 1000) - 0.0475).abs() < 1e-12);
-        assert!((c.decayed(0.05, 2500) - 0.05 * 0.95 * 0.95).abs() < 1e-12);
+        assert!((c.decayed(0.05, 1000) - 0.0485).abs() < 1e-12);
+        assert!((c.decayed(0.05, 2500) - 0.05 * 0.97 * 0.97).abs() < 1e-12);
     }
 
     #[test]

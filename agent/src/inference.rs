@@ -17,9 +17,9 @@
 //!
 //! With one observation every distance is 0 and the belief is the prior.
 //!
-//! **Tuning β** (`inverse_temperature`, default 2.0 /m; the brief's starting
-//! point was 0.5). Measured on the shipped training scene (robots 2 m/tick,
-//! humans 1 m/tick, targets ≥ 36 m apart), belief on the true goal:
+//! **Tuning β** (`inverse_temperature`, default 0.5 /m). Measured on the
+//! shipped training scene (robots 2 m/tick, humans 1 m/tick, targets ≥ 36 m
+//! apart), belief on the true goal:
 //!
 //! | β (1/m) | hovering robot, 16 ticks | flying robot after 4 / 8 ticks | walker, ticks after its branch point to > 0.8 |
 //! |---|---|---|---|
@@ -33,6 +33,13 @@
 //! walking past the branch; larger β gains a tick but makes the belief brittle
 //! against what the prediction does not model (a robot's planner not flying
 //! straight, a tracked human moving, speed changes).
+//!
+//! Sharper is not better for learning, though: trained and evaluated on seeds
+//! other than the test suite's, β = 0.5 learned reliably from 300 iterations
+//! on (no seed collapsed onto one building) where β = 2 did not (two of five
+//! seeds put every robot on one building at 300 iterations), and its θ
+//! transferred as well to the testing scene. A hovering robot, the belief the
+//! equilibrium rests on, is still read at 0.99. Hence the default 0.5.
 
 use crate::dtw::{dtw, DtwScratch};
 use crate::history::{History, HumanSlot, Observation};

@@ -256,6 +256,6 @@ mod tests {
         let u = l
             .decide(RobotId(0), 3000, 1.0, p, 0.0, &policy, &c, true)
             .unwrap();
-        assert!((u.alpha_delta as f64 - 0.05 * 0.95f64.powi(3)).abs() < 1e-7);
+        assert!((u.alpha_delta as f64 - 0.05 * 0.97f64.powi(3)).abs() < 1e-7);
     }
 }

@@ -17,12 +17,14 @@
 
 pub mod goal;
 pub mod ids;
+pub mod reward;
 pub mod rng;
 pub mod scene;
 pub mod world;
 
 pub use goal::{Goal, GoalType, TargetKind};
 pub use ids::{HumanId, RobotId, RobotSet, TargetId, MAX_ROBOTS};
+pub use reward::RewardRule;
 pub use rng::Rng;
 pub use scene::{HumanParams, RoadGraph, RoadPoint, Scene, SceneError, Target};
 pub use world::{

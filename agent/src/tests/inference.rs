@@ -27,10 +27,11 @@ fn a_flying_robot_is_believed_to_head_for_its_target() {
     let start = Pos::new(100.0, 100.0);
     let goal = scene.targets[museum.index()].pos;
     let dir = (goal - start).normalize();
-    for t in 0..6u64 {
+    // β = 0.5 /m: a whole window (16 ticks, 32 m) of straight flight.
+    for t in 0..16u64 {
         a.observe_robot(t, RobotId(1), start + dir * (scene.robot_speed * t as f32));
     }
-    a.update_beliefs(5);
+    a.update_beliefs(15);
     let p = robot_belief(&a, RobotId(1), Goal::Monitor(museum));
     assert!(p > 0.8, "belief on the target flown to {p}");
 }
@@ -56,14 +57,15 @@ fn a_walking_human_route_is_inferred_within_a_few_ticks_of_the_branch() {
         if belief > 0.8 && first_sure.is_none() {
             first_sure = Some(t as usize);
         }
-        if t as usize > branch + 7 {
-            assert!(belief > 0.8, "tick {t} (branch at {branch}): {belief}");
+        // From then on the true goal keeps most of the probability.
+        if t as usize > branch + 14 {
+            assert!(belief > 0.5, "tick {t} (branch at {branch}): {belief}");
         }
     }
     let first = first_sure.expect("the route is found");
-    // β = 2 /m: sure 5 ticks (5 m of walking) after the branch.
+    // β = 0.5 /m: sure within about 12 ticks (12 m of walking) of the branch.
     assert!(
-        first <= branch + 6,
+        first <= branch + 14,
         "sure only {} ticks after the branch",
         first - branch
     );

@@ -16,6 +16,8 @@ pub(super) struct SceneFile {
     pub robots: RobotsSection,
     #[serde(default)]
     pub humans: HumansSection,
+    #[serde(default)]
+    pub rewards: RewardsSection,
     #[serde(default, rename = "building")]
     pub buildings: Vec<TargetEntry>,
     #[serde(default, rename = "entrance")]
@@ -32,6 +34,13 @@ pub(super) struct SceneFile {
 pub(super) struct MapSection {
     pub width: f64,
     pub height: f64,
+}
+
+/// `[rewards]`.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub(super) struct RewardsSection {
+    pub pay: crate::RewardRule,
 }
 
 /// `[robots]`.

@@ -45,6 +45,9 @@ pub(super) fn of(scene: &Scene) -> u64 {
     h.f32(scene.width);
     h.f32(scene.height);
     h.f32(scene.camera_radius);
+    if scene.rewards == crate::RewardRule::Team {
+        h.f32(1.0);
+    }
     h.f32(scene.robot_speed);
     h.u64(scene.robot_start.len() as u64);
     for p in &scene.robot_start {

@@ -78,6 +78,8 @@ pub struct Scene {
     pub targets: Vec<Target>,
     /// The road graph over the targets.
     pub roads: RoadGraph,
+    /// Who a building entry pays.
+    pub rewards: crate::RewardRule,
 }
 
 /// Why a scene was refused: the file (or source name) and the problem.

@@ -86,6 +86,7 @@ pub(super) fn build(file: SceneFile, default_name: &str) -> Result<Scene, String
 
     let graph = RoadGraph::new(targets.iter().map(|t| t.pos).collect(), roads);
     Ok(Scene {
+        rewards: file.rewards.pay,
         name,
         width,
         height,

@@ -3,6 +3,7 @@
 //! observing an entry, −1/n to each of the n present robots when none does.
 
 use crate::ids::{HumanId, RobotId, RobotSet, TargetId};
+use crate::reward::RewardRule;
 use serde::{Deserialize, Serialize};
 
 /// A human entered a building: the reward rule's input and the ledger's record.
@@ -21,6 +22,9 @@ pub struct EntryEvent {
     /// Reward paid to each observer (+1/m) or, when no robot observed it, to each present robot (−1/n).
     /// `0.0` when no robot was present at all (nobody to pay).
     pub reward_each: f32,
+    /// Paid to every present robot (the scene's [`RewardRule::Team`]).
+    #[serde(default)]
+    pub team: bool,
 }
 
 impl EntryEvent {
@@ -34,14 +38,34 @@ impl EntryEvent {
         observers: RobotSet,
         present: RobotSet,
     ) -> EntryEvent {
-        let reward_each = if !observers.is_empty() {
-            1.0 / observers.len() as f32
-        } else if !present.is_empty() {
-            -1.0 / present.len() as f32
-        } else {
-            0.0
+        Self::with_rule(
+            tick,
+            human,
+            building,
+            observers,
+            present,
+            RewardRule::Observers,
+        )
+    }
+
+    /// An entry event under a scene's reward rule.
+    pub fn with_rule(
+        tick: u64,
+        human: HumanId,
+        building: TargetId,
+        observers: RobotSet,
+        present: RobotSet,
+        rule: RewardRule,
+    ) -> EntryEvent {
+        let n = present.len().max(1) as f32;
+        let reward_each = match rule {
+            RewardRule::Observers if !observers.is_empty() => 1.0 / observers.len() as f32,
+            RewardRule::Team if !observers.is_empty() => 1.0 / n,
+            _ if !present.is_empty() => -1.0 / n,
+            _ => 0.0,
         };
         EntryEvent {
+            team: rule == RewardRule::Team,
             tick,
             human,
             building,
@@ -59,7 +83,7 @@ impl EntryEvent {
     /// The robots this event pays `reward_each` to: the observers, or every
     /// present robot when nobody observed it.
     pub fn paid(&self) -> RobotSet {
-        if self.captured() {
+        if self.captured() && !self.team {
             self.observers
         } else {
             self.present

@@ -49,7 +49,14 @@ impl World {
                     observers.insert(RobotId(i as u16));
                 }
             }
-            let event = EntryEvent::new(self.tick, h.id, h.goal, observers, self.present);
+            let event = EntryEvent::with_rule(
+                self.tick,
+                h.id,
+                h.goal,
+                observers,
+                self.present,
+                self.scene.rewards,
+            );
             self.entered += 1;
             self.captured += u64::from(event.captured());
             self.outcome.pay(event);

@@ -96,6 +96,22 @@ fn two_observers_of_one_entry_get_half_each() {
 }
 
 #[test]
+fn the_team_rule_pays_every_present_robot_one_over_n() {
+    // `tiny` puts `[humans]` last before the targets, so a `[rewards]` table
+    // can ride in the humans text only after its keys.
+    let scene = tiny("max_alive = 1\nbuilding_probability = 1.0\n[rewards]\npay = \"team\"");
+    assert_eq!(scene.rewards, crate::RewardRule::Team);
+    let mut world = World::new(scene, 1, 3);
+    world.set_goal(RobotId(0), Goal::Monitor(B)).unwrap();
+    let out = until_entry(&mut world, 5_000);
+    let e = out.entries[0];
+    assert_eq!(e.observers, RobotSet(0b001));
+    assert!((e.reward_each - 1.0 / 3.0).abs() < 1e-6);
+    assert_eq!(e.paid(), RobotSet(0b111));
+    assert_eq!(out.rewarded, RobotSet(0b111));
+}
+
+#[test]
 fn an_unobserved_entry_costs_each_present_robot_one_over_n() {
     let scene = tiny("max_alive = 1\nbuilding_probability = 1.0");
     let mut world = World::new(scene, 2, 4);

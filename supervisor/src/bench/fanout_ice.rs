@@ -4,13 +4,18 @@
 //! Each subscriber stamps the time it finished reading with the machine-wide
 //! monotonic clock; the latency of a frame is the latest stamp minus the
 //! publisher's stamp before it wrote the frame. Frames are spaced so every
-//! subscriber is asleep again when the next one comes.
+//! subscriber is asleep again when the next one comes, and alternate with
+//! the Unix-socket baseline's ([`crate::fanout_uds`]) so both see the same
+//! machine.
 
 use crate::clock::monotonic_ns;
 use crate::frame::{BigFrame, READY, STOP};
 use crate::peer::{BenchIpc, Peer, Role, PEER_IDLE};
 use crate::Size;
 use anyhow::{anyhow, bail, Context, Result};
+use iceoryx2::node::Node;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 use iceoryx2::waitset::WaitSetRunResult;
@@ -54,72 +59,98 @@ pub struct Fanout {
     pub lost: usize,
 }
 
-/// Frames sent and the pause between them.
+/// Frames sent by each transport and the pause before each frame.
 pub fn frames_and_gap(size: Size) -> (usize, Duration) {
-    (size.pick(200, 1000), Duration::from_millis(4))
+    (size.pick(300, 1000), Duration::from_millis(4))
 }
 
-/// Runs the iceoryx2 fan-out.
-pub fn measure(size: Size) -> Result<Fanout> {
-    let run = BenchIpc::fresh("fo", SUBSCRIBERS)?;
-    let ipc = &run.ipc;
-    let node = ipc.node("bench-publisher")?;
-    let publisher = ipc::publisher::<BigFrame>(ipc, &node, FRAMES, frame_qos())?;
-    let ready = ipc::subscriber::<u64>(ipc, &node, READY_SERVICE, ready_qos())?;
-    let mut peers = Vec::with_capacity(SUBSCRIBERS);
-    for i in 0..SUBSCRIBERS {
-        let index = i.to_string();
-        peers.push(Peer::spawn(
-            Role::IceFanoutSub,
-            &["--id", &run.id, "--index", &index],
-        )?);
-    }
-    let deadline = Instant::now() + Duration::from_secs(20);
-    let mut up = [false; SUBSCRIBERS];
-    while !up.iter().all(|&u| u) {
-        while let Some(s) = ready.receive().map_err(|e| anyhow!("receive: {e:?}"))? {
-            if let Some(u) = up.get_mut(*s.payload() as usize) {
-                *u = true;
+/// The iceoryx2 side of the fan-out: a publisher, one notifier per
+/// subscriber, and the 8 subscriber processes.
+pub struct IceFanout {
+    // Ports before the run they live in (fields drop in order).
+    publisher: Publisher<Svc, BigFrame, ()>,
+    notifiers: Vec<Notifier<Svc>>,
+    _node: Node<Svc>,
+    peers: Vec<Peer>,
+    sent: Vec<u64>,
+    _run: BenchIpc,
+}
+
+impl IceFanout {
+    /// Starts the subscribers and waits until every one is up.
+    pub fn start() -> Result<IceFanout> {
+        let run = BenchIpc::fresh("fo", SUBSCRIBERS)?;
+        let ipc = &run.ipc;
+        let node = ipc.node("bench-publisher")?;
+        let publisher = ipc::publisher::<BigFrame>(ipc, &node, FRAMES, frame_qos())?;
+        let ready = ipc::subscriber::<u64>(ipc, &node, READY_SERVICE, ready_qos())?;
+        let mut peers = Vec::with_capacity(SUBSCRIBERS);
+        for i in 0..SUBSCRIBERS {
+            let index = i.to_string();
+            peers.push(Peer::spawn(
+                Role::IceFanoutSub,
+                &["--id", &run.id, "--index", &index],
+            )?);
+        }
+        let deadline = Instant::now() + Duration::from_secs(20);
+        let mut up = [false; SUBSCRIBERS];
+        while !up.iter().all(|&u| u) {
+            while let Some(s) = ready.receive().map_err(|e| anyhow!("receive: {e:?}"))? {
+                if let Some(u) = up.get_mut(*s.payload() as usize) {
+                    *u = true;
+                }
             }
+            for p in peers.iter_mut() {
+                p.check_running()?;
+            }
+            if Instant::now() > deadline {
+                bail!(
+                    "only {} of {SUBSCRIBERS} subscribers came up",
+                    up.iter().filter(|&&u| u).count()
+                );
+            }
+            std::thread::sleep(Duration::from_millis(2));
         }
-        for p in peers.iter_mut() {
-            p.check_running()?;
-        }
-        if Instant::now() > deadline {
-            bail!(
-                "only {} of {SUBSCRIBERS} subscribers came up",
-                up.iter().filter(|&&u| u).count()
-            );
-        }
-        std::thread::sleep(Duration::from_millis(2));
+        let notifiers = (0..SUBSCRIBERS)
+            .map(|i| ipc::notifier(ipc, &node, &wake(i)))
+            .collect::<Result<Vec<_>>>()?;
+        publisher
+            .update_connections()
+            .map_err(|e| anyhow!("update connections: {e:?}"))?;
+        Ok(IceFanout {
+            publisher,
+            notifiers,
+            _node: node,
+            peers,
+            sent: Vec::new(),
+            _run: run,
+        })
     }
-    let notifiers = (0..SUBSCRIBERS)
-        .map(|i| ipc::notifier(ipc, &node, &wake(i)))
-        .collect::<Result<Vec<_>>>()?;
-    publisher
-        .update_connections()
-        .map_err(|e| anyhow!("update connections: {e:?}"))?;
-    let (n, gap) = frames_and_gap(size);
-    let mut sent = Vec::with_capacity(n);
-    for seq in 0..=n as u64 {
-        std::thread::sleep(gap);
-        let seq = if seq == n as u64 { STOP } else { seq };
+
+    /// Publishes frame `seq` in place and wakes every subscriber.
+    pub fn publish(&mut self, seq: u64) -> Result<()> {
         let now = monotonic_ns();
-        let mut sample = publisher.loan().map_err(|e| anyhow!("loan: {e:?}"))?;
+        let mut sample = self.publisher.loan().map_err(|e| anyhow!("loan: {e:?}"))?;
         sample.payload_mut().fill(seq, now);
         sample.send().map_err(|e| anyhow!("send: {e:?}"))?;
-        for w in &notifiers {
+        for w in &self.notifiers {
             w.notify().map_err(|e| anyhow!("notify: {e:?}"))?;
         }
         if seq != STOP {
-            sent.push(now);
+            self.sent.push(now);
         }
+        Ok(())
     }
-    let mut receipts = Vec::with_capacity(SUBSCRIBERS);
-    for p in peers {
-        receipts.push(parse_receipts(&p.finish(Duration::from_secs(10))?)?);
+
+    /// Stops the subscribers and collects what they read.
+    pub fn finish(mut self) -> Result<Fanout> {
+        self.publish(STOP)?;
+        let mut receipts = Vec::with_capacity(SUBSCRIBERS);
+        for p in std::mem::take(&mut self.peers) {
+            receipts.push(parse_receipts(&p.finish(Duration::from_secs(10))?)?);
+        }
+        Ok(latencies(&self.sent, &receipts))
     }
-    Ok(latencies(&sent, &receipts))
 }
 
 /// One subscriber: sleeps on its event, reads each frame, stamps it; prints

@@ -1,12 +1,12 @@
 //! `fanout8_us.uds`: the baseline of [`crate::fanout_ice`]. The same frame as
 //! a serde struct, bincode-encoded once and written to 8 Unix stream sockets,
 //! one per subscriber process, each blocked in `read` (asleep) until it
-//! comes; each decodes and reads it, then stamps it. Also the table rows of
-//! both fan-out figures.
+//! comes; each decodes and reads it, then stamps it. Also the run of both,
+//! interleaved, and the table rows of both fan-out figures.
 
 use crate::clock::monotonic_ns;
 use crate::fanout_ice::{
-    frames_and_gap, latencies, parse_receipts, print_receipts, Fanout, SUBSCRIBERS,
+    frames_and_gap, latencies, parse_receipts, print_receipts, Fanout, IceFanout, SUBSCRIBERS,
 };
 use crate::frame::{encode, receive, send, WireBigFrame};
 use crate::ipc_uds::{accept_from, connect};
@@ -15,41 +15,78 @@ use crate::results::{number, Results};
 use crate::stats::{median, quantile};
 use crate::Size;
 use anyhow::Result;
-use std::os::unix::net::UnixListener;
+use std::os::unix::net::{UnixListener, UnixStream};
 use std::path::Path;
 use std::time::Duration;
 
-/// Runs the Unix-socket fan-out.
-pub fn measure(size: Size) -> Result<Fanout> {
-    let path = SocketPath::fresh("fo");
-    let listener = UnixListener::bind(&path.0)?;
-    let mut peers = Vec::with_capacity(SUBSCRIBERS);
-    for _ in 0..SUBSCRIBERS {
-        peers.push(Peer::spawn(Role::UdsFanoutSub, &["--socket", path.arg()?])?);
+/// The Unix-socket side of the fan-out: one connection per subscriber process.
+pub struct UdsFanout {
+    streams: Vec<UnixStream>,
+    peers: Vec<Peer>,
+    sent: Vec<u64>,
+    wire: WireBigFrame,
+    buf: Vec<u8>,
+    _path: SocketPath,
+}
+
+impl UdsFanout {
+    /// Starts the subscribers and accepts their connections.
+    pub fn start() -> Result<UdsFanout> {
+        let path = SocketPath::fresh("fo");
+        let listener = UnixListener::bind(&path.0)?;
+        let mut peers = Vec::with_capacity(SUBSCRIBERS);
+        for _ in 0..SUBSCRIBERS {
+            peers.push(Peer::spawn(Role::UdsFanoutSub, &["--socket", path.arg()?])?);
+        }
+        let streams = accept_from(&listener, SUBSCRIBERS, &mut |_| {
+            peers.iter_mut().try_for_each(|p| p.check_running())
+        })?;
+        Ok(UdsFanout {
+            streams,
+            peers,
+            sent: Vec::new(),
+            wire: WireBigFrame::default(),
+            buf: Vec::new(),
+            _path: path,
+        })
     }
-    let mut streams = accept_from(&listener, SUBSCRIBERS, &mut |_| {
-        peers.iter_mut().try_for_each(|p| p.check_running())
-    })?;
+
+    /// Encodes frame `seq` once and writes it to every subscriber.
+    pub fn publish(&mut self, seq: u64) -> Result<()> {
+        let now = monotonic_ns();
+        self.wire.fill(seq, now);
+        encode(&self.wire, &mut self.buf)?;
+        for s in self.streams.iter_mut() {
+            send(s, &self.buf)?;
+        }
+        self.sent.push(now);
+        Ok(())
+    }
+
+    /// Closes the sockets (the subscribers then exit) and collects what they read.
+    pub fn finish(mut self) -> Result<Fanout> {
+        self.streams.clear();
+        let mut receipts = Vec::with_capacity(SUBSCRIBERS);
+        for p in std::mem::take(&mut self.peers) {
+            receipts.push(parse_receipts(&p.finish(Duration::from_secs(10))?)?);
+        }
+        Ok(latencies(&self.sent, &receipts))
+    }
+}
+
+/// Both fan-outs, frame by frame in turn (iceoryx2, then the socket), so
+/// the machine's noise falls on both alike.
+pub fn measure(size: Size) -> Result<(Fanout, Fanout)> {
+    let mut ice = IceFanout::start()?;
+    let mut uds = UdsFanout::start()?;
     let (n, gap) = frames_and_gap(size);
-    let mut sent = Vec::with_capacity(n);
-    let mut wire = WireBigFrame::default();
-    let mut buf = Vec::new();
     for seq in 0..n as u64 {
         std::thread::sleep(gap);
-        let now = monotonic_ns();
-        wire.fill(seq, now);
-        encode(&wire, &mut buf)?;
-        for s in streams.iter_mut() {
-            send(s, &buf)?;
-        }
-        sent.push(now);
+        ice.publish(seq)?;
+        std::thread::sleep(gap);
+        uds.publish(seq)?;
     }
-    drop(streams);
-    let mut receipts = Vec::with_capacity(SUBSCRIBERS);
-    for p in peers {
-        receipts.push(parse_receipts(&p.finish(Duration::from_secs(10))?)?);
-    }
-    Ok(latencies(&sent, &receipts))
+    Ok((ice.finish()?, uds.finish()?))
 }
 
 /// One subscriber: blocks in `read`, decodes and reads each frame, stamps it;

@@ -204,8 +204,7 @@ fn measure_ipc(size: Size, results: &mut Results) -> Result<()> {
 }
 
 fn measure_fanout(size: Size, results: &mut Results) -> Result<()> {
-    let ice = fanout_ice::measure(size)?;
-    let uds = fanout_uds::measure(size)?;
+    let (ice, uds) = fanout_uds::measure(size)?;
     fanout_uds::report(results, &ice, &uds);
     Ok(())
 }

@@ -1,7 +1,8 @@
 //! `rss_mb`: peak resident memory (`VmHWM`) of each process kind of a
 //! 3-agent processes run, polled every 10 ms from /proc until the run ends
 //! (or hits the cap and is stopped). Also what the peak is made of
-//! (anonymous, file-backed, shared memory) when it was last read.
+//! (anonymous, file-backed, shared memory) when it was last read, and the
+//! context switches of each kind (voluntary ones are sleeps, i.e. wake-ups).
 
 use crate::results::{number, Results};
 use crate::runs::{self, read_json, Scratch, Train};
@@ -21,22 +22,26 @@ struct Memory {
     anon: u64,
     file: u64,
     shmem: u64,
+    voluntary: u64,
+    involuntary: u64,
 }
 
 fn read_memory(pid: u32) -> Option<Memory> {
     let text = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
-    let field = |name: &str| -> u64 {
+    let value = |name: &str| -> u64 {
         text.lines()
             .find(|l| l.starts_with(name))
             .and_then(|l| l.split_whitespace().nth(1))
             .and_then(|v| v.parse::<u64>().ok())
-            .map_or(0, |kib| kib * 1024)
+            .unwrap_or(0)
     };
     Some(Memory {
-        hwm: field("VmHWM:"),
-        anon: field("RssAnon:"),
-        file: field("RssFile:"),
-        shmem: field("RssShmem:"),
+        hwm: value("VmHWM:") * 1024,
+        anon: value("RssAnon:") * 1024,
+        file: value("RssFile:") * 1024,
+        shmem: value("RssShmem:") * 1024,
+        voluntary: value("voluntary_ctxt_switches:"),
+        involuntary: value("nonvoluntary_ctxt_switches:"),
     })
 }
 
@@ -51,6 +56,7 @@ pub fn measure(size: Size, imarl: &Path, results: &mut Results) -> Result<()> {
         cap: Duration::from_secs(size.pick(5, 30)),
     };
     let mut peak: BTreeMap<&'static str, Memory> = BTreeMap::new();
+    let mut last: BTreeMap<u32, (&'static str, Memory)> = BTreeMap::new();
     let mut hook = |out: &Path, supervisor: u32| {
         let mut pids = vec![("supervisor", supervisor)];
         if let Some(doc) = read_json(&out.join("processes.json")) {
@@ -67,6 +73,7 @@ pub fn measure(size: Size, imarl: &Path, results: &mut Results) -> Result<()> {
         }
         for (kind, pid) in pids {
             if let Some(m) = read_memory(pid) {
+                last.insert(pid, (kind, m));
                 let e = peak.entry(kind).or_default();
                 if m.hwm >= e.hwm {
                     *e = m;
@@ -98,6 +105,25 @@ pub fn measure(size: Size, imarl: &Path, results: &mut Results) -> Result<()> {
         results.set(
             &format!("rss_now_mb.{kind}.shmem"),
             number(m.shmem as f64 / MIB),
+        );
+    }
+    let mut total = 0;
+    for kind in ["agent", "sim", "supervisor"] {
+        let of_kind = last.values().filter(|(k, _)| *k == kind);
+        let (v, i) = of_kind.fold((0, 0), |(v, i), (_, m)| {
+            (v + m.voluntary, i + m.involuntary)
+        });
+        total += v;
+        results.set(&format!("context_switches.{kind}.voluntary"), v);
+        results.set(&format!("context_switches.{kind}.involuntary"), i);
+    }
+    if let Some(t) = o.ticks.filter(|&t| t > 0) {
+        results.figure(
+            "context_switches.voluntary_per_tick",
+            total as f64 / t as f64,
+            3,
+            "report (sleeps = wake-ups, all processes)",
+            None,
         );
     }
     results.set("rss_run.wall_s", number(o.wall_s));
