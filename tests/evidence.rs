@@ -70,9 +70,12 @@ fn mean(xs: &[f64]) -> f64 {
     xs.iter().sum::<f64>() / xs.len() as f64
 }
 
-/// Evaluates every model; returns (equilibrium tick, distinct fraction, run dir) per seed.
-fn equilibria() -> &'static Vec<(Option<u64>, Option<f64>, PathBuf)> {
-    static RUNS: OnceLock<Vec<(Option<u64>, Option<f64>, PathBuf)>> = OnceLock::new();
+/// One evaluation: its equilibrium tick, distinct fraction and run directory.
+type Settled = (Option<u64>, Option<f64>, PathBuf);
+
+/// Evaluates every model once (shared by the tests of this file).
+fn equilibria() -> &'static Vec<Settled> {
+    static RUNS: OnceLock<Vec<Settled>> = OnceLock::new();
     RUNS.get_or_init(|| {
         SEEDS
             .iter()

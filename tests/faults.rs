@@ -299,3 +299,90 @@ fn an_agent_started_by_hand_takes_over_its_robot() {
     assert_ledger_whole(&dir);
     assert_no_leftovers(&dir);
 }
+
+#[test]
+fn garbage_published_into_a_run_cannot_crash_it() {
+    use imarl_schemas::{services, AgentReport, Frame, PolicyUpdateMsg, SightingBatch};
+    use imarl_supervisor::ipc::{self, qos, RunIpc};
+    let dir = fresh_dir("garbage");
+    let child = start(&[
+        "train",
+        "--clock",
+        "realtime",
+        "--tick-hz",
+        "2000",
+        "--iterations",
+        "40",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    wait_until("the run under way", || {
+        pid_of(&dir, 3).is_some() && !ledger_lines(&dir).is_empty()
+    });
+    // A stray process of the same run (it knows the prefix and root) sends
+    // samples of the right types filled with random bytes.
+    let spec = json(&dir, "run.json");
+    let run: RunIpc = serde_json::from_value(spec["ipc"].clone()).unwrap();
+    let node = run.node("stray").unwrap();
+    let frames = ipc::publisher::<Frame>(&run, &node, services::FRAME, qos::frame(3)).unwrap();
+    let reports =
+        ipc::publisher::<AgentReport>(&run, &node, services::REPORT, qos::report(3)).unwrap();
+    let updates = ipc::publisher::<PolicyUpdateMsg>(
+        &run,
+        &node,
+        services::POLICY_UPDATE,
+        qos::policy_update(3),
+    )
+    .unwrap();
+    let batches =
+        ipc::publisher::<SightingBatch>(&run, &node, services::SIGHTINGS, qos::sightings(3))
+            .unwrap();
+    let mut state = 0x9E37_79B9_7F4A_7C15u64;
+    let mut noise = |n: usize| -> Vec<u8> {
+        (0..n)
+            .map(|_| {
+                state ^= state << 13;
+                state ^= state >> 7;
+                state ^= state << 17;
+                state as u8
+            })
+            .collect()
+    };
+    fn garbage<T: Copy + Default>(bytes: &[u8]) -> T {
+        let mut v = T::default();
+        // SAFETY: the messages are #[repr(C)] integers and floats: any bits are a value.
+        unsafe {
+            let dst = std::slice::from_raw_parts_mut(
+                &mut v as *mut T as *mut u8,
+                std::mem::size_of::<T>(),
+            );
+            dst.copy_from_slice(&bytes[..dst.len()]);
+        }
+        v
+    }
+    for _ in 0..200 {
+        frames
+            .send_copy(garbage(&noise(std::mem::size_of::<Frame>())))
+            .ok();
+        reports
+            .send_copy(garbage(&noise(std::mem::size_of::<AgentReport>())))
+            .ok();
+        updates
+            .send_copy(garbage(&noise(std::mem::size_of::<PolicyUpdateMsg>())))
+            .ok();
+        batches
+            .send_copy(garbage(&noise(std::mem::size_of::<SightingBatch>())))
+            .ok();
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    drop((frames, reports, updates, batches));
+    drop(node);
+    finish(child);
+    let summary = json(&dir, "summary.json");
+    assert!(summary["iterations"].as_u64().unwrap() >= 40);
+    assert!(
+        summary["rejected_samples"].as_u64().unwrap() > 0,
+        "{summary}"
+    );
+    assert_ledger_whole(&dir);
+}

@@ -187,3 +187,49 @@ mod tests {
         assert_eq!(update_from_wire(&msg, 3), Err(Reject::Field));
     }
 }
+
+#[cfg(test)]
+mod fuzz {
+    //! Random bytes as messages: validation never panics and never lets a
+    //! non-finite number or an out-of-range id through.
+    use super::*;
+    use proptest::prelude::*;
+
+    fn from_bytes<T: Copy + Default>(bytes: &[u8]) -> T {
+        let mut value = T::default();
+        let size = std::mem::size_of::<T>();
+        // SAFETY: every message is #[repr(C)] plain data made of integers and
+        // floats, for which any bit pattern is a valid value.
+        unsafe {
+            let dst = std::slice::from_raw_parts_mut(&mut value as *mut T as *mut u8, size);
+            for (d, s) in dst.iter_mut().zip(bytes.iter().cycle()) {
+                *d = *s;
+            }
+        }
+        value
+    }
+
+    proptest! {
+        #[test]
+        fn random_updates_are_validated(bytes in proptest::collection::vec(any::<u8>(), 1..512)) {
+            let msg: PolicyUpdateMsg = from_bytes(&bytes);
+            if let Ok(u) = update_from_wire(&msg, 3) {
+                prop_assert!(u.robot.0 < 3);
+                prop_assert!(u.alpha_delta.is_finite() && u.beta_delta.is_finite());
+                prop_assert!(u.phi.iter().all(|v| v.is_finite()));
+            }
+        }
+
+        #[test]
+        fn random_goals_and_positions_are_validated(kind in any::<u32>(), id in any::<u32>(), x in any::<f32>(), y in any::<f32>()) {
+            let scene = Scene::builtin("training").unwrap();
+            if let Ok(Some(Goal::Monitor(t))) = goal_from_wire(&scene, WireGoal { kind, id }) {
+                prop_assert!(t.index() < scene.targets.len());
+            }
+            if let Ok(p) = position(&scene, x, y) {
+                prop_assert!(p.x.is_finite() && p.y.is_finite());
+            }
+            let _ = robot(id, 3);
+        }
+    }
+}

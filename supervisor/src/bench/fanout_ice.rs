@@ -57,6 +57,9 @@ pub struct Fanout {
     pub latencies_us: Vec<f64>,
     /// Frames some subscriber never read.
     pub lost: usize,
+    /// Per frame, the publisher's own time from its stamp until its last
+    /// send or notify returned, µs.
+    pub publish_us: Vec<f64>,
 }
 
 /// Frames sent by each transport and the pause before each frame.
@@ -73,13 +76,16 @@ pub struct IceFanout {
     _node: Node<Svc>,
     peers: Vec<Peer>,
     sent: Vec<u64>,
+    publish_us: Vec<f64>,
     _run: BenchIpc,
 }
 
 impl IceFanout {
-    /// Starts the subscribers and waits until every one is up.
-    pub fn start() -> Result<IceFanout> {
-        let run = BenchIpc::fresh("fo", SUBSCRIBERS)?;
+    /// Starts the subscribers and waits until every one is up. With
+    /// `blocking`, each sleeps in its event listener's own wait instead of a
+    /// WaitSet (one syscall less per wake-up; the runtime uses WaitSets).
+    pub fn start(blocking: bool) -> Result<IceFanout> {
+        let run = BenchIpc::fresh(if blocking { "fb" } else { "fo" }, SUBSCRIBERS)?;
         let ipc = &run.ipc;
         let node = ipc.node("bench-publisher")?;
         let publisher = ipc::publisher::<BigFrame>(ipc, &node, FRAMES, frame_qos())?;
@@ -87,10 +93,11 @@ impl IceFanout {
         let mut peers = Vec::with_capacity(SUBSCRIBERS);
         for i in 0..SUBSCRIBERS {
             let index = i.to_string();
-            peers.push(Peer::spawn(
-                Role::IceFanoutSub,
-                &["--id", &run.id, "--index", &index],
-            )?);
+            let mut args = vec!["--id", &run.id, "--index", &index];
+            if blocking {
+                args.push("--blocking");
+            }
+            peers.push(Peer::spawn(Role::IceFanoutSub, &args)?);
         }
         let deadline = Instant::now() + Duration::from_secs(20);
         let mut up = [false; SUBSCRIBERS];
@@ -123,6 +130,7 @@ impl IceFanout {
             _node: node,
             peers,
             sent: Vec::new(),
+            publish_us: Vec::new(),
             _run: run,
         })
     }
@@ -138,6 +146,8 @@ impl IceFanout {
         }
         if seq != STOP {
             self.sent.push(now);
+            self.publish_us
+                .push(monotonic_ns().saturating_sub(now) as f64 / 1000.0);
         }
         Ok(())
     }
@@ -149,13 +159,15 @@ impl IceFanout {
         for p in std::mem::take(&mut self.peers) {
             receipts.push(parse_receipts(&p.finish(Duration::from_secs(10))?)?);
         }
-        Ok(latencies(&self.sent, &receipts))
+        let mut out = latencies(&self.sent, &receipts);
+        out.publish_us = std::mem::take(&mut self.publish_us);
+        Ok(out)
     }
 }
 
 /// One subscriber: sleeps on its event, reads each frame, stamps it; prints
 /// `seq stamp_ns` lines at the end.
-pub fn subscriber(id: &str, index: usize) -> Result<()> {
+pub fn subscriber(id: &str, index: usize, blocking: bool) -> Result<()> {
     let ipc = BenchIpc::join(id, SUBSCRIBERS);
     let node = ipc.node(&format!("bench-subscriber-{index}"))?;
     let frames = ipc::subscriber::<BigFrame>(&ipc, &node, FRAMES, frame_qos())?;
@@ -173,18 +185,24 @@ pub fn subscriber(id: &str, index: usize) -> Result<()> {
     let mut got: Vec<(u64, u64)> = Vec::with_capacity(2048);
     let mut heard = Instant::now();
     loop {
-        let r = waitset
-            .wait_and_process_once_with_timeout(
-                |_| CallbackProgression::Continue,
-                Duration::from_secs(1),
-            )
-            .map_err(|e| anyhow!("waitset: {e:?}"))?;
-        listener.try_wait(|_| {}).ok();
-        if matches!(
-            r,
-            WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt
-        ) {
-            bail!("interrupted");
+        if blocking {
+            listener
+                .timed_wait(|_| {}, Duration::from_secs(1))
+                .map_err(|e| anyhow!("listener: {e:?}"))?;
+        } else {
+            let r = waitset
+                .wait_and_process_once_with_timeout(
+                    |_| CallbackProgression::Continue,
+                    Duration::from_secs(1),
+                )
+                .map_err(|e| anyhow!("waitset: {e:?}"))?;
+            listener.try_wait(|_| {}).ok();
+            if matches!(
+                r,
+                WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt
+            ) {
+                bail!("interrupted");
+            }
         }
         while let Some(s) = frames.receive().map_err(|e| anyhow!("receive: {e:?}"))? {
             let frame = s.payload();
@@ -246,6 +264,7 @@ pub fn latencies(sent: &[u64], receipts: &[Vec<(u64, u64)>]) -> Fanout {
     let mut out = Fanout {
         latencies_us: Vec::with_capacity(sent.len()),
         lost: 0,
+        publish_us: Vec::new(),
     };
     for (sent, last) in sent.iter().zip(last) {
         match last {

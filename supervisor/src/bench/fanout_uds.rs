@@ -24,6 +24,7 @@ pub struct UdsFanout {
     streams: Vec<UnixStream>,
     peers: Vec<Peer>,
     sent: Vec<u64>,
+    publish_us: Vec<f64>,
     wire: WireBigFrame,
     buf: Vec<u8>,
     _path: SocketPath,
@@ -45,6 +46,7 @@ impl UdsFanout {
             streams,
             peers,
             sent: Vec::new(),
+            publish_us: Vec::new(),
             wire: WireBigFrame::default(),
             buf: Vec::new(),
             _path: path,
@@ -60,6 +62,8 @@ impl UdsFanout {
             send(s, &self.buf)?;
         }
         self.sent.push(now);
+        self.publish_us
+            .push(monotonic_ns().saturating_sub(now) as f64 / 1000.0);
         Ok(())
     }
 
@@ -70,23 +74,42 @@ impl UdsFanout {
         for p in std::mem::take(&mut self.peers) {
             receipts.push(parse_receipts(&p.finish(Duration::from_secs(10))?)?);
         }
-        Ok(latencies(&self.sent, &receipts))
+        let mut out = latencies(&self.sent, &receipts);
+        out.publish_us = std::mem::take(&mut self.publish_us);
+        Ok(out)
     }
 }
 
-/// Both fan-outs, frame by frame in turn (iceoryx2, then the socket), so
-/// the machine's noise falls on both alike.
-pub fn measure(size: Size) -> Result<(Fanout, Fanout)> {
-    let mut ice = IceFanout::start()?;
+/// The fan-outs of one run.
+pub struct Fanouts {
+    /// iceoryx2, subscribers on WaitSets (as the runtime's agents).
+    pub ice: Fanout,
+    /// iceoryx2, subscribers blocked in their event listener.
+    pub ice_listener: Fanout,
+    /// The Unix-socket baseline.
+    pub uds: Fanout,
+}
+
+/// All fan-outs, frame by frame in turn, so the machine's noise falls on
+/// each alike.
+pub fn measure(size: Size) -> Result<Fanouts> {
+    let mut ice = IceFanout::start(false)?;
+    let mut ice_listener = IceFanout::start(true)?;
     let mut uds = UdsFanout::start()?;
     let (n, gap) = frames_and_gap(size);
     for seq in 0..n as u64 {
         std::thread::sleep(gap);
         ice.publish(seq)?;
         std::thread::sleep(gap);
+        ice_listener.publish(seq)?;
+        std::thread::sleep(gap);
         uds.publish(seq)?;
     }
-    Ok((ice.finish()?, uds.finish()?))
+    Ok(Fanouts {
+        ice: ice.finish()?,
+        ice_listener: ice_listener.finish()?,
+        uds: uds.finish()?,
+    })
 }
 
 /// One subscriber: blocks in `read`, decodes and reads each frame, stamps it;
@@ -105,7 +128,8 @@ pub fn subscriber(path: &Path) -> Result<()> {
 }
 
 /// Records `fanout8_us.*` (medians) and their p99s.
-pub fn report(results: &mut Results, ice: &Fanout, uds: &Fanout) {
+pub fn report(results: &mut Results, f: &Fanouts) {
+    let (ice, uds) = (&f.ice, &f.uds);
     let m = |f: &Fanout| median(&f.latencies_us).unwrap_or(f64::NAN);
     let (i, u) = (m(ice), m(uds));
     results.figure(
@@ -115,6 +139,14 @@ pub fn report(results: &mut Results, ice: &Fanout, uds: &Fanout) {
         &format!("≤ uds (is {:.2}× uds)", i / u),
         Some(i <= u),
     );
+    let l = m(&f.ice_listener);
+    results.figure(
+        "fanout8_us.iceoryx2_listener",
+        l,
+        1,
+        &format!("report: no WaitSet (is {:.2}× uds)", l / u),
+        None,
+    );
     results.figure("fanout8_us.uds", u, 1, "baseline", None);
     let p99 = |f: &Fanout| quantile(&f.latencies_us, 0.99).map_or(serde_json::Value::Null, number);
     results.set("fanout8_p99_us.iceoryx2", p99(ice));
@@ -123,4 +155,13 @@ pub fn report(results: &mut Results, ice: &Fanout, uds: &Fanout) {
     results.set("fanout8_frames.uds", uds.latencies_us.len());
     results.set("fanout8_lost.iceoryx2", ice.lost);
     results.set("fanout8_lost.uds", uds.lost);
+    results.set("fanout8_p99_us.iceoryx2_listener", p99(&f.ice_listener));
+    results.set("fanout8_lost.iceoryx2_listener", f.ice_listener.lost);
+    let publish = |f: &Fanout| median(&f.publish_us).map_or(serde_json::Value::Null, number);
+    results.set("fanout8_publish_us.iceoryx2", publish(&f.ice));
+    results.set(
+        "fanout8_publish_us.iceoryx2_listener",
+        publish(&f.ice_listener),
+    );
+    results.set("fanout8_publish_us.uds", publish(&f.uds));
 }

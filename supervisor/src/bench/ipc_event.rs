@@ -5,7 +5,6 @@
 
 use crate::frame::{frame_checksum, full_frame, READY, STOP};
 use crate::peer::{BenchIpc, Peer, Role, PEER_IDLE};
-use crate::Size;
 use anyhow::{anyhow, bail, Result};
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::subscriber::Subscriber;
@@ -33,8 +32,8 @@ pub fn qos() -> Qos {
     }
 }
 
-/// Round trips in microseconds.
-pub fn measure(size: Size) -> Result<Vec<f64>> {
+/// `n` round trips (after a warm-up), in microseconds.
+pub fn measure(n: usize) -> Result<Vec<f64>> {
     let run = BenchIpc::fresh("ev", PEERS)?;
     let ipc = &run.ipc;
     let node = ipc.node("bench-ping")?;
@@ -57,7 +56,7 @@ pub fn measure(size: Size) -> Result<Vec<f64>> {
     wait.until(READY, Duration::from_secs(15), &mut peer)?;
     ping.update_connections()
         .map_err(|e| anyhow!("update connections: {e:?}"))?;
-    let (warmup, n) = (200, size.pick(2000, 10_000));
+    let warmup = 200;
     let mut rtt = Vec::with_capacity(n);
     for i in 0..(warmup + n) as u64 {
         let frame = full_frame(i);

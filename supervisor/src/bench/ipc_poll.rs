@@ -7,7 +7,6 @@ use crate::clock::Pinned;
 use crate::frame::{frame_checksum, full_frame, READY, STOP};
 use crate::ipc_event::{qos, PEERS};
 use crate::peer::{BenchIpc, Peer, Role, PEER_IDLE};
-use crate::Size;
 use anyhow::{anyhow, bail, Result};
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::port::update_connections::UpdateConnections;
@@ -18,8 +17,8 @@ use std::time::{Duration, Instant};
 const PING: &str = "bench/poll-ping";
 const PONG: &str = "bench/poll-pong";
 
-/// Round trips in microseconds.
-pub fn measure(size: Size) -> Result<Vec<f64>> {
+/// `n` round trips (after a warm-up), in microseconds.
+pub fn measure(n: usize) -> Result<Vec<f64>> {
     let run = BenchIpc::fresh("po", PEERS)?;
     let ipc = &run.ipc;
     let node = ipc.node("bench-ping")?;
@@ -29,7 +28,7 @@ pub fn measure(size: Size) -> Result<Vec<f64>> {
     spin_until(&pong, Some(READY), Duration::from_secs(15), Some(&mut peer))?;
     ping.update_connections()
         .map_err(|e| anyhow!("update connections: {e:?}"))?;
-    let (warmup, n) = (1000, size.pick(20_000, 100_000));
+    let warmup = 1000;
     let mut rtt = Vec::with_capacity(n);
     {
         let _pinned = Pinned::to(0)?;
@@ -71,7 +70,7 @@ fn spin_until(
         }
         std::hint::spin_loop();
         spins = spins.wrapping_add(1);
-        if spins % 4096 == 0 && start.elapsed() > timeout {
+        if spins.is_multiple_of(4096) && start.elapsed() > timeout {
             if let Some(p) = peer.as_deref_mut() {
                 p.check_running()?;
             }

@@ -7,21 +7,20 @@ use crate::frame::{encode, full_frame, receive, send, WireFrame};
 use crate::peer::{Peer, Role, SocketPath};
 use crate::results::{number, Results};
 use crate::stats::{median, quantile};
-use crate::Size;
 use anyhow::{bail, Context, Result};
 use std::os::unix::net::{UnixListener, UnixStream};
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-/// Round trips in microseconds.
-pub fn measure(size: Size) -> Result<Vec<f64>> {
+/// `n` round trips (after a warm-up), in microseconds.
+pub fn measure(n: usize) -> Result<Vec<f64>> {
     let path = SocketPath::fresh("pp");
     let listener =
         UnixListener::bind(&path.0).with_context(|| format!("cannot bind {}", path.0.display()))?;
     let mut peer = Peer::spawn(Role::UdsPong, &["--socket", path.arg()?])?;
     let mut streams = accept(&listener, 1, &mut peer)?;
     let mut stream = streams.pop().context("no connection")?;
-    let (warmup, n) = (200, size.pick(2000, 10_000));
+    let warmup = 200;
     let mut rtt = Vec::with_capacity(n);
     let mut buf = Vec::new();
     let mut inbox = Vec::new();

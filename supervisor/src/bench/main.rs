@@ -196,15 +196,24 @@ fn run(cli: &Cli) -> Result<Exit> {
 }
 
 fn measure_ipc(size: Size, results: &mut Results) -> Result<()> {
-    let event = ipc_event::measure(size)?;
-    let poll = ipc_poll::measure(size)?;
-    let uds = ipc_uds::measure(size)?;
+    // In rounds, each transport in turn, so the machine's noise falls on all alike.
+    let rounds = size.pick(4, 5);
+    let (pings, polls) = (
+        size.pick(2000, 10_000) / rounds,
+        size.pick(20_000, 100_000) / rounds,
+    );
+    let (mut event, mut poll, mut uds) = (Vec::new(), Vec::new(), Vec::new());
+    for _ in 0..rounds {
+        event.extend(ipc_event::measure(pings)?);
+        poll.extend(ipc_poll::measure(polls)?);
+        uds.extend(ipc_uds::measure(pings)?);
+    }
     ipc_uds::report(results, &event, &poll, &uds);
     Ok(())
 }
 
 fn measure_fanout(size: Size, results: &mut Results) -> Result<()> {
-    let (ice, uds) = fanout_uds::measure(size)?;
-    fanout_uds::report(results, &ice, &uds);
+    let fanouts = fanout_uds::measure(size)?;
+    fanout_uds::report(results, &fanouts);
     Ok(())
 }

@@ -30,6 +30,9 @@ pub struct PeerArgs {
     /// The Unix socket to connect to.
     #[arg(long, hide = true)]
     pub socket: Option<PathBuf>,
+    /// Sleep in the event listener itself instead of a WaitSet.
+    #[arg(long, hide = true)]
+    pub blocking: bool,
 }
 
 /// What a peer does.
@@ -59,7 +62,7 @@ pub fn run(role: Role, args: &PeerArgs) -> Result<()> {
         Role::IceEventPong => crate::ipc_event::pong(&id()?),
         Role::IcePollPong => crate::ipc_poll::pong(&id()?, args.core.unwrap_or(1)),
         Role::UdsPong => crate::ipc_uds::pong(&socket()?),
-        Role::IceFanoutSub => crate::fanout_ice::subscriber(&id()?, args.index),
+        Role::IceFanoutSub => crate::fanout_ice::subscriber(&id()?, args.index, args.blocking),
         Role::UdsFanoutSub => crate::fanout_uds::subscriber(&socket()?),
     }
 }
