@@ -173,7 +173,7 @@ pub fn run(drill: &Drill) -> Result<ChaosReport> {
 
 /// Whether the goal timeline shows every robot on its own building for a
 /// whole equilibrium window after `tick` (goal-based: positions are not logged).
-fn reformed_after(dir: &Path, tick: u64) -> Result<bool> {
+pub fn reformed_after(dir: &Path, tick: u64) -> Result<bool> {
     let text = std::fs::read_to_string(dir.join("goals.jsonl")).unwrap_or_default();
     let agents = children(dir).iter().filter(|c| c.0 == "agent").count();
     let mut goals: Vec<String> = vec![String::new(); agents];
@@ -197,7 +197,12 @@ fn reformed_after(dir: &Path, tick: u64) -> Result<bool> {
         let ok = goals.iter().all(|g| g.starts_with("building:")) && distinct.len() == goals.len();
         since = if ok { since.or(Some(t)) } else { None };
     }
-    Ok(false)
+    // The last assignment lasts until the end of the run.
+    let end = std::fs::read_to_string(WorldEnd::path(dir))
+        .ok()
+        .and_then(|t| serde_json::from_str::<WorldEnd>(&t).ok())
+        .map_or(0, |w| w.ticks);
+    Ok(since.is_some_and(|s| end.saturating_sub(s.max(tick)) >= window))
 }
 
 /// Prints a report as a short table.
