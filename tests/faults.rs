@@ -397,28 +397,50 @@ fn the_equilibrium_re_forms_after_an_agent_restart() {
     use imarl_sim::GoalType;
     let dir = fresh_dir("eq-restart");
     let mut theta = imarl_agent::Theta::zeros();
-    theta.0[theta_index(AgentType::Own, GoalType::Building, GoalType::Building, false)] = 1.0;
+    theta.0[theta_index(
+        AgentType::Own,
+        GoalType::Building,
+        GoalType::Building,
+        false,
+    )] = 1.0;
     for k in [GoalType::Entrance, GoalType::Crossroad, GoalType::Track] {
         theta.0[theta_index(AgentType::Own, k, k, false)] = -1.0;
     }
-    theta.0[theta_index(AgentType::Robot, GoalType::Building, GoalType::Building, true)] = -1.5;
+    theta.0[theta_index(
+        AgentType::Robot,
+        GoalType::Building,
+        GoalType::Building,
+        true,
+    )] = -1.5;
     let theta_path = dir.join("hand-theta.bin");
-    imarl_agent::checkpoint::save_policy(&theta_path, &imarl_agent::Policy::from_snapshot(theta, 0.0, 1, 0))
-        .unwrap();
+    imarl_agent::checkpoint::save_policy(
+        &theta_path,
+        &imarl_agent::Policy::from_snapshot(theta, 0.0, 1, 0),
+    )
+    .unwrap();
     let out = dir.join("run");
     let child = start(&[
-        "eval", "--theta", theta_path.to_str().unwrap(), "--entries", "4000",
-        "--out", out.to_str().unwrap(),
+        "eval",
+        "--theta",
+        theta_path.to_str().unwrap(),
+        "--entries",
+        "4000",
+        "--out",
+        out.to_str().unwrap(),
     ]);
     wait_until("the team settled", || ledger_lines(&out).len() >= 60);
     let kill_tick = ledger_lines(&out).last().unwrap()["tick"].as_u64().unwrap();
     let victim = pid_of(&out, 2).unwrap();
     kill9(victim);
-    wait_until("the agent restarted", || pid_of(&out, 2).is_some_and(|p| p != victim));
+    wait_until("the agent restarted", || {
+        pid_of(&out, 2).is_some_and(|p| p != victim)
+    });
     finish(child);
     let s = json(&out, "summary.json");
     assert_eq!(s["restarts"], 1);
-    let eq = s["equilibrium_tick"].as_u64().expect("an equilibrium before the kill");
+    let eq = s["equilibrium_tick"]
+        .as_u64()
+        .expect("an equilibrium before the kill");
     assert!(eq < kill_tick, "equilibrium at {eq}, kill at {kill_tick}");
     assert!(
         imarl_supervisor::chaos::reformed_after(&out, kill_tick).unwrap(),

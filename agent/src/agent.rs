@@ -40,6 +40,8 @@ pub struct Agent {
     utilities: Vec<f64>,
     goals: Vec<Goal>,
     chosen: Option<usize>,
+    /// The RNN-POMDP learner (`policy = rnn` only).
+    rnn: Option<Box<crate::rnn::RnnPolicy>>,
 }
 
 impl Agent {
@@ -49,7 +51,8 @@ impl Agent {
     /// independently.
     ///
     /// # Panics
-    /// If `config` fails [`AgentConfig::validate`] or the scene has no target.
+    /// If `config` fails [`AgentConfig::validate`], the scene has no target,
+    /// or (`rnn`) `config.rnn.weights` cannot be loaded (the CLI checks it first).
     pub fn new(robot: RobotId, scene: Arc<Scene>, config: AgentConfig, seed: u64) -> Agent {
         if let Err(problem) = config.validate() {
             panic!("invalid agent config: {problem}");
@@ -59,8 +62,18 @@ impl Agent {
             "scene {} has no target",
             scene.name
         );
+        let rnn = (config.policy == PolicyKind::Rnn).then(|| {
+            Box::new(match &config.rnn.weights {
+                None => crate::rnn::RnnPolicy::seeded(config.rnn.init_seed),
+                Some(path) => crate::rnn::load(path)
+                    .map_err(|e| e.to_string())
+                    .and_then(|c| crate::rnn::RnnPolicy::new(c).map_err(|e| e.to_string()))
+                    .unwrap_or_else(|e| panic!("cannot load the RNN's W: {e}")),
+            })
+        });
         Agent {
             robot,
+            rnn,
             history: History::new(config.window),
             learner: Learner::new(config.n_step),
             rng: Rng::for_stream(seed, 0xA6E7_0000 + robot.0 as u64),
@@ -107,6 +120,9 @@ impl Agent {
     /// decision at or after `tick`.
     pub fn receive_reward(&mut self, tick: u64, reward: f32) {
         self.learner.receive_reward(tick, reward);
+        if let Some(rnn) = self.rnn.as_mut() {
+            rnn.receive_reward(tick, reward);
+        }
     }
 
     /// Queues a policy update (a teammate's or its own) for the next decision.
@@ -167,6 +183,9 @@ impl Agent {
         self.history.clear();
         self.beliefs.clear();
         self.learner.reset();
+        if let Some(rnn) = self.rnn.as_mut() {
+            rnn.reset();
+        }
         self.last_shared = None;
         self.next_decision_tick = None;
         self.values.clear();
@@ -207,9 +226,13 @@ impl Agent {
     /// The decision proper, from the current beliefs: the utility of every
     /// candidate goal (eq. 5–6, 10) and the ε-greedy choice with the tie rule
     /// (eq. 4). Fills [`Agent::values`]; does not learn, set the goal or draw
-    /// the keep time ([`Agent::decide`] does all that).
+    /// the keep time ([`Agent::decide`] does all that). For `rnn` it is a
+    /// whole decision with learning off (it consumes pending rewards).
     pub fn choose_goal(&mut self, tick: u64) -> Goal {
         self.collect_candidates(tick);
+        if self.config.policy == PolicyKind::Rnn {
+            return self.decide_rnn(tick, false).goal;
+        }
         if self.config.policy != PolicyKind::Intent {
             self.values.clear();
             let nearest = self.nearest_recent_human(tick);
@@ -256,6 +279,11 @@ impl Agent {
     /// not applied: the runtime delivers it to every agent, this one included)
     /// and draws the keep time `K ~ Geometric(1 − keep_goal_probability)`.
     pub fn decide(&mut self, tick: u64) -> Decision {
+        if self.config.policy == PolicyKind::Rnn {
+            self.history.prune();
+            self.collect_candidates(tick);
+            return self.decide_rnn(tick, self.config.learn);
+        }
         if self.config.policy != PolicyKind::Intent {
             return self.decide_baseline(tick);
         }
@@ -278,6 +306,73 @@ impl Agent {
             self.config.learn,
         );
         self.finish(tick, goal, update)
+    }
+
+    /// The RNN-POMDP decision ([`crate::rnn`]): `Q(g, o)` of every candidate
+    /// in one batch, ε-greedy, and (when `learn`) the Sarsa step of the
+    /// previous decision. W stays in this agent: no update is published.
+    fn decide_rnn(&mut self, tick: u64, learn: bool) -> Decision {
+        let _ = self.learner.take_rewards(tick);
+        let c = self.config.rnn.clone();
+        let rnn = self.rnn.as_mut().expect("an rnn agent has its learner");
+        let (reward, from) = rnn.begin_decision(tick, c.episode_rewards);
+        let scale = 1.0 / self.scene.width.max(self.scene.height).max(1e-3);
+        let mut sequence = Vec::new();
+        crate::rnn::observation_sequence(
+            &self.history,
+            self.robot,
+            scale,
+            from,
+            tick,
+            &mut sequence,
+        );
+        let mut codes = Vec::with_capacity(self.candidates.len() * crate::rnn::GOAL_LEN);
+        for &(goal, _) in &self.candidates {
+            let kind = match goal {
+                Goal::Monitor(t) => self.scene.targets[t.index()].kind.into(),
+                Goal::Track(_) => imarl_sim::GoalType::Track,
+            };
+            crate::rnn::goal_code(kind, self.goal_position(goal), scale, &mut codes);
+        }
+        let rnn = self.rnn.as_mut().expect("an rnn agent has its learner");
+        let q = rnn.values(&sequence, &codes);
+        let epsilon = if learn {
+            c.epsilon
+        } else {
+            self.config.eval_epsilon
+        };
+        let i = crate::rnn::RnnPolicy::choose(&q, epsilon, &mut self.rng);
+        let code = codes[i * crate::rnn::GOAL_LEN..(i + 1) * crate::rnn::GOAL_LEN].to_vec();
+        rnn.learn(
+            learn,
+            reward,
+            q[i],
+            sequence,
+            code,
+            c.gamma as f32,
+            c.alpha as f32,
+            c.beta as f32,
+        );
+        self.values.clear();
+        self.values
+            .extend(self.candidates.iter().map(|c| c.0).zip(q.iter().copied()));
+        self.chosen = Some(i);
+        let goal = self.candidates[i].0;
+        self.finish(tick, goal, None)
+    }
+
+    /// The RNN-POMDP learner (`policy = rnn` only).
+    pub fn rnn(&self) -> Option<&crate::rnn::RnnPolicy> {
+        self.rnn.as_deref()
+    }
+
+    /// Saves this robot's W to `config.rnn.save`, if it is an RNN agent and a
+    /// path is set (the shells call it at the end of a run).
+    pub fn save_rnn(&self) -> Result<(), crate::CheckpointSaveError> {
+        match (&self.rnn, &self.config.rnn.save) {
+            (Some(rnn), Some(path)) => crate::rnn::save(path, &rnn.checkpoint()),
+            _ => Ok(()),
+        }
     }
 
     fn decide_baseline(&mut self, tick: u64) -> Decision {

@@ -22,6 +22,45 @@ pub enum PolicyKind {
     Random,
     /// Track a human whenever one is observed, else a random goal (section V-C 2).
     Greedy,
+    /// The RNN-POMDP baseline, `Q(g, o) = f(o, g; W)` (section V-C 3, eq. 13; [`crate::rnn`]).
+    Rnn,
+}
+
+/// The RNN-POMDP baseline's parameters (the authors' values, REFERENCE §1).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case", deny_unknown_fields, default)]
+pub struct RnnConfig {
+    /// SGD step size of W. Default 0.05.
+    pub alpha: f64,
+    /// L2 weight decay per step, `W ← W − α·β·W` (the authors' β). Default 0.001.
+    pub beta: f64,
+    /// Sarsa discount per decision. Default 0.9.
+    pub gamma: f64,
+    /// ε of the ε-greedy choice while learning. Default 0.1.
+    pub epsilon: f64,
+    /// An episode ends after this many rewards of this robot. Default 15.
+    pub episode_rewards: u32,
+    /// Seed of the initial W (the same for every robot). Default 1.
+    pub init_seed: u64,
+    /// Start from this `rnn-weights` checkpoint instead of the seeded W.
+    pub weights: Option<std::path::PathBuf>,
+    /// Where the shell saves this robot's W at the end of the run.
+    pub save: Option<std::path::PathBuf>,
+}
+
+impl Default for RnnConfig {
+    fn default() -> Self {
+        RnnConfig {
+            alpha: 0.05,
+            beta: 0.001,
+            gamma: 0.9,
+            epsilon: 0.1,
+            episode_rewards: 15,
+            init_seed: 1,
+            weights: None,
+            save: None,
+        }
+    }
 }
 
 /// The prior `p(g)` of the intent inference (eq. 11).
@@ -101,6 +140,8 @@ pub struct AgentConfig {
     pub shared_policy: bool,
     /// ε when `learn` is `false` (evaluation). Default 0.0.
     pub eval_epsilon: f64,
+    /// The RNN-POMDP baseline's parameters (`policy = "rnn"` only).
+    pub rnn: RnnConfig,
 }
 
 impl Default for AgentConfig {
@@ -124,27 +165,33 @@ impl Default for AgentConfig {
             track_recent: 2,
             shared_policy: true,
             eval_epsilon: 0.0,
+            rnn: RnnConfig::default(),
         }
     }
 }
 
 impl AgentConfig {
-    /// The authors' training values for `kind`: intent keeps its goal with
-    /// probability 0.98 and learns; random and greedy keep it with 0.998 and
-    /// never learn.
+    /// The authors' training values for `kind`: intent and rnn keep their goal
+    /// with probability 0.98 and learn; random and greedy keep it with 0.998
+    /// and never learn.
     pub fn training(kind: PolicyKind) -> AgentConfig {
         match kind {
             PolicyKind::Intent => AgentConfig::default(),
+            PolicyKind::Rnn => AgentConfig {
+                policy: kind,
+                ..AgentConfig::default()
+            },
             PolicyKind::Random | PolicyKind::Greedy => AgentConfig::baseline(kind),
         }
     }
 
-    /// The authors' evaluation values for `kind`: intent keeps its goal with
-    /// probability 0.9 and does not learn (ε = `eval_epsilon` = 0); random and
+    /// The authors' evaluation values for `kind`: intent and rnn keep their
+    /// goal with probability 0.9 and do not learn (ε = `eval_epsilon` = 0); random and
     /// greedy as in training.
     pub fn evaluation(kind: PolicyKind) -> AgentConfig {
         match kind {
-            PolicyKind::Intent => AgentConfig {
+            PolicyKind::Intent | PolicyKind::Rnn => AgentConfig {
+                policy: kind,
                 keep_goal_probability: 0.9,
                 learn: false,
                 ..AgentConfig::default()
@@ -175,12 +222,16 @@ impl AgentConfig {
         unit("epsilon", self.epsilon)?;
         unit("eval-epsilon", self.eval_epsilon)?;
         unit("decay", self.decay)?;
+        unit("rnn.gamma", self.rnn.gamma)?;
+        unit("rnn.epsilon", self.rnn.epsilon)?;
         for (name, v) in [
             ("alpha", self.alpha),
             ("beta", self.beta),
             ("inverse-temperature", self.inverse_temperature),
             ("switch-margin", self.switch_margin),
             ("movement-cost", self.movement_cost),
+            ("rnn.alpha", self.rnn.alpha),
+            ("rnn.beta", self.rnn.beta),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(format!("{name} must be finite and >= 0, got {v}"));

@@ -31,10 +31,11 @@ pub mod history;
 pub mod inference;
 pub mod learning;
 pub mod policy;
+pub mod rnn;
 
 pub use agent::Agent;
 pub use checkpoint::{CheckpointLoadError, CheckpointSaveError};
-pub use config::{AgentConfig, PolicyKind, Prior};
+pub use config::{AgentConfig, PolicyKind, Prior, RnnConfig};
 pub use inference::Beliefs;
 pub use policy::{AgentType, Policy, PolicyUpdate, Theta, THETA_LAYOUT_ID, THETA_LEN};
 

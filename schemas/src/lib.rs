@@ -12,11 +12,13 @@ pub mod agent_to_sim;
 pub mod services;
 pub mod sim_to_agent;
 pub mod supervisor;
+pub mod viewer;
 
 pub use agent_to_agent::{PolicyUpdateMsg, SharedSighting, SightingBatch, PHI_BLOCK};
 pub use agent_to_sim::{AgentReport, ReportKind};
 pub use sim_to_agent::{AgentCall, CallKind, Camera, Frame, HumanSeen, RobotPose};
 pub use supervisor::{Control, ControlKind, PolicySnapshot, Status, WireGoal};
+pub use viewer::{HumanTruthWire, Truth};
 
 /// Version of every message layout and of the protocol between processes.
 /// A process that joins a run checks it (service attribute `imarl.schema` and

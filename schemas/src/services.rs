@@ -35,3 +35,7 @@ pub fn wake(robot: usize) -> String {
 
 /// Name of the service attribute holding the schema version.
 pub const SCHEMA_ATTRIBUTE: &str = "imarl.schema";
+
+/// The simulator's ground truth for viewers and recorders, sim → viewers
+/// (pub-sub, no notification). EVALUATION SIDE ONLY: no agent subscribes to it.
+pub const TRUTH: &str = "imarl/viewer/truth";

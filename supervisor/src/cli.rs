@@ -49,6 +49,14 @@ enum Command {
     Table1(crate::evidence::Table1Args),
     /// Draw Fig. 7, Fig. 8, the learning curve and the map as PNG and SVG into DIR/figures.
     Figures(crate::evidence::FiguresArgs),
+    /// Record every message of a running town into an MCAP file (DIR/run.mcap).
+    Record(crate::watch::RecordArgs),
+    /// Republish a recording on iceoryx2 under a fresh run directory.
+    Replay(crate::watch::ReplayArgs),
+    /// A terminal view of a running town (or of a recording's end).
+    View(crate::watch::ViewArgs),
+    /// Message rates, tick rate, restarts and memory of a running town.
+    Top(crate::watch::TopArgs),
 }
 
 /// Which engine runs the town.
@@ -78,6 +86,8 @@ enum PolicyArg {
     Random,
     /// Track a human whenever one is observed, else random.
     Greedy,
+    /// The RNN-POMDP baseline (LSTM Q-network, Sarsa).
+    Rnn,
 }
 
 #[derive(Debug, Args)]
@@ -122,12 +132,16 @@ struct CommonArgs {
     /// Delay before a restart, seconds (doubles with each restart in the window).
     #[arg(long, default_value_t = 0.05)]
     restart_delay: f64,
-    /// The simulator snapshots its state every this many ticks.
-    #[arg(long, default_value_t = 500)]
+    /// The simulator snapshots its state every this many ticks (a restarted
+    /// simulator resumes from the latest; each snapshot costs a file write).
+    #[arg(long, default_value_t = 2000)]
     snapshot_every: u64,
     /// Stop after this many ticks instead (for scenes without humans, drills).
     #[arg(long)]
     ticks: Option<u64>,
+    /// Record every message of the run into DIR/run.mcap.
+    #[arg(long)]
+    record: bool,
 }
 
 #[derive(Debug, Args)]
@@ -140,7 +154,8 @@ struct TrainArgs {
     /// The run directory.
     #[arg(long, default_value = "runs/train")]
     out: PathBuf,
-    /// Continue from this θ checkpoint instead of θ = 0.
+    /// Continue from this θ checkpoint instead of θ = 0 (`rnn`: an rnn-weights
+    /// file every robot starts from instead of the seeded W).
     #[arg(long)]
     theta: Option<PathBuf>,
 }
@@ -155,7 +170,8 @@ struct EvalArgs {
     /// The run directory.
     #[arg(long, default_value = "runs/eval")]
     out: PathBuf,
-    /// The θ checkpoint (needed for `intent`; default runs/train/theta.bin).
+    /// The θ checkpoint (needed for `intent`; default runs/train/theta.bin;
+    /// `rnn`: the W every robot uses, default runs/train/rnn-0.bin).
     #[arg(long)]
     theta: Option<PathBuf>,
 }
@@ -240,7 +256,8 @@ fn run(cli: Cli) -> Result<()> {
                 .ticks
                 .map_or(StopAt::Iterations(a.iterations), StopAt::Ticks);
             let spec = build_spec(Mode::Train, &a.common, stop, a.out, theta_in)?;
-            execute(spec, engine_name(a.common.engine))
+            let engine = engine_name(a.common.engine);
+            crate::watch::record::around(spec, a.common.record, engine, execute)
         }
         Command::Eval(a) => {
             let policy = policy_kind(a.common.policy);
@@ -251,6 +268,15 @@ fn run(cli: Cli) -> Result<()> {
                     if !default.exists() {
                         return Err(bad_input(anyhow::anyhow!(
                             "eval --policy intent needs --theta FILE (no runs/train/theta.bin; run `imarl train` first)"
+                        )));
+                    }
+                    Some(default)
+                }
+                (None, PolicyKind::Rnn) => {
+                    let default = PathBuf::from("runs/train/rnn-0.bin");
+                    if !default.exists() {
+                        return Err(bad_input(anyhow::anyhow!(
+                            "eval --policy rnn needs --theta FILE (no runs/train/rnn-0.bin; run `imarl train --policy rnn` first)"
                         )));
                     }
                     Some(default)
@@ -266,12 +292,17 @@ fn run(cli: Cli) -> Result<()> {
                 a.out,
                 theta,
             )?;
-            execute(spec, engine_name(a.common.engine))
+            let engine = engine_name(a.common.engine);
+            crate::watch::record::around(spec, a.common.record, engine, execute)
         }
         Command::Agent(a) => crate::nodes::agent::run(&a.run, a.robot, a.child),
         Command::Sim(a) => crate::nodes::sim::run(&a.run, a.resume, a.child),
         Command::Table1(a) => crate::evidence::table1(a),
         Command::Figures(a) => crate::evidence::figures(a),
+        Command::Record(a) => crate::watch::record_cmd(a),
+        Command::Replay(a) => crate::watch::replay_cmd(a),
+        Command::View(a) => crate::watch::view_cmd(a),
+        Command::Top(a) => crate::watch::top_cmd(a),
         Command::Chaos(a) => {
             let theta = a.theta.or_else(|| {
                 let p = PathBuf::from("runs/train/theta.bin");
@@ -316,6 +347,7 @@ fn policy_kind(p: PolicyArg) -> PolicyKind {
         PolicyArg::Intent => PolicyKind::Intent,
         PolicyArg::Random => PolicyKind::Random,
         PolicyArg::Greedy => PolicyKind::Greedy,
+        PolicyArg::Rnn => PolicyKind::Rnn,
     }
 }
 
@@ -347,7 +379,7 @@ fn build_spec(
     if let Some(path) = &c.config {
         base = load_agent_config(path, &base).map_err(bad_input)?;
         base.policy = policy;
-        base.learn = mode == Mode::Train && policy == PolicyKind::Intent;
+        base.learn = mode == Mode::Train && matches!(policy, PolicyKind::Intent | PolicyKind::Rnn);
     }
     if !c.keep_goal.is_empty() && c.keep_goal.len() != 1 && c.keep_goal.len() != agents {
         return Err(bad_input(anyhow::anyhow!(
@@ -388,11 +420,27 @@ fn build_spec(
             "eval --policy intent needs --theta FILE"
         )));
     }
+    // The RNN's W is per robot, loaded by each agent (not the team's θ).
+    let (theta_in, rnn_in) = match (policy, theta_in) {
+        (PolicyKind::Rnn, Some(path)) => (None, Some(path)),
+        (_, t) => (t, None),
+    };
     if let Some(path) = &theta_in {
         imarl_agent::checkpoint::load_policy(path).map_err(|e| bad_input(anyhow::Error::new(e)))?;
     }
+    if let Some(path) = &rnn_in {
+        imarl_agent::rnn::load(path).map_err(|e| bad_input(anyhow::Error::new(e)))?;
+    }
     crate::supervise::check_writable(&out).map_err(bad_input)?;
     let out = std::fs::canonicalize(&out)?;
+    if policy == PolicyKind::Rnn {
+        let weights = rnn_in.map(|p| std::fs::canonicalize(&p).unwrap_or(p));
+        for (i, config) in agent_configs.iter_mut().enumerate() {
+            config.rnn.init_seed = c.seed;
+            config.rnn.weights = weights.clone();
+            config.rnn.save = (mode == Mode::Train).then(|| out.join(format!("rnn-{i}.bin")));
+        }
+    }
     let run_id = format!(
         "{:x}{:x}",
         std::process::id(),
@@ -488,6 +536,9 @@ fn execute(spec: RunSpec, engine: &str) -> Result<()> {
                 bar.set_position(position(town.stats().iterations, w.entered(), w.tick()));
             }
         })?;
+        for agent in e.agents() {
+            agent.save_rnn().context("cannot write the RNN's W")?;
+        }
         let world = WorldEnd::of(e.town(), spec.agents, 0);
         write_json(&WorldEnd::path(&spec.out), &world)?;
         let end = RunEnd {

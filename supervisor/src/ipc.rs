@@ -288,3 +288,18 @@ pub mod qos {
         }
     }
 }
+
+/// Sleeps on `waitset` until an event, a termination request or `timeout`,
+/// then consumes the listener's pending events (left unconsumed, they would
+/// wake the next wait at once).
+pub fn sleep_on(
+    waitset: &WaitSet<Svc>,
+    listener: &Listener<Svc>,
+    timeout: std::time::Duration,
+) -> Result<iceoryx2::waitset::WaitSetRunResult> {
+    let result = waitset
+        .wait_and_process_once_with_timeout(|_| CallbackProgression::Continue, timeout)
+        .map_err(|e| anyhow!("waitset: {e:?}"))?;
+    listener.try_wait(|_| {}).ok();
+    Ok(result)
+}

@@ -19,3 +19,4 @@ pub mod report;
 pub mod spec;
 pub mod supervise;
 pub mod town;
+pub mod watch;

@@ -112,10 +112,7 @@ pub fn run(dir: &Path, robot: usize, child: bool) -> Result<()> {
             ports.report.update_connections().ok();
             Duration::from_millis(10)
         };
-        let result = waitset
-            .wait_and_process_once_with_timeout(|_| CallbackProgression::Continue, timeout)
-            .map_err(|e| anyhow!("waitset: {e:?}"))?;
-        listener.try_wait(|_| {}).ok();
+        let result = ipc::sleep_on(&waitset, &listener, timeout)?;
         if matches!(
             result,
             WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt
@@ -158,7 +155,10 @@ pub fn run(dir: &Path, robot: usize, child: bool) -> Result<()> {
     if mind.rejects.total() > 0 {
         warn!(rejected = mind.rejects.total(), "dropped invalid samples");
     }
+    // An RNN agent's W lives only here: save it before leaving.
+    let saved = mind.agent.save_rnn();
     send_report(&ports, me, ReportKind::LEAVE, 0, None, 0, 0, mind.epoch).ok();
+    saved.context("cannot write the RNN's W")?;
     Ok(())
 }
 
@@ -351,10 +351,7 @@ impl Mind {
                     break;
                 }
                 // Sleep until a sharer wakes us (its notify is latched if it came first).
-                waitset
-                    .wait_and_process_once_with_timeout(|_| CallbackProgression::Continue, left)
-                    .map_err(|e| anyhow!("waitset: {e:?}"))?;
-                listener.try_wait(|_| {}).ok();
+                ipc::sleep_on(waitset, listener, left)?;
                 self.drain(ports)?;
                 // An amended call for this tick (a sharer died) narrows the wait.
                 while let Some(c) = ports.calls.receive().map_err(|e| anyhow!("{e:?}"))? {

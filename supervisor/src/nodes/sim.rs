@@ -50,6 +50,8 @@ struct Ports {
     reports: Subscriber<Svc, AgentReport, ()>,
     control: Subscriber<Svc, Control, ()>,
     status: Publisher<Svc, Status, ()>,
+    /// Ground truth for viewers and recorders (EVALUATION SIDE: no agent reads it).
+    truth: crate::watch::truth::TruthPort,
 }
 
 struct Sim {
@@ -90,6 +92,7 @@ pub fn run(dir: &Path, resume: bool, child: bool) -> Result<()> {
         reports: ipc::subscriber(ipc, &node, services::REPORT, qos::report(n))?,
         control: ipc::subscriber(ipc, &node, services::CONTROL, qos::control())?,
         status: ipc::publisher(ipc, &node, services::STATUS, qos::status(n))?,
+        truth: crate::watch::truth::TruthPort::open(ipc, &node, n)?,
     };
     let listener = ipc::listener(ipc, &node, services::SIM_WAKE)?;
     let waitset = WaitSetBuilder::new()
@@ -186,10 +189,7 @@ impl Sim {
                     if left.is_zero() {
                         break;
                     }
-                    let r = waitset
-                        .wait_and_process_once_with_timeout(|_| CallbackProgression::Continue, left)
-                        .map_err(|e| anyhow!("waitset: {e:?}"))?;
-                    listener.try_wait(|_| {}).ok();
+                    let r = ipc::sleep_on(waitset, listener, left)?;
                     if matches!(r, WaitSetRunResult::TerminationRequest) {
                         self.stop_requested = true;
                     }
@@ -216,13 +216,7 @@ impl Sim {
                     self.spec.agents
                 );
             }
-            let r = waitset
-                .wait_and_process_once_with_timeout(
-                    |_| CallbackProgression::Continue,
-                    Duration::from_millis(100),
-                )
-                .map_err(|e| anyhow!("waitset: {e:?}"))?;
-            listener.try_wait(|_| {}).ok();
+            let r = ipc::sleep_on(waitset, listener, Duration::from_millis(100))?;
             if matches!(r, WaitSetRunResult::TerminationRequest) {
                 bail!("terminated before every agent joined");
             }
@@ -288,6 +282,10 @@ impl Sim {
                 .send()
                 .map_err(|e| anyhow!("camera: {e:?}"))?;
         }
+        // Viewers' ground truth, every tick, no notification (EVALUATION SIDE).
+        self.ports
+            .truth
+            .publish(self.epoch, tick, world.truth_humans())?;
         if tick.is_multiple_of(16) {
             self.publish_status(false)?;
         }
@@ -375,13 +373,7 @@ impl Sim {
         let mut awaiting = RobotSet(calls.deciders.0 & self.town.live().0);
         let mut calls = *calls;
         while !awaiting.is_empty() && !self.stop_requested {
-            let r = waitset
-                .wait_and_process_once_with_timeout(
-                    |_| CallbackProgression::Continue,
-                    Duration::from_millis(200),
-                )
-                .map_err(|e| anyhow!("waitset: {e:?}"))?;
-            listener.try_wait(|_| {}).ok();
+            let r = ipc::sleep_on(waitset, listener, Duration::from_millis(200))?;
             if matches!(r, WaitSetRunResult::TerminationRequest) {
                 self.stop_requested = true;
             }

@@ -1,0 +1,56 @@
+//! Messages for viewers and recorders only: the simulator's ground truth.
+//!
+//! EVALUATION SIDE ONLY. No agent subscribes to these services, and no agent
+//! may ever read them: the paper's robots infer the humans' intents from
+//! observed trajectories, and a true goal in an agent's hands would void every
+//! result. Viewers (`imarl view`) and recorders (`imarl record`) show it,
+//! clearly labelled as ground truth.
+
+use iceoryx2::prelude::ZeroCopySend;
+
+use crate::MAX_HUMANS;
+
+/// One human as the world knows it, true goal included (EVALUATION SIDE).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("imarl.HumanTruth.v1")]
+pub struct HumanTruthWire {
+    /// Human id.
+    pub human: u32,
+    /// The target it is heading for (its true intent): a scene target index.
+    pub goal_target: u32,
+    /// Position, metres.
+    pub x: f32,
+    /// Position, metres.
+    pub y: f32,
+}
+
+/// Every human in town with its true goal at one tick, published by the
+/// simulator every tick without a notification, for viewers and recorders.
+///
+/// EVALUATION SIDE ONLY: agents must never subscribe to this (they must not
+/// read true goals; see the module documentation).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, ZeroCopySend)]
+#[type_name("imarl.Truth.v1")]
+pub struct Truth {
+    /// Simulator epoch.
+    pub epoch: u32,
+    /// Number of valid entries in `humans`.
+    pub count: u32,
+    /// The tick.
+    pub tick: u64,
+    /// Humans, `humans[..count]`.
+    pub humans: [HumanTruthWire; MAX_HUMANS],
+}
+
+impl Default for Truth {
+    fn default() -> Self {
+        Truth {
+            epoch: 0,
+            count: 0,
+            tick: 0,
+            humans: [HumanTruthWire::default(); MAX_HUMANS],
+        }
+    }
+}

@@ -1,0 +1,454 @@
+//! The recorder: subscribes to every service of a run with the deepest buffer
+//! each service allows, drains them on a timer (never adding a wake-up to the
+//! simulator or the agents) and writes every sample to `DIR/run.mcap`, one
+//! channel per service, JSON messages with a JSON Schema per type.
+//!
+//! Subscribers keep only `buffer` samples per publisher and a full buffer
+//! overwrites the oldest: losses are counted where they can be seen (frames
+//! and truth, one per tick: gaps in the tick) and written, with every
+//! channel's count and buffer, into the recording's `imarl.recording` metadata.
+
+use super::channels::{self, Channel, Kind};
+use super::json::{self, Wire};
+use crate::ipc::{self, Svc};
+use crate::spec::RunSpec;
+use crate::with_wire_type;
+use anyhow::{anyhow, bail, Context, Result};
+use iceoryx2::node::Node;
+use iceoryx2::port::subscriber::Subscriber;
+use mcap::records::{MessageHeader, Metadata};
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+use std::process::Child;
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use tracing::{info, warn};
+
+/// The MCAP message encoding and schema encoding of every channel.
+pub const MESSAGE_ENCODING: &str = "json";
+/// See [`MESSAGE_ENCODING`].
+pub const SCHEMA_ENCODING: &str = "jsonschema";
+/// MCAP metadata record holding the run's `run.json`.
+pub const RUN_METADATA: &str = "imarl.run";
+/// MCAP metadata record holding the recorder's counts and losses.
+pub const STATS_METADATA: &str = "imarl.recording";
+
+/// Where a run's recording goes.
+pub fn recording_path(dir: &Path) -> PathBuf {
+    dir.join("run.mcap")
+}
+
+/// What one channel's recording saw.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct ChannelStats {
+    /// Samples written.
+    pub recorded: u64,
+    /// Samples known lost to a full buffer (tick gaps); `None`: not detectable
+    /// for this message type.
+    pub dropped: Option<u64>,
+    /// The recorder's subscriber buffer (the service's maximum).
+    pub buffer: usize,
+}
+
+struct Sink {
+    writer: mcap::Writer<BufWriter<File>>,
+    finished_seen: bool,
+}
+
+trait Tap {
+    fn drain(&mut self, sink: &mut Sink) -> Result<u64>;
+    fn topic(&self) -> &str;
+    fn stats(&self) -> ChannelStats;
+}
+
+struct TypedTap<T: Wire> {
+    subscriber: Subscriber<Svc, T, ()>,
+    channel_id: u16,
+    topic: String,
+    sequence: u32,
+    stats: ChannelStats,
+    last: Option<(u32, u64)>,
+    from_start: bool,
+}
+
+fn now_ns() -> u64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map(|d| d.as_nanos() as u64)
+        .unwrap_or(0)
+}
+
+impl<T: Wire> Tap for TypedTap<T> {
+    fn drain(&mut self, sink: &mut Sink) -> Result<u64> {
+        let mut n = 0;
+        while let Some(sample) = self
+            .subscriber
+            .receive()
+            .map_err(|e| anyhow!("receive on {}: {e:?}", self.topic))?
+        {
+            let m = *sample.payload();
+            drop(sample);
+            if let Some((epoch, tick)) = m.clock() {
+                match self.last {
+                    Some((e0, t0)) if e0 == epoch && tick > t0 + 1 => {
+                        *self.stats.dropped.get_or_insert(0) += tick - t0 - 1;
+                    }
+                    // Recording from the run's start: ticks before the first seen were lost.
+                    None if self.from_start && epoch == 0 => {
+                        *self.stats.dropped.get_or_insert(0) += tick;
+                    }
+                    _ => {}
+                }
+                self.last = Some((epoch, tick));
+            }
+            sink.finished_seen |= m.finished();
+            let t = now_ns();
+            sink.writer
+                .write_to_known_channel(
+                    &MessageHeader {
+                        channel_id: self.channel_id,
+                        sequence: self.sequence,
+                        log_time: t,
+                        publish_time: t,
+                    },
+                    &json::encode(&m),
+                )
+                .with_context(|| format!("cannot write a {} message", T::SCHEMA))?;
+            self.sequence = self.sequence.wrapping_add(1);
+            self.stats.recorded += 1;
+            n += 1;
+        }
+        Ok(n)
+    }
+    fn topic(&self) -> &str {
+        &self.topic
+    }
+    fn stats(&self) -> ChannelStats {
+        self.stats.clone()
+    }
+}
+
+fn tap<T: Wire>(
+    spec: &RunSpec,
+    node: &Node<Svc>,
+    channel: &Channel,
+    channel_id: u16,
+    from_start: bool,
+) -> Result<Box<dyn Tap>> {
+    let subscriber = ipc::subscriber::<T>(&spec.ipc, node, &channel.topic, channel.qos)?;
+    Ok(Box::new(TypedTap::<T> {
+        subscriber,
+        channel_id,
+        topic: channel.topic.clone(),
+        sequence: 0,
+        stats: ChannelStats {
+            recorded: 0,
+            dropped: T::default().clock().map(|_| 0),
+            buffer: channel.qos.buffer,
+        },
+        last: None,
+        from_start,
+    }))
+}
+
+/// A recording in progress: one subscriber per service of a run.
+pub struct Recorder {
+    taps: Vec<Box<dyn Tap>>,
+    sink: Sink,
+    path: PathBuf,
+    started: Instant,
+    drains: u64,
+    node: Node<Svc>,
+}
+
+impl Recorder {
+    /// Subscribes to every service of the run `spec` and starts writing
+    /// `path`; `from_start`: the run has not started yet (frames before the
+    /// first one received count as lost).
+    pub fn open(
+        spec: &RunSpec,
+        path: &Path,
+        node_name: &str,
+        from_start: bool,
+    ) -> Result<Recorder> {
+        let node = spec.ipc.node(node_name)?;
+        let file = File::create(path)
+            .with_context(|| format!("cannot create recording {}", path.display()))?;
+        let mut writer = mcap::WriteOptions::new()
+            .profile("imarl")
+            .library(format!("imarl {}", env!("CARGO_PKG_VERSION")))
+            .create(BufWriter::new(file))
+            .context("cannot start the MCAP file")?;
+        let mut schema_ids = BTreeMap::new();
+        for kind in Kind::ALL {
+            let schema = with_wire_type!(kind, T => <T as Wire>::json_schema());
+            let id = writer.add_schema(
+                kind.schema_name(),
+                SCHEMA_ENCODING,
+                &serde_json::to_vec(&schema)?,
+            )?;
+            schema_ids.insert(kind.schema_name(), id);
+        }
+        writer.write_metadata(&Metadata {
+            name: RUN_METADATA.into(),
+            metadata: BTreeMap::from([("run.json".to_string(), serde_json::to_string(spec)?)]),
+        })?;
+        let mut taps = Vec::new();
+        for channel in channels::of_run(spec.agents) {
+            let meta = BTreeMap::from([
+                ("buffer".to_string(), channel.qos.buffer.to_string()),
+                ("history".to_string(), channel.qos.history.to_string()),
+            ]);
+            let id = writer.add_channel(
+                schema_ids[channel.kind.schema_name()],
+                &channel.topic,
+                MESSAGE_ENCODING,
+                &meta,
+            )?;
+            taps.push(with_wire_type!(channel.kind, T => tap::<T>(spec, &node, &channel, id, from_start)?));
+        }
+        Ok(Recorder {
+            taps,
+            sink: Sink {
+                writer,
+                finished_seen: false,
+            },
+            path: path.to_path_buf(),
+            started: Instant::now(),
+            drains: 0,
+            node,
+        })
+    }
+
+    /// Writes everything waiting in every subscriber; returns how many samples.
+    pub fn drain_all(&mut self) -> Result<u64> {
+        self.drains += 1;
+        let mut n = 0;
+        for t in self.taps.iter_mut() {
+            n += t.drain(&mut self.sink)?;
+        }
+        Ok(n)
+    }
+
+    /// Writes what waits on one topic.
+    pub fn drain_topic(&mut self, topic: &str) -> Result<u64> {
+        let mut n = 0;
+        for t in self.taps.iter_mut().filter(|t| t.topic() == topic) {
+            n += t.drain(&mut self.sink)?;
+        }
+        Ok(n)
+    }
+
+    /// Whether the simulator's last status (finished) was recorded.
+    pub fn finished_seen(&self) -> bool {
+        self.sink.finished_seen
+    }
+
+    /// Every channel's counts.
+    pub fn stats(&self) -> BTreeMap<String, ChannelStats> {
+        self.taps
+            .iter()
+            .map(|t| (t.topic().to_string(), t.stats()))
+            .collect()
+    }
+
+    /// Drains once more, writes the counts as metadata and closes the file.
+    pub fn finish(mut self) -> Result<BTreeMap<String, ChannelStats>> {
+        self.drain_all()?;
+        let stats = self.stats();
+        // Leave the run before writing: the supervisor removes its shared
+        // memory soon after the simulator's last status.
+        let Recorder {
+            taps,
+            mut sink,
+            path,
+            started,
+            drains,
+            node,
+        } = self;
+        drop(taps);
+        drop(node);
+        let dropped: u64 = stats.values().filter_map(|s| s.dropped).sum();
+        let recorded: u64 = stats.values().map(|s| s.recorded).sum();
+        let mut meta = BTreeMap::from([
+            ("recorded".to_string(), recorded.to_string()),
+            ("dropped_detected".to_string(), dropped.to_string()),
+            (
+                "dropped_note".to_string(),
+                "losses are detected on per-tick channels (frame, truth) from tick gaps; \
+                 on the others they cannot be seen: their counts are what reached the \
+                 recorder through a buffer of the given size"
+                    .to_string(),
+            ),
+            ("drains".to_string(), drains.to_string()),
+            (
+                "wall_s".to_string(),
+                format!("{:.3}", started.elapsed().as_secs_f64()),
+            ),
+        ]);
+        for (topic, s) in &stats {
+            meta.insert(format!("channel {topic}"), serde_json::to_string(s)?);
+        }
+        sink.writer.write_metadata(&Metadata {
+            name: STATS_METADATA.into(),
+            metadata: meta,
+        })?;
+        sink.writer
+            .finish()
+            .with_context(|| format!("cannot finish {}", path.display()))?;
+        if dropped > 0 {
+            warn!(dropped, "the recorder lost samples to full buffers");
+        }
+        info!(recorded, dropped, path = %path.display(), "recording written");
+        Ok(stats)
+    }
+}
+
+/// Name of the file a recorder process creates once it is subscribed.
+fn ready_path(dir: &Path) -> PathBuf {
+    dir.join(".recorder.ready")
+}
+
+/// `imarl record --run DIR`: records the run in `dir` into `out` (default
+/// `DIR/run.mcap`) until SIGINT/SIGTERM, or shortly after the simulator's last status.
+pub fn run(dir: &Path, out: Option<PathBuf>, drain_ms: u64, child: bool) -> Result<()> {
+    let spec = RunSpec::load(dir)?;
+    if child && !crate::nodes::lifeline::tie_to_parent(spec.supervisor_pid) {
+        bail!("supervisor {} is gone", spec.supervisor_pid);
+    }
+    if !child {
+        // Started by `--record`, the recorder comes first and creates the root.
+        super::check_running(&spec, dir)?;
+    }
+    let _span = tracing::info_span!("recorder").entered();
+    let path = out.unwrap_or_else(|| recording_path(dir));
+    let name = format!("recorder-{}", std::process::id());
+    let mut recorder = Recorder::open(&spec, &path, &name, child)?;
+    std::fs::write(ready_path(dir), std::process::id().to_string())?;
+    let period = Duration::from_millis(drain_ms.clamp(1, 100));
+    let mut interrupted_at: Option<Instant> = None;
+    loop {
+        // Sleep on the node (signals end it), not on any service: the
+        // recorder adds no wake-up to anyone.
+        if interrupted_at.is_some() {
+            // The node's wait returns at once after a signal.
+            std::thread::sleep(period);
+        } else if recorder.node.wait(period).is_err() {
+            interrupted_at = Some(Instant::now());
+        }
+        recorder.drain_all()?;
+        // The simulator's last status ends the recording (what agents say
+        // while leaving is not recorded): the supervisor removes the run's
+        // shared memory soon after.
+        if recorder.finished_seen() {
+            break;
+        }
+        // A signal ends a recorder started by hand at once. Started by
+        // `--record`, it got the terminal's Ctrl-C with the supervisor, which
+        // now stops the run cleanly: record its end, unless the supervisor is gone.
+        if let Some(at) = interrupted_at {
+            let parent_gone = !crate::nodes::lifeline::parent_alive(spec.supervisor_pid);
+            if !child || parent_gone || at.elapsed() > Duration::from_secs(2) {
+                break;
+            }
+        }
+    }
+    recorder.finish()?;
+    std::fs::remove_file(ready_path(dir)).ok();
+    Ok(())
+}
+
+/// A recorder child process started next to a run (`--record`).
+pub struct RecorderChild {
+    child: Child,
+    dir: PathBuf,
+}
+
+impl RecorderChild {
+    /// Writes the run's spec and starts `imarl record --run DIR --child`;
+    /// returns once it is subscribed to every service.
+    pub fn start(spec: &RunSpec) -> Result<RecorderChild> {
+        crate::spec::write_json(&RunSpec::path(&spec.out), spec)?;
+        std::fs::remove_file(ready_path(&spec.out)).ok();
+        let exe = std::env::current_exe().context("cannot find the imarl binary")?;
+        let child = std::process::Command::new(exe)
+            .arg("record")
+            .arg("--run")
+            .arg(&spec.out)
+            .arg("--child")
+            .spawn()
+            .context("cannot start the recorder")?;
+        let mut me = RecorderChild {
+            child,
+            dir: spec.out.clone(),
+        };
+        let deadline = Instant::now() + Duration::from_secs(20);
+        while !ready_path(&me.dir).exists() {
+            if let Some(status) = me.child.try_wait()? {
+                bail!("the recorder exited before it was ready ({status})");
+            }
+            if Instant::now() > deadline {
+                me.stop();
+                bail!("the recorder was not ready within 20 s");
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        Ok(me)
+    }
+
+    /// Waits briefly for the recorder to end by itself (it stops after the
+    /// simulator's last status), then asks it with SIGTERM, and reaps it.
+    pub fn stop(&mut self) {
+        let deadline = Instant::now() + Duration::from_secs(2);
+        loop {
+            match self.child.try_wait() {
+                Ok(Some(status)) => {
+                    if !status.success() {
+                        warn!(%status, "the recorder failed");
+                    }
+                    break;
+                }
+                Ok(None) if Instant::now() < deadline => {
+                    std::thread::sleep(Duration::from_millis(10))
+                }
+                _ => {
+                    // SAFETY: signalling our own child by its pid.
+                    unsafe {
+                        libc::kill(self.child.id() as libc::pid_t, libc::SIGTERM);
+                    }
+                    self.child.wait().ok();
+                    break;
+                }
+            }
+        }
+        std::fs::remove_file(ready_path(&self.dir)).ok();
+    }
+}
+
+/// Runs `execute(spec)` with a recorder next to it when `record` is set, and
+/// removes the run's shared memory again once the recorder is gone.
+pub fn around(
+    spec: RunSpec,
+    record: bool,
+    engine: &str,
+    execute: impl FnOnce(RunSpec, &str) -> Result<()>,
+) -> Result<()> {
+    if !record {
+        // A run directory holds one run: an earlier run's recording goes.
+        std::fs::remove_file(recording_path(&spec.out)).ok();
+        return execute(spec, engine);
+    }
+    if engine == "inproc" {
+        return Err(crate::errors::bad_input(anyhow!(
+            "--record needs --engine processes (the in-process engine has no messages)"
+        )));
+    }
+    let ipc = spec.ipc.clone();
+    let mut recorder = RecorderChild::start(&spec)?;
+    let result = execute(spec, engine);
+    recorder.stop();
+    crate::supervise::remove_run_resources(&ipc);
+    result
+}

@@ -1,0 +1,267 @@
+//! Issue 9, watching a run: a lockstep run recorded to MCAP (`--record`), the
+//! recording read back with the mcap crate, replayed under a fresh isolation
+//! into a second recording that must equal the first message for message, and
+//! the terminal view rendered from it.
+
+mod support;
+
+use std::collections::BTreeMap;
+use std::path::Path;
+use support::{assert_no_leftovers, fresh_dir, run_ok};
+
+/// Every message of a recording, per topic, in order.
+fn messages(path: &Path) -> BTreeMap<String, Vec<Vec<u8>>> {
+    let bytes = std::fs::read(path).unwrap();
+    let mut out: BTreeMap<String, Vec<Vec<u8>>> = BTreeMap::new();
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        out.entry(m.channel.topic.clone())
+            .or_default()
+            .push(m.data.into_owned());
+    }
+    out
+}
+
+/// A 2-robot run of 400 ticks recorded with `--record`; `clock` extra args.
+fn record_short_run(name: &str, clock: &[&str]) -> std::path::PathBuf {
+    let dir = fresh_dir(name);
+    let mut args = vec![
+        "train",
+        "--agents",
+        "2",
+        "--ticks",
+        "400",
+        "--seed",
+        "3",
+        "--record",
+        "--out",
+        dir.to_str().unwrap(),
+    ];
+    args.extend_from_slice(clock);
+    run_ok(&args);
+    assert_no_leftovers(&dir);
+    dir
+}
+
+#[test]
+fn a_recording_lists_every_channel_with_its_schema() {
+    let dir = record_short_run("watch-channels", &[]);
+    let bytes = std::fs::read(dir.join("run.mcap")).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap().expect("a summary");
+    let topics: BTreeMap<String, (String, String, String)> = summary
+        .channels
+        .values()
+        .map(|c| {
+            let s = c.schema.as_ref().expect("every channel has a schema");
+            (
+                c.topic.clone(),
+                (
+                    s.name.clone(),
+                    s.encoding.clone(),
+                    c.message_encoding.clone(),
+                ),
+            )
+        })
+        .collect();
+    let expect = [
+        ("imarl/frame", "imarl.Frame.v1"),
+        ("imarl/status", "imarl.Status.v1"),
+        ("imarl/viewer/truth", "imarl.Truth.v1"),
+        ("imarl/sim/report", "imarl.AgentReport.v1"),
+        ("imarl/sightings", "imarl.SightingBatch.v1"),
+        ("imarl/policy/update", "imarl.PolicyUpdate.v1"),
+        ("imarl/policy/theta", "imarl.PolicySnapshot.v1"),
+        ("imarl/control", "imarl.Control.v1"),
+        ("imarl/robot/0/camera", "imarl.Camera.v1"),
+        ("imarl/robot/1/camera", "imarl.Camera.v1"),
+        ("imarl/robot/0/call", "imarl.AgentCall.v1"),
+        ("imarl/robot/1/call", "imarl.AgentCall.v1"),
+    ];
+    for (topic, schema) in expect {
+        let (name, enc, msg_enc) = topics
+            .get(topic)
+            .unwrap_or_else(|| panic!("no channel {topic}: {topics:?}"));
+        assert_eq!(name, schema);
+        assert_eq!(enc, "jsonschema");
+        assert_eq!(msg_enc, "json");
+        let s = summary.schemas.values().find(|s| s.name == schema).unwrap();
+        let doc: serde_json::Value = serde_json::from_slice(&s.data).unwrap();
+        assert_eq!(doc["type"], "object", "{schema}");
+    }
+    assert_eq!(topics.len(), expect.len());
+    // Frames: one per tick 0..=400 unless the recorder lost some, and the
+    // metadata says how many it lost.
+    let all = messages(&dir.join("run.mcap"));
+    let frames = all["imarl/frame"].len() as u64;
+    let mut dropped = None;
+    for record in mcap::read::LinearReader::new(&bytes).unwrap() {
+        if let mcap::records::Record::Metadata(m) = record.unwrap() {
+            if m.name == "imarl.recording" {
+                let ch: serde_json::Value =
+                    serde_json::from_str(&m.metadata["channel imarl/frame"]).unwrap();
+                dropped = ch["dropped"].as_u64();
+            }
+        }
+    }
+    let dropped = dropped.expect("the recording's metadata counts frame losses");
+    assert_eq!(frames + dropped, 401, "frames {frames}, dropped {dropped}");
+    let statuses = &all["imarl/status"];
+    let last: serde_json::Value = serde_json::from_slice(statuses.last().unwrap()).unwrap();
+    assert_eq!(last["finished"], 1);
+    assert_eq!(last["tick"], 400);
+    assert!(all["imarl/robot/0/call"].len() > 1);
+}
+
+/// Replays `DIR/run.mcap` into a second recording (as fast as possible) and
+/// asserts both hold the same messages, in the same order, on every channel.
+fn replay_equals_recording(dir: &Path, name: &str) -> BTreeMap<String, Vec<Vec<u8>>> {
+    let replay_dir = fresh_dir(name);
+    let again = replay_dir.join("again.mcap");
+    run_ok(&[
+        "replay",
+        dir.join("run.mcap").to_str().unwrap(),
+        "--speed",
+        "0",
+        "--run",
+        replay_dir.to_str().unwrap(),
+        "--record",
+        again.to_str().unwrap(),
+    ]);
+    assert_no_leftovers(&replay_dir);
+    let first = messages(&dir.join("run.mcap"));
+    let second = messages(&again);
+    assert_eq!(
+        first.keys().collect::<Vec<_>>(),
+        second.keys().collect::<Vec<_>>()
+    );
+    for (topic, msgs) in &first {
+        let replayed = &second[topic];
+        assert_eq!(msgs.len(), replayed.len(), "{topic}: message count");
+        for (i, (a, b)) in msgs.iter().zip(replayed).enumerate() {
+            assert_eq!(
+                a,
+                b,
+                "{topic} message {i}: {} vs {}",
+                String::from_utf8_lossy(a),
+                String::from_utf8_lossy(b)
+            );
+        }
+    }
+    first
+}
+
+#[test]
+fn a_replay_republishes_a_lockstep_recording_message_for_message() {
+    let dir = record_short_run("watch-replay-lockstep", &[]);
+    let first = replay_equals_recording(&dir, "watch-replay-lockstep-out");
+    assert!(!first["imarl/frame"].is_empty());
+    assert!(!first["imarl/robot/0/call"].is_empty());
+}
+
+#[test]
+fn a_replay_republishes_a_realtime_recording_message_for_message() {
+    // Realtime at 1 kHz: the recorder keeps up, so the recording holds
+    // (nearly) every frame; lockstep runs faster than a 24-deep buffer drained
+    // every few milliseconds holds, and the recording then has gaps (counted).
+    let dir = record_short_run(
+        "watch-replay-realtime",
+        &["--clock", "realtime", "--tick-hz", "1000"],
+    );
+    let first = replay_equals_recording(&dir, "watch-replay-realtime-out");
+    let frames = first["imarl/frame"].len();
+    assert!(frames > 100, "{frames} frames");
+    assert!(first["imarl/viewer/truth"].len() > 100);
+}
+
+#[test]
+fn the_view_renders_the_end_of_a_recorded_run() {
+    let dir = record_short_run("watch-view", &[]);
+    let snap = dir.join("view.txt");
+    run_ok(&[
+        "view",
+        "--recording",
+        dir.join("run.mcap").to_str().unwrap(),
+        "--snapshot",
+        snap.to_str().unwrap(),
+        "--width",
+        "120",
+        "--height",
+        "36",
+    ]);
+    let text = std::fs::read_to_string(&snap).unwrap();
+    assert_eq!(text.lines().count(), 36, "{text}");
+    for needle in [
+        "imarl view",
+        "tick 400",
+        "FINISHED",
+        "capture rate",
+        "R0",
+        "R1",
+        "B0",
+        "E0",
+        "GROUND TRUTH",
+    ] {
+        assert!(text.contains(needle), "no {needle:?} in\n{text}");
+    }
+}
+
+#[test]
+fn a_viewer_and_top_attach_to_a_running_town_and_leave_it_undisturbed() {
+    let dir = fresh_dir("watch-live");
+    let mut run = support::imarl()
+        .args([
+            "eval",
+            "--policy",
+            "random",
+            "--agents",
+            "2",
+            "--clock",
+            "realtime",
+            "--tick-hz",
+            "1000",
+            "--ticks",
+            "4000",
+            "--out",
+            dir.to_str().unwrap(),
+        ])
+        .stdout(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(30);
+    while !dir.join("processes.json").exists() {
+        assert!(
+            std::time::Instant::now() < deadline,
+            "the run never started"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    let snap = dir.join("live.txt");
+    run_ok(&[
+        "view",
+        "--run",
+        dir.to_str().unwrap(),
+        "--snapshot",
+        snap.to_str().unwrap(),
+    ]);
+    let top = run_ok(&["top", "--run", dir.to_str().unwrap(), "--once"]);
+    let status = run.wait().unwrap();
+    assert!(status.success(), "the run failed: {status}");
+    let text = std::fs::read_to_string(&snap).unwrap();
+    for needle in ["tick ", "capture rate", "R0", "R1", "processes", "agent 1"] {
+        assert!(text.contains(needle), "no {needle:?} in\n{text}");
+    }
+    let top = String::from_utf8_lossy(&top.stdout);
+    for needle in ["tick rate", "imarl/frame", "sim", "agent 0", "MB"] {
+        assert!(top.contains(needle), "no {needle:?} in\n{top}");
+    }
+    // The run saw all of its ticks.
+    assert_eq!(support::json(&dir, "summary.json")["ticks"], 4000);
+    // Once it is over, nobody attaches to it (that would leave an iceoryx2 root behind).
+    let late = support::imarl()
+        .args(["top", "--run", dir.to_str().unwrap(), "--once"])
+        .output()
+        .unwrap();
+    assert!(!late.status.success());
+    assert!(String::from_utf8_lossy(&late.stderr).contains("is not running"));
+    assert_no_leftovers(&dir);
+}
