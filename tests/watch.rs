@@ -105,6 +105,8 @@ fn a_recording_lists_every_channel_with_its_schema() {
     }
     let dropped = dropped.expect("the recording's metadata counts frame losses");
     assert_eq!(frames + dropped, 401, "frames {frames}, dropped {dropped}");
+    // A recorded run's frame buffers hold what the recorder drains: no loss.
+    assert_eq!(dropped, 0, "a recording lost {dropped} frames");
     let statuses = &all["imarl/status"];
     let last: serde_json::Value = serde_json::from_slice(statuses.last().unwrap()).unwrap();
     assert_eq!(last["finished"], 1);

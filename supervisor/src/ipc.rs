@@ -41,7 +41,17 @@ pub struct RunIpc {
     pub root: PathBuf,
     /// How many robots the run's services must hold.
     pub robots: usize,
+    /// The run is recorded: its per-tick services keep [`RECORD_BUFFER`]
+    /// samples for the recorder, so a lockstep run (tens of thousands of
+    /// ticks a second) loses no frame between two of its drains.
+    #[serde(default)]
+    pub recorded: bool,
 }
+
+/// Samples a recorder's subscriber keeps on a per-tick service of a recorded
+/// run (agents still keep [`WINDOW_BUFFER`]). Costs shared memory: subscribers
+/// × this × sample size per service, only in recorded runs.
+pub const RECORD_BUFFER: usize = 2048;
 
 /// Ports come in sets of this service type.
 pub type Svc = ipc::Service;
@@ -53,6 +63,7 @@ impl RunIpc {
             prefix: format!("imarl_{run_id}_"),
             root: std::env::temp_dir().join("imarl").join(run_id),
             robots,
+            recorded: false,
         }
     }
 
@@ -119,6 +130,19 @@ pub struct Qos {
     pub subscribers: usize,
 }
 
+/// The subscriber buffer a service of the run allows at most: its QoS
+/// buffer, or [`RECORD_BUFFER`] for the per-tick services of a recorded run.
+pub fn max_buffer(ipc: &RunIpc, name: &str, qos: Qos) -> usize {
+    let per_tick = name == services::FRAME
+        || name == services::TRUTH
+        || (name.starts_with("imarl/robot/") && name.ends_with("/camera"));
+    if ipc.recorded && per_tick {
+        qos.buffer.max(RECORD_BUFFER)
+    } else {
+        qos.buffer
+    }
+}
+
 /// A publish-subscribe service of the run, opened or created.
 pub fn pubsub<T: Debug + ZeroCopySend + 'static>(
     ipc: &RunIpc,
@@ -130,7 +154,7 @@ pub fn pubsub<T: Debug + ZeroCopySend + 'static>(
     node.service_builder(&service_name)
         .publish_subscribe::<T>()
         .enable_safe_overflow(true)
-        .subscriber_max_buffer_size(qos.buffer)
+        .subscriber_max_buffer_size(max_buffer(ipc, name, qos))
         .history_size(qos.history)
         .max_publishers(qos.publishers)
         .max_subscribers(qos.subscribers)

@@ -447,6 +447,7 @@ pub fn clean_stale_runs() {
             prefix: format!("imarl_{run_id}_"),
             root: dir.clone(),
             robots: 0,
+            recorded: false,
         });
     }
 }

@@ -137,7 +137,17 @@ fn tap<T: Wire>(
     channel_id: u16,
     from_start: bool,
 ) -> Result<Box<dyn Tap>> {
-    let subscriber = ipc::subscriber::<T>(&spec.ipc, node, &channel.topic, channel.qos)?;
+    // A recorded run's per-tick services keep more samples for the recorder
+    // than for the agents (ipc::RECORD_BUFFER), so no frame is lost between drains.
+    let qos = ipc::Qos {
+        buffer: ipc::max_buffer(&spec.ipc, &channel.topic, channel.qos),
+        ..channel.qos
+    };
+    let subscriber = ipc::pubsub::<T>(&spec.ipc, node, &channel.topic, channel.qos)?
+        .subscriber_builder()
+        .buffer_size(qos.buffer)
+        .create()
+        .map_err(|e| anyhow!("cannot subscribe to {}: {e:?}", channel.topic))?;
     Ok(Box::new(TypedTap::<T> {
         subscriber,
         channel_id,
@@ -146,7 +156,7 @@ fn tap<T: Wire>(
         stats: ChannelStats {
             recorded: 0,
             dropped: T::default().clock().map(|_| 0),
-            buffer: channel.qos.buffer,
+            buffer: qos.buffer,
         },
         last: None,
         from_start,
@@ -445,8 +455,16 @@ pub fn around(
             "--record needs --engine processes (the in-process engine has no messages)"
         )));
     }
+    let mut spec = spec;
+    spec.ipc.recorded = true;
     let ipc = spec.ipc.clone();
-    let mut recorder = RecorderChild::start(&spec)?;
+    let mut recorder = match RecorderChild::start(&spec) {
+        Ok(recorder) => recorder,
+        Err(e) => {
+            crate::supervise::remove_run_resources(&ipc);
+            return Err(e);
+        }
+    };
     let result = execute(spec, engine);
     recorder.stop();
     crate::supervise::remove_run_resources(&ipc);
