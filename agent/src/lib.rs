@@ -32,6 +32,7 @@ pub mod inference;
 pub mod learning;
 pub mod policy;
 pub mod rnn;
+pub mod synthetic;
 
 pub use agent::Agent;
 pub use checkpoint::{CheckpointLoadError, CheckpointSaveError};

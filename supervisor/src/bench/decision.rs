@@ -13,8 +13,8 @@ use crate::results::Results;
 use crate::stats::Spread;
 use crate::Size;
 use anyhow::{Context, Result};
-use imarl_agent::{Agent, AgentConfig, Policy, PolicyKind, Source, Theta};
-use imarl_sim::{HumanId, Pos, Rng, RobotId, Scene, TargetKind};
+use imarl_agent::Agent;
+use imarl_sim::Scene;
 use std::sync::Arc;
 use std::time::Instant;
 
@@ -92,77 +92,9 @@ fn time(scene: &Arc<Scene>, robots: u16, humans: u32, reps: usize) -> Result<Tim
     Ok(t)
 }
 
-/// Robot 0's agent with a random θ and a full window of observations of
-/// `robots − 1` other robots and `humans` humans; returns it with the tick of
-/// the last observation.
+/// Robot 0's agent on `scene` after a full window of synthetic observations
+/// (see [`imarl_agent::synthetic`]), with the tick of the last observation.
 pub fn setup(scene: &Arc<Scene>, robots: u16, humans: u32) -> Result<(Agent, u64)> {
-    let config = AgentConfig::training(PolicyKind::Intent);
-    let window = config.window;
-    let mut agent = Agent::new(RobotId(0), scene.clone(), config, 1);
-    let mut rng = Rng::new(3);
-    let mut theta = Theta::zeros();
-    for v in theta.0.iter_mut() {
-        *v = rng.range_f32(-1.0, 1.0);
-    }
-    agent.set_policy(Policy {
-        theta,
-        ..Policy::default()
-    });
-    let gates: Vec<Pos> = scene
-        .targets_of(TargetKind::Entrance)
-        .map(|t| t.pos)
-        .collect();
-    let goals: Vec<_> = scene
-        .targets
-        .iter()
-        .filter(|t| t.kind != TargetKind::Crossroad)
-        .collect();
-    if gates.is_empty() || goals.is_empty() {
-        anyhow::bail!("scene {} has no gate or no goal", scene.name);
-    }
-    let steps = window as usize + 200;
-    let walk = |from: Pos, speed: f32, rng: &mut Rng| {
-        let to = goals[rng.below(goals.len() as u64) as usize];
-        let mut out = vec![Pos::origin(); steps];
-        scene.roads.predict_walk(from, to.id, speed, &mut out);
-        let offset = rng.below(150) as usize;
-        out.drain(..offset);
-        out
-    };
-    let mut tracks: Vec<Vec<Pos>> = Vec::new();
-    for r in 0..robots {
-        if r % 2 == 1 {
-            // Hovering over a target, with a little jitter.
-            let at = goals[rng.below(goals.len() as u64) as usize].pos;
-            tracks.push(
-                (0..window)
-                    .map(|_| {
-                        Pos::new(
-                            at.x + rng.range_f32(-0.5, 0.5),
-                            at.y + rng.range_f32(-0.5, 0.5),
-                        )
-                    })
-                    .collect(),
-            );
-        } else {
-            let from = scene.robot_start.first().copied().unwrap_or(gates[0]);
-            tracks.push(walk(from, scene.robot_speed, &mut rng));
-        }
-    }
-    let walkers: Vec<Vec<Pos>> = (0..humans)
-        .map(|_| {
-            let from = gates[rng.below(gates.len() as u64) as usize];
-            let speed = rng.range_f32(0.8, 1.2);
-            walk(from, speed, &mut rng)
-        })
-        .collect();
-    for t in 0..window {
-        for (r, track) in tracks.iter().enumerate() {
-            agent.observe_robot(t, RobotId(r as u16), track[t as usize]);
-        }
-        for (h, track) in walkers.iter().enumerate() {
-            agent.observe_human(t, HumanId(h as u32), track[t as usize], Source::Teammate);
-        }
-    }
-    Ok((agent, window - 1))
+    imarl_agent::synthetic::agent_knowing(scene, robots, humans)
+        .with_context(|| format!("scene {} has no gate or no goal", scene.name))
 }
