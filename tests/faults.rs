@@ -150,6 +150,11 @@ fn the_restart_limit_holds() {
     ]);
     wait_until("the run under way", || pid_of(&dir, 1).is_some());
     for round in 0..3 {
+        // Kill each incarnation once it has joined: killing one while it
+        // creates its iceoryx2 ports can still break the run (issue 5 notes).
+        wait_until("robot 0's agent joined", || {
+            joins(&dir).iter().filter(|j| j["robot"] == 0).count() > round
+        });
         let victim = pid_of(&dir, 1).unwrap();
         kill9(victim);
         if round < 2 {
