@@ -6,7 +6,6 @@
 mod support;
 
 use imarl_agent::policy::{theta_index, AgentType};
-use imarl_agent::{Policy, Theta};
 use imarl_sim::{GoalType, RobotId};
 use imarl_supervisor::engine::inproc::Engine;
 use imarl_supervisor::spec::RunSpec;
@@ -142,41 +141,6 @@ fn the_equilibrium_emerges_in_most_seeds() {
     assert!(mean(&reached) >= 0.5, "distinct fractions {reached:?}");
 }
 
-/// A θ that values buildings and dislikes sharing one with another robot,
-/// the two facts the bridge needs (hand-made, so this test is about asynchrony
-/// alone, not about learning).
-fn bridge_theta(dir: &Path) -> PathBuf {
-    let mut theta = Theta::zeros();
-    theta.0[theta_index(
-        AgentType::Own,
-        GoalType::Building,
-        GoalType::Building,
-        false,
-    )] = 1.0;
-    theta.0[theta_index(
-        AgentType::Own,
-        GoalType::Entrance,
-        GoalType::Entrance,
-        false,
-    )] = -1.0;
-    theta.0[theta_index(
-        AgentType::Own,
-        GoalType::Crossroad,
-        GoalType::Crossroad,
-        false,
-    )] = -1.0;
-    theta.0[theta_index(
-        AgentType::Robot,
-        GoalType::Building,
-        GoalType::Building,
-        true,
-    )] = -1.5;
-    let policy = Policy::from_snapshot(theta, 0.0, 1, 0);
-    let path = dir.join("bridge-theta.bin");
-    imarl_agent::checkpoint::save_policy(&path, &policy).unwrap();
-    path
-}
-
 #[test]
 fn asynchrony_breaks_the_deadlock_that_synchronous_agents_cannot() {
     // Section IV-C, the bridge: two robots, two mirror-image buildings, no
@@ -185,7 +149,9 @@ fn asynchrony_breaks_the_deadlock_that_synchronous_agents_cannot() {
     // asynchronous agents (0.9) settle on different buildings.
     let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/bridge.toml");
     let base = fresh_dir("bridge");
-    let theta = bridge_theta(&base);
+    // A hand-made θ (values buildings, dislikes sharing one), so this test is
+    // about asynchrony alone, not about learning; no humans, so tracking is 0.
+    let theta = hand_theta(&base.join("bridge-theta.bin"), 0.0);
     let mut collided = 0;
     for seed in 1..=6u64 {
         let mut settled = Vec::new();

@@ -398,31 +398,8 @@ fn the_equilibrium_re_forms_after_an_agent_restart() {
     // equilibrium forms whatever learning does; this test is about the
     // runtime): three robots settle on three buildings; one is killed; its
     // restarted agent rejoins and the three-building assignment re-forms.
-    use imarl_agent::policy::{theta_index, AgentType};
-    use imarl_sim::GoalType;
     let dir = fresh_dir("eq-restart");
-    let mut theta = imarl_agent::Theta::zeros();
-    theta.0[theta_index(
-        AgentType::Own,
-        GoalType::Building,
-        GoalType::Building,
-        false,
-    )] = 1.0;
-    for k in [GoalType::Entrance, GoalType::Crossroad, GoalType::Track] {
-        theta.0[theta_index(AgentType::Own, k, k, false)] = -1.0;
-    }
-    theta.0[theta_index(
-        AgentType::Robot,
-        GoalType::Building,
-        GoalType::Building,
-        true,
-    )] = -1.5;
-    let theta_path = dir.join("hand-theta.bin");
-    imarl_agent::checkpoint::save_policy(
-        &theta_path,
-        &imarl_agent::Policy::from_snapshot(theta, 0.0, 1, 0),
-    )
-    .unwrap();
+    let theta_path = hand_theta(&dir.join("hand-theta.bin"), -1.0);
     let out = dir.join("run");
     let child = start(&[
         "eval",

@@ -80,3 +80,22 @@ pub fn assert_no_leftovers(dir: &Path) {
 pub fn capture_rate(dir: &Path) -> f64 {
     json(dir, "summary.json")["capture_rate"].as_f64().unwrap()
 }
+
+/// Writes a hand-made θ checkpoint to `path`: monitoring a building is worth
+/// +1, an entrance or a crossroad −1, tracking `track`, and sharing a building
+/// with another robot −1.5. For tests about the runtime and about asynchrony,
+/// where the equilibrium must not depend on learning.
+pub fn hand_theta(path: &Path, track: f32) -> PathBuf {
+    use imarl_agent::policy::{theta_index, AgentType};
+    use imarl_sim::GoalType::{self, Building, Crossroad, Entrance, Track};
+    let mut theta = imarl_agent::Theta::zeros();
+    let own = |k: GoalType| theta_index(AgentType::Own, k, k, false);
+    theta.0[own(Building)] = 1.0;
+    theta.0[own(Entrance)] = -1.0;
+    theta.0[own(Crossroad)] = -1.0;
+    theta.0[own(Track)] = track;
+    theta.0[theta_index(AgentType::Robot, Building, Building, true)] = -1.5;
+    let policy = imarl_agent::Policy::from_snapshot(theta, 0.0, 1, 0);
+    imarl_agent::checkpoint::save_policy(path, &policy).unwrap();
+    path.to_path_buf()
+}
