@@ -74,8 +74,8 @@ fn a_recording_lists_every_channel_with_its_schema() {
         ("imarl/control", "imarl.Control.v1"),
         ("imarl/robot/0/camera", "imarl.Camera.v1"),
         ("imarl/robot/1/camera", "imarl.Camera.v1"),
-        ("imarl/robot/0/call", "imarl.AgentCall.v1"),
-        ("imarl/robot/1/call", "imarl.AgentCall.v1"),
+        ("imarl/robot/0/call", "imarl.AgentCall.v2"),
+        ("imarl/robot/1/call", "imarl.AgentCall.v2"),
     ];
     for (topic, schema) in expect {
         let (name, enc, msg_enc) = topics

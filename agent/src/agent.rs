@@ -42,6 +42,8 @@ pub struct Agent {
     chosen: Option<usize>,
     /// The RNN-POMDP learner (`policy = rnn` only).
     rnn: Option<Box<crate::rnn::RnnPolicy>>,
+    /// How many of `config.rnn.checkpoints` were saved.
+    rnn_checkpoints_saved: usize,
 }
 
 impl Agent {
@@ -74,6 +76,7 @@ impl Agent {
         Agent {
             robot,
             rnn,
+            rnn_checkpoints_saved: 0,
             history: History::new(config.window),
             learner: Learner::new(config.n_step),
             rng: Rng::for_stream(seed, 0xA6E7_0000 + robot.0 as u64),
@@ -373,6 +376,27 @@ impl Agent {
             (Some(rnn), Some(path)) => crate::rnn::save(path, &rnn.checkpoint()),
             _ => Ok(()),
         }
+    }
+
+    /// Tells the agent the team's reward iterations so far (on every call). An
+    /// RNN agent saves W once for each `config.rnn.checkpoints` entry passed:
+    /// W as the team reached it, before this call's learning step.
+    pub fn reached_iterations(
+        &mut self,
+        iterations: u64,
+    ) -> Result<(), crate::CheckpointSaveError> {
+        let (Some(rnn), Some(save)) = (&self.rnn, &self.config.rnn.save) else {
+            return Ok(());
+        };
+        // `validate` keeps the checkpoints increasing.
+        while let Some(&k) = self.config.rnn.checkpoints.get(self.rnn_checkpoints_saved) {
+            if k > iterations {
+                break;
+            }
+            crate::rnn::save(&crate::rnn::checkpoint_path(save, k), &rnn.checkpoint())?;
+            self.rnn_checkpoints_saved += 1;
+        }
+        Ok(())
     }
 
     fn decide_baseline(&mut self, tick: u64) -> Decision {

@@ -46,6 +46,9 @@ pub struct RnnConfig {
     pub weights: Option<std::path::PathBuf>,
     /// Where the shell saves this robot's W at the end of the run.
     pub save: Option<std::path::PathBuf>,
+    /// Reward iterations of the team at which W is also saved, next to `save`
+    /// ([`crate::rnn::checkpoint_path`]); one long run gives Table I's columns.
+    pub checkpoints: Vec<u64>,
 }
 
 impl Default for RnnConfig {
@@ -59,6 +62,7 @@ impl Default for RnnConfig {
             init_seed: 1,
             weights: None,
             save: None,
+            checkpoints: Vec::new(),
         }
     }
 }
@@ -236,6 +240,12 @@ impl AgentConfig {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(format!("{name} must be finite and >= 0, got {v}"));
             }
+        }
+        if !self.rnn.checkpoints.windows(2).all(|w| w[0] < w[1]) {
+            return Err(format!(
+                "rnn.checkpoints must be increasing, got {:?}",
+                self.rnn.checkpoints
+            ));
         }
         if self.decay_every == 0 {
             return Err("decay-every must be >= 1".into());

@@ -23,7 +23,7 @@ pub use viewer::{HumanTruthWire, Truth};
 /// Version of every message layout and of the protocol between processes.
 /// A process that joins a run checks it (service attribute `imarl.schema` and
 /// the `schema` field of [`AgentReport`]) and refuses to talk to another version.
-pub const SCHEMA_VERSION: u32 = 1;
+pub const SCHEMA_VERSION: u32 = 2;
 
 /// The most robots a run can hold (θ's robot sets are `u64` masks).
 pub const MAX_ROBOTS: usize = 64;

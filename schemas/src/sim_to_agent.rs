@@ -114,7 +114,7 @@ impl CallKind {
 /// ride on it (a reward always forces a decision, Algorithm 1 line 12).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
-#[type_name("imarl.AgentCall.v1")]
+#[type_name("imarl.AgentCall.v2")]
 pub struct AgentCall {
     /// Simulator incarnation.
     pub epoch: u32,
@@ -137,6 +137,7 @@ pub struct AgentCall {
     /// Process id of the agent the simulator listens to for this robot (0:
     /// none yet). An agent with another pid was taken over and leaves.
     pub owner: u32,
-    /// Padding, zero.
-    pub reserved: u32,
+    /// Reward iterations of the run so far, this tick's included (an RNN agent
+    /// saves its W when the team passes a checkpoint, `imarl table1`).
+    pub iterations: u32,
 }

@@ -12,6 +12,7 @@ pub mod codec;
 pub mod engine;
 pub mod errors;
 pub mod evidence;
+pub mod heap;
 pub mod ipc;
 pub mod lockstep;
 pub mod nodes;

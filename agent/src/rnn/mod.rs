@@ -54,6 +54,13 @@ pub fn save(path: &Path, value: &RnnCheckpoint) -> Result<(), CheckpointSaveErro
     checkpoint::save(path, RNN_KIND, RNN_LAYOUT_ID, value)
 }
 
+/// Where W is saved when the team passes `iterations` reward iterations, for
+/// a run that saves its final W to `save`: `rnn-0.bin` → `rnn-0-at-100.bin`.
+pub fn checkpoint_path(save: &Path, iterations: u64) -> std::path::PathBuf {
+    let stem = save.file_stem().unwrap_or_default().to_string_lossy();
+    save.with_file_name(format!("{stem}-at-{iterations}.bin"))
+}
+
 /// Reads an `rnn-weights` checkpoint; refuses another kind, layout or a W
 /// whose tensors do not fit the network.
 pub fn load(path: &Path) -> Result<RnnCheckpoint, CheckpointLoadError> {

@@ -186,3 +186,33 @@ fn rnn_configs_are_the_authors_values_and_read_from_an_rnn_table() {
     };
     assert!(bad.validate().unwrap_err().contains("rnn.gamma"));
 }
+
+#[test]
+fn an_rnn_agent_saves_w_once_at_each_checkpoint_the_team_passes() {
+    let d = dir("checkpoints");
+    let scene = Arc::new(Scene::builtin("training").unwrap());
+    let mut config = AgentConfig::training(PolicyKind::Rnn);
+    config.rnn.save = Some(d.join("rnn-0.bin"));
+    config.rnn.checkpoints = vec![2, 5];
+    let mut a = Agent::new(RobotId(0), scene, config, 9);
+    a.reached_iterations(1).unwrap();
+    assert!(!checkpoint_path(&d.join("rnn-0.bin"), 2).exists());
+    // A call can come after several iterations passed: both are saved at once.
+    a.reached_iterations(6).unwrap();
+    for k in [2, 5] {
+        let path = checkpoint_path(&d.join("rnn-0.bin"), k);
+        assert_eq!(
+            path.file_name().unwrap(),
+            format!("rnn-0-at-{k}.bin").as_str()
+        );
+        assert_eq!(load(&path).unwrap(), a.rnn().unwrap().checkpoint());
+    }
+    // Passed checkpoints are not written again.
+    std::fs::remove_file(checkpoint_path(&d.join("rnn-0.bin"), 2)).unwrap();
+    a.reached_iterations(7).unwrap();
+    assert!(!checkpoint_path(&d.join("rnn-0.bin"), 2).exists());
+    let mut bad = AgentConfig::training(PolicyKind::Rnn);
+    bad.rnn.checkpoints = vec![5, 2];
+    assert!(bad.validate().unwrap_err().contains("rnn.checkpoints"));
+    std::fs::remove_dir_all(&d).unwrap();
+}

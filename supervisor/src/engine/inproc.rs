@@ -89,6 +89,13 @@ impl Engine {
         let window = spec.window();
         let mut town = Town::new(scene.clone(), spec.seed, spec.agents, window, spec.stop);
         let mut agents = Vec::with_capacity(spec.agents);
+        if spec
+            .agent_configs
+            .iter()
+            .any(|c| c.policy == imarl_agent::PolicyKind::Rnn)
+        {
+            crate::heap::keep_freed_memory();
+        }
         for (i, config) in spec.agent_configs.iter().enumerate() {
             let robot = RobotId(i as u16);
             let mut agent = Agent::new(
@@ -238,6 +245,9 @@ impl Engine {
         let i = robot.index();
         let after = self.last_call[i];
         let agent = &mut self.agents[i];
+        if let Err(e) = agent.reached_iterations(self.town.stats().iterations) {
+            tracing::warn!("cannot write an RNN checkpoint: {e}");
+        }
         for frame in self.frames.since(after, t) {
             for &(r, pos) in &frame.data {
                 agent.observe_robot(frame.tick, r, pos);

@@ -43,6 +43,13 @@ pub struct Table1Args {
     /// Do not draw the figures at the end.
     #[arg(long)]
     pub no_figures: bool,
+    /// The rows to run, by policy name [default: all: random, greedy, rnn, intent].
+    #[arg(long, value_delimiter = ',', value_parser = ["random", "greedy", "rnn", "intent"])]
+    pub methods: Vec<String>,
+    /// Reuse every child run whose directory already holds a summary.json
+    /// (resume an interrupted table, or add a row to one).
+    #[arg(long)]
+    pub reuse: bool,
 }
 
 /// `imarl figures`.

@@ -51,8 +51,10 @@ pub struct ChildRun {
     pub seed: u64,
     /// `--iterations K` (train) or `--entries E` (eval).
     pub stop: u64,
-    /// `--theta` (eval of the intent-aware policy).
+    /// `--theta` (the evaluated θ or W).
     pub theta: Option<PathBuf>,
+    /// `--config` (an agent config file).
+    pub config: Option<PathBuf>,
     /// `--out`.
     pub out: PathBuf,
 }
@@ -83,6 +85,10 @@ impl ChildRun {
         if let Some(theta) = &self.theta {
             args.push("--theta".into());
             args.push(theta.display().to_string());
+        }
+        if let Some(config) = &self.config {
+            args.push("--config".into());
+            args.push(config.display().to_string());
         }
         args
     }
@@ -145,6 +151,7 @@ mod tests {
             seed: 7,
             stop: 300,
             theta: Some(PathBuf::from("t/theta.bin")),
+            config: None,
             out: PathBuf::from("o"),
         };
         let args = child.args("inproc").join(" ");

@@ -1,7 +1,8 @@
 //! The runs behind Table I: for each seed, the intent-aware team trained for
 //! 100 … 1000 iterations (separate runs) and each θ evaluated with learning off;
-//! the 1000-iteration θ also on the testing scene; random and greedy evaluated
-//! once per scene (they do not learn). Every run is a child `imarl` process.
+//! the 1000-iteration θ also on the testing scene; the RNN-POMDP team trained
+//! once, its W saved at each column; random and greedy evaluated once per
+//! scene (they do not learn). Every run is a child `imarl` process.
 
 use super::children::{ChildRun, ChildSummary, Runner};
 use super::paper::{Method, ITERATIONS};
@@ -21,6 +22,10 @@ pub struct Settings {
     pub entries: u64,
     /// Whether this is the reduced `--quick` setting.
     pub quick: bool,
+    /// The rows to run, in Table I's order.
+    pub methods: Vec<Method>,
+    /// Reuse a child run whose directory already holds a `summary.json`.
+    pub reuse: bool,
 }
 
 /// The world seed of the evaluations of training seed `seed`: held out from
@@ -31,7 +36,16 @@ pub fn eval_seed(seed: u64) -> u64 {
 
 /// The run directory of the intent-aware team trained `iterations` with `seed`.
 pub fn train_dir(out: &Path, seed: u64, iterations: u64) -> PathBuf {
-    seed_dir(out, seed).join(format!("train-{iterations}"))
+    train_dir_of(out, seed, Method::Ours, iterations)
+}
+
+/// The training run directory of a learner (`train-1000`, `train-rnn-1000`).
+fn train_dir_of(out: &Path, seed: u64, method: Method, iterations: u64) -> PathBuf {
+    let name = match method {
+        Method::Ours => format!("train-{iterations}"),
+        _ => format!("train-{}-{iterations}", method.policy()),
+    };
+    seed_dir(out, seed).join(name)
 }
 
 /// The run directory of an evaluation of `method` on `scene` (for ours, of the
@@ -44,8 +58,8 @@ pub fn eval_dir(
     scene: &str,
 ) -> PathBuf {
     let name = match iterations {
-        Some(k) => format!("{}-{k}-{scene}", method.policy().unwrap_or("none")),
-        None => format!("{}-{scene}", method.policy().unwrap_or("none")),
+        Some(k) => format!("{}-{k}-{scene}", method.policy()),
+        None => format!("{}-{scene}", method.policy()),
     };
     seed_dir(out, seed).join(name)
 }
@@ -77,96 +91,218 @@ pub struct RunRecord {
     pub eval: ChildSummary,
 }
 
-/// Runs everything, printing one progress line per child run.
+/// The Table I columns a learner's model is evaluated in: every iteration
+/// count on the training scene, and the 1000-iteration model on the testing one.
+fn columns() -> impl Iterator<Item = (u64, &'static str)> {
+    ITERATIONS
+        .iter()
+        .map(|&k| (k, "training"))
+        .chain(std::iter::once((1000, "testing")))
+}
+
+/// Child runs of one method for one seed.
+fn runs_per_seed(method: Method) -> usize {
+    match method {
+        // One training run per column, then one evaluation per column.
+        Method::Ours => ITERATIONS.len() + columns().count(),
+        // One training run that saves W at every column.
+        Method::RnnPomdp => 1 + columns().count(),
+        Method::Random | Method::Greedy => 2,
+    }
+}
+
+/// The agent config of the RNN's training run: save W at each column's iterations.
+fn rnn_config(out: &Path) -> Result<PathBuf> {
+    let path = out.join("runs").join("rnn-checkpoints.toml");
+    let below: Vec<String> = ITERATIONS
+        .iter()
+        .filter(|&&k| k < 1000)
+        .map(|k| k.to_string())
+        .collect();
+    let text = format!("[rnn]\ncheckpoints = [{}]\n", below.join(", "));
+    std::fs::create_dir_all(out.join("runs"))?;
+    crate::spec::write_atomic(&path, text.as_bytes())?;
+    Ok(path)
+}
+
+/// Runs every selected method for every seed, printing one progress line per child run.
 pub fn run(settings: &Settings, runner: &Runner) -> Result<Vec<RunRecord>> {
-    let per_seed = ITERATIONS.len() * 2 + 1 + 4;
-    let total = per_seed * settings.seeds.len();
-    let mut progress = Progress { done: 0, total };
-    let mut records = Vec::with_capacity(total);
-    let out = &settings.out;
+    let per_seed: usize = settings.methods.iter().map(|&m| runs_per_seed(m)).sum();
+    let mut seeds = Seeds {
+        settings,
+        runner,
+        done: 0,
+        total: per_seed * settings.seeds.len(),
+        records: Vec::new(),
+    };
     for &seed in &settings.seeds {
-        let es = eval_seed(seed);
-        for k in ITERATIONS {
-            let tdir = train_dir(out, seed, k);
-            let train = progress.step(
-                runner,
-                &format!("seed {seed}: train intent {k} iterations"),
+        for &method in &settings.methods {
+            match method {
+                Method::Ours | Method::RnnPomdp => seeds.learner(seed, method)?,
+                Method::Random | Method::Greedy => seeds.baseline(seed, method)?,
+            }
+        }
+    }
+    Ok(seeds.records)
+}
+
+/// The runs made so far, and how to make the next.
+struct Seeds<'a> {
+    settings: &'a Settings,
+    runner: &'a Runner,
+    done: usize,
+    total: usize,
+    records: Vec<RunRecord>,
+}
+
+impl Seeds<'_> {
+    /// Trains a learner and evaluates its model in every column. Ours trains
+    /// one run per column (about a second each, so each column is exactly a
+    /// K-iteration run); the RNN trains once for 1000 iterations and saves W
+    /// as the team passes each column's iterations (13 minutes per seed).
+    fn learner(&mut self, seed: u64, method: Method) -> Result<()> {
+        let out = self.settings.out.clone();
+        let policy = method.policy();
+        let trainings: Vec<u64> = match method {
+            Method::RnnPomdp => vec![1000],
+            _ => ITERATIONS.to_vec(),
+        };
+        let config = match method {
+            Method::RnnPomdp => Some(rnn_config(&out)?),
+            _ => None,
+        };
+        let mut trained = Vec::new();
+        for &k in &trainings {
+            let dir = train_dir_of(&out, seed, method, k);
+            let summary = self.step(
+                &format!("seed {seed}: train {policy} {k} iterations"),
                 &ChildRun {
                     command: "train",
-                    policy: "intent",
+                    policy,
                     scene: "training",
                     seed,
                     stop: k,
                     theta: None,
-                    out: tdir.clone(),
+                    config: config.clone(),
+                    out: dir.clone(),
                 },
             )?;
-            let theta = tdir.join("theta.bin");
-            let scenes: &[&'static str] = if k == 1000 {
-                &["training", "testing"]
-            } else {
-                &["training"]
+            trained.push((k, dir, summary));
+        }
+        let es = eval_seed(seed);
+        for (k, scene) in columns() {
+            let (_, tdir, train) = trained
+                .iter()
+                .find(|(t, _, _)| *t == k)
+                .or(trained.last())
+                .context("no training run")?
+                .clone();
+            let model = match method {
+                Method::RnnPomdp if k < 1000 => {
+                    imarl_agent::rnn::checkpoint_path(&tdir.join("rnn-0.bin"), k)
+                }
+                Method::RnnPomdp => tdir.join("rnn-0.bin"),
+                _ => tdir.join("theta.bin"),
             };
-            for &scene in scenes {
-                let dir = eval_dir(out, seed, Method::Ours, Some(k), scene);
-                let eval = progress.step(
-                    runner,
-                    &format!("seed {seed}: eval θ@{k} on {scene}"),
-                    &ChildRun {
-                        command: "eval",
-                        policy: "intent",
-                        scene,
-                        seed: es,
-                        stop: settings.entries,
-                        theta: Some(theta.clone()),
-                        out: dir.clone(),
-                    },
-                )?;
-                records.push(RunRecord {
-                    method: Method::Ours.label().into(),
-                    seed,
-                    eval_seed: es,
-                    scene: scene.into(),
-                    iterations: Some(k),
-                    train_dir: Some(relative(out, &tdir)),
-                    train: Some(train.clone()),
-                    dir: relative(out, &dir),
-                    eval,
-                });
-            }
+            let dir = eval_dir(&out, seed, method, Some(k), scene);
+            let eval = self.step(
+                &format!("seed {seed}: eval {policy}@{k} on {scene}"),
+                &ChildRun {
+                    command: "eval",
+                    policy,
+                    scene,
+                    seed: es,
+                    stop: self.settings.entries,
+                    theta: Some(model),
+                    config: None,
+                    out: dir.clone(),
+                },
+            )?;
+            self.records.push(RunRecord {
+                method: method.label().into(),
+                seed,
+                eval_seed: es,
+                scene: scene.into(),
+                iterations: Some(k),
+                train_dir: Some(relative(&out, &tdir)),
+                train: Some(train),
+                dir: relative(&out, &dir),
+                eval,
+            });
         }
-        for method in [Method::Random, Method::Greedy] {
-            let policy = method.policy().unwrap_or("random");
-            for scene in ["training", "testing"] {
-                let dir = eval_dir(out, seed, method, None, scene);
-                let eval = progress.step(
-                    runner,
-                    &format!("seed {seed}: eval {policy} on {scene}"),
-                    &ChildRun {
-                        command: "eval",
-                        policy,
-                        scene,
-                        seed: es,
-                        stop: settings.entries,
-                        theta: None,
-                        out: dir.clone(),
-                    },
-                )?;
-                records.push(RunRecord {
-                    method: method.label().into(),
-                    seed,
-                    eval_seed: es,
-                    scene: scene.into(),
-                    iterations: None,
-                    train_dir: None,
-                    train: None,
-                    dir: relative(out, &dir),
-                    eval,
-                });
-            }
-        }
+        Ok(())
     }
-    Ok(records)
+
+    /// Evaluates a baseline that does not learn, once per scene.
+    fn baseline(&mut self, seed: u64, method: Method) -> Result<()> {
+        let out = self.settings.out.clone();
+        let policy = method.policy();
+        let es = eval_seed(seed);
+        for scene in ["training", "testing"] {
+            let dir = eval_dir(&out, seed, method, None, scene);
+            let eval = self.step(
+                &format!("seed {seed}: eval {policy} on {scene}"),
+                &ChildRun {
+                    command: "eval",
+                    policy,
+                    scene,
+                    seed: es,
+                    stop: self.settings.entries,
+                    theta: None,
+                    config: None,
+                    out: dir.clone(),
+                },
+            )?;
+            self.records.push(RunRecord {
+                method: method.label().into(),
+                seed,
+                eval_seed: es,
+                scene: scene.into(),
+                iterations: None,
+                train_dir: None,
+                train: None,
+                dir: relative(&out, &dir),
+                eval,
+            });
+        }
+        Ok(())
+    }
+
+    /// One child run, or (`--reuse`) the summary an earlier one left.
+    fn step(&mut self, what: &str, child: &ChildRun) -> Result<ChildSummary> {
+        self.done += 1;
+        let width = self.total.to_string().len();
+        let started = Instant::now();
+        let reused = self
+            .settings
+            .reuse
+            .then(|| ChildSummary::load(&child.out).ok())
+            .flatten();
+        let (summary, how) = match reused {
+            Some(s) => (s, "reused"),
+            None => (
+                self.runner
+                    .run(child)
+                    .with_context(|| format!("table1 run {}/{}: {what}", self.done, self.total))?,
+                "",
+            ),
+        };
+        println!(
+            "[{:>width$}/{}] {what}: captured {}/{} = {:.1} % ({:.1} s{how})",
+            self.done,
+            self.total,
+            summary.captured,
+            summary.entered,
+            100.0 * summary.capture_rate,
+            started.elapsed().as_secs_f64(),
+            how = if how.is_empty() {
+                String::new()
+            } else {
+                format!(", {how}")
+            },
+        );
+        Ok(summary)
+    }
 }
 
 fn relative(base: &Path, path: &Path) -> String {
@@ -174,30 +310,4 @@ fn relative(base: &Path, path: &Path) -> String {
         .unwrap_or(path)
         .display()
         .to_string()
-}
-
-struct Progress {
-    done: usize,
-    total: usize,
-}
-
-impl Progress {
-    fn step(&mut self, runner: &Runner, what: &str, child: &ChildRun) -> Result<ChildSummary> {
-        self.done += 1;
-        let width = self.total.to_string().len();
-        let started = Instant::now();
-        let summary = runner
-            .run(child)
-            .with_context(|| format!("table1 run {}/{}: {what}", self.done, self.total))?;
-        println!(
-            "[{:>width$}/{}] {what}: captured {}/{} = {:.1} % ({:.1} s)",
-            self.done,
-            self.total,
-            summary.captured,
-            summary.entered,
-            100.0 * summary.capture_rate,
-            started.elapsed().as_secs_f64(),
-        );
-        Ok(summary)
-    }
 }

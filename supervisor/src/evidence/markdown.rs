@@ -116,7 +116,10 @@ fn provenance(s: &mut String, t: &Table1) {
         "- every run directory (run.json, summary.json, ledger.jsonl, goals.jsonl, theta.bin) is under runs/; \
 table1.json holds every number above"
     );
-    let _ = writeln!(s, "- RNN-POMDP (section V-C 3) is not implemented yet: its row shows the paper's numbers only");
+    let _ = writeln!(
+        s,
+        "- RNN-POMDP (section V-C 3): one 1000-iteration training run per seed, each robot's W saved as the team passed 100, 200, 300 and 500 iterations; every robot evaluated with robot 0's W"
+    );
 }
 
 #[cfg(test)]
@@ -137,9 +140,6 @@ mod tests {
             spread_percent: None,
             paper_percent: 14.3,
         };
-        assert_eq!(
-            cell_text(&empty, "not yet implemented"),
-            "not yet implemented (paper 14.3)"
-        );
+        assert_eq!(cell_text(&empty, "not run"), "not run (paper 14.3)");
     }
 }

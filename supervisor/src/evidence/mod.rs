@@ -38,6 +38,11 @@ pub fn table1(args: Table1Args) -> Result<()> {
         seeds: (1..=seeds).collect(),
         entries,
         quick: args.quick,
+        methods: paper::Method::ALL
+            .into_iter()
+            .filter(|m| args.methods.is_empty() || args.methods.iter().any(|p| p == m.policy()))
+            .collect(),
+        reuse: args.reuse,
     };
     let runner = children::Runner::current(args.engine.name())?;
     println!(

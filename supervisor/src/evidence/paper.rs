@@ -40,13 +40,13 @@ impl Method {
         }
     }
 
-    /// The `--policy` of `imarl train`/`eval` that runs it (`None`: not implemented here).
-    pub fn policy(self) -> Option<&'static str> {
+    /// The `--policy` of `imarl train`/`eval` that runs it.
+    pub fn policy(self) -> &'static str {
         match self {
-            Method::Random => Some("random"),
-            Method::Greedy => Some("greedy"),
-            Method::RnnPomdp => None,
-            Method::Ours => Some("intent"),
+            Method::Random => "random",
+            Method::Greedy => "greedy",
+            Method::RnnPomdp => "rnn",
+            Method::Ours => "intent",
         }
     }
 

@@ -37,7 +37,7 @@ pub struct Cell {
 pub struct Row {
     /// The method (the paper's row label).
     pub method: String,
-    /// `measured`, or `not yet implemented`.
+    /// `measured`, or `not run` (left out with `--methods`).
     pub status: String,
     /// One cell per column.
     pub cells: Vec<Cell>,
@@ -158,10 +158,10 @@ impl Table1 {
                     .collect();
                 Row {
                     method: method.label().into(),
-                    status: if method.policy().is_some() {
+                    status: if settings.methods.contains(&method) {
                         "measured"
                     } else {
-                        "not yet implemented"
+                        "not run"
                     }
                     .into(),
                     cells,

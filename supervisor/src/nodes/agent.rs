@@ -80,6 +80,9 @@ pub fn run(dir: &Path, robot: usize, child: bool) -> Result<()> {
 
     let me = RobotId(robot as u16);
     let config = spec.agent_configs[robot].clone();
+    if config.policy == imarl_agent::PolicyKind::Rnn {
+        crate::heap::keep_freed_memory();
+    }
     let mut agent = Agent::new(me, scene.clone(), config, agent_seed(spec.seed, robot));
     let resumed = resume_policy(&ports, &mut agent)?;
     record_join(dir, robot, &resumed);
@@ -321,6 +324,9 @@ impl Mind {
             self.staged.frames.clear();
             self.staged.cameras.clear();
             self.staged.batches.clear();
+        }
+        if let Err(e) = self.agent.reached_iterations(call.iterations as u64) {
+            warn!("cannot write an RNN checkpoint: {e}");
         }
         let t = call.tick;
         self.drain(ports)?;

@@ -335,7 +335,7 @@ impl Sim {
             goal_ended: self.town.goal_ended(robot) as u32,
             robot: robot.0 as u32,
             owner: self.owners[robot.index()].unwrap_or(0),
-            reserved: 0,
+            iterations: self.town.stats().iterations.min(u32::MAX as u64) as u32,
         };
         self.ports.calls[robot.index()]
             .send_copy(call)

@@ -237,10 +237,11 @@ pub struct AgentCallJ {
     pub goal_ended: u32,
     pub robot: u32,
     pub owner: u32,
+    pub iterations: u32,
 }
 
 impl Wire for AgentCall {
-    const SCHEMA: &'static str = "imarl.AgentCall.v1";
+    const SCHEMA: &'static str = "imarl.AgentCall.v2";
     type Json = AgentCallJ;
     fn to_json(&self) -> AgentCallJ {
         AgentCallJ {
@@ -254,6 +255,7 @@ impl Wire for AgentCall {
             goal_ended: self.goal_ended,
             robot: self.robot,
             owner: self.owner,
+            iterations: self.iterations,
         }
     }
     fn from_json(j: AgentCallJ) -> Result<Self> {
@@ -268,7 +270,7 @@ impl Wire for AgentCall {
             goal_ended: j.goal_ended,
             robot: j.robot,
             owner: j.owner,
-            reserved: 0,
+            iterations: j.iterations,
         })
     }
     fn json_schema() -> Value {
@@ -277,7 +279,7 @@ impl Wire for AgentCall {
             json!({
                 "epoch": INT(), "kind": INT(), "tick": INT(), "sync_with": INT(),
                 "deciders": INT(), "reward": NUM(), "rewarded": INT(), "goal_ended": INT(),
-                "robot": INT(), "owner": INT(),
+                "robot": INT(), "owner": INT(), "iterations": INT(),
             }),
         )
     }
