@@ -126,7 +126,6 @@ fn every_equilibrium_that_forms_is_a_nash_equilibrium() {
 }
 
 #[test]
-#[ignore = "not reproduced yet: 3 of 5 seeds settle (issue 6 notes)"]
 fn the_equilibrium_emerges_in_most_seeds() {
     // Paper, V-D: "finally three robots are monitoring three different
     // buildings". Tolerance: at least 4 of 5 seeds settle, and settled teams
@@ -271,8 +270,8 @@ fn capture_rates_on_the_training_scene_reproduce_table_1() {
     let mut intent = Vec::new();
     let mut random = Vec::new();
     let mut greedy = Vec::new();
-    for (seed, theta) in SEEDS.iter().zip(models()) {
-        intent.push(capture_rate(&eval(Some(theta), &[], *seed, "t1-intent")));
+    for (seed, (_, _, dir)) in SEEDS.iter().zip(equilibria()) {
+        intent.push(capture_rate(dir));
         random.push(capture_rate(&eval(
             None,
             &["--policy", "random"],
@@ -301,7 +300,6 @@ fn capture_rates_on_the_training_scene_reproduce_table_1() {
 }
 
 #[test]
-#[ignore = "not reproduced yet: about 64 % on these seeds (issue 6 notes)"]
 fn the_same_theta_transfers_to_the_testing_scene() {
     // Paper: 77.3 % on the testing scene with the 1000-iteration models; the
     // issue asks ≥ 70 %.
@@ -318,4 +316,47 @@ fn the_same_theta_transfers_to_the_testing_scene() {
         })
         .collect();
     assert!(mean(&transfer) >= 0.70, "testing scene {transfer:?}");
+}
+
+#[test]
+fn paying_every_robot_instead_of_the_observers_cooperates_worse() {
+    // Paper, V-D: rewarding the robots that capture an entry "is more
+    // effective than assigning rewards to every robot in the team.
+    // Cooperation might not emerge if a reward is distributed to every
+    // robot." Trained on the training scene with `pay = "team"` (every robot
+    // gets ±1/n on every entry), evaluated like the paper's rule. Tolerance:
+    // the team rule settles in at least 2 fewer of the 5 seeds, and captures
+    // less on average.
+    let scene =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/training-team-reward.toml");
+    let mut team = Vec::new();
+    let mut team_settled = 0;
+    for seed in SEEDS {
+        let dir = fresh_dir(&format!("team-{seed}"));
+        run_ok(&[
+            "train",
+            "--scene",
+            scene.to_str().unwrap(),
+            "--seed",
+            &seed.to_string(),
+            "--out",
+            dir.to_str().unwrap(),
+        ]);
+        let run = eval(Some(&dir.join("theta.bin")), &[], seed, "team-eval");
+        team_settled += json(&run, "summary.json")["equilibrium_tick"].is_u64() as usize;
+        team.push(capture_rate(&run));
+    }
+    let observers: Vec<f64> = equilibria()
+        .iter()
+        .map(|(_, _, d)| capture_rate(d))
+        .collect();
+    let observers_settled = equilibria().iter().filter(|(t, _, _)| t.is_some()).count();
+    assert!(
+        team_settled + 2 <= observers_settled,
+        "team rule settled in {team_settled} seeds, the observers' rule in {observers_settled}"
+    );
+    assert!(
+        mean(&team) < mean(&observers),
+        "team {team:?} vs observers {observers:?}"
+    );
 }

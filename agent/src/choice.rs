@@ -46,7 +46,8 @@ pub fn choose(
         .filter(|&(_, &u)| is_tie(u))
         .nth(pick)
         .map(|(i, _)| i)
-        .expect("the best goal is a tie of itself")
+        // Only when no utility is a number (a diverged θ): keep the goal.
+        .unwrap_or(current.unwrap_or(0))
 }
 
 #[cfg(test)]

@@ -132,8 +132,9 @@ pub struct AgentConfig {
     /// uniformly. Default 1e-4.
     pub switch_margin: f64,
     /// Movement cost per metre of distance to the goal, subtracted from Q in
-    /// the choice only (never in learning). Default 0.0 = OFF (paper-faithful);
-    /// the authors used 1/100 in training and 1/10000 at test.
+    /// the choice only (never in learning). Default 0.0 = off in training
+    /// (paper-faithful); [`EVAL_MOVEMENT_COST`] in [`AgentConfig::evaluation`].
+    /// The authors used 1/100 in training and 1/10000 at test.
     pub movement_cost: f64,
     /// A human is a candidate goal `Track(h)` when observed (by this robot or a
     /// teammate) within the last `track_recent` ticks. Default 2.
@@ -174,6 +175,16 @@ impl Default for AgentConfig {
     }
 }
 
+/// The movement cost per metre of an evaluating intent-aware agent. Learned
+/// θ values a building a human heads to above another, so without a cost a
+/// robot hops between buildings after every human it sees, and each hop
+/// leaves its building unwatched while it flies. A cost of 1/1000 per metre
+/// (a 60 m hop costs 0.06, a third of the penalty θ puts on sharing a
+/// building) keeps a robot where it is unless another building is clearly
+/// better. Chosen on training seeds 1–5 (README, "Learning"); the authors
+/// used 1/10 000 at test and 1/100 in training.
+pub const EVAL_MOVEMENT_COST: f64 = 0.001;
+
 impl AgentConfig {
     /// The authors' training values for `kind`: intent and rnn keep their goal
     /// with probability 0.98 and learn; random and greedy keep it with 0.998
@@ -189,12 +200,19 @@ impl AgentConfig {
         }
     }
 
-    /// The authors' evaluation values for `kind`: intent and rnn keep their
-    /// goal with probability 0.9 and do not learn (ε = `eval_epsilon` = 0); random and
-    /// greedy as in training.
+    /// The evaluation values for `kind`: intent and rnn keep their goal with
+    /// probability 0.9 and do not learn (ε = `eval_epsilon` = 0), as the
+    /// authors'; intent also weighs a movement cost of 1/1000 per metre in its
+    /// choice ([`EVAL_MOVEMENT_COST`]); random and greedy as in training.
     pub fn evaluation(kind: PolicyKind) -> AgentConfig {
         match kind {
-            PolicyKind::Intent | PolicyKind::Rnn => AgentConfig {
+            PolicyKind::Intent => AgentConfig {
+                keep_goal_probability: 0.9,
+                learn: false,
+                movement_cost: EVAL_MOVEMENT_COST,
+                ..AgentConfig::default()
+            },
+            PolicyKind::Rnn => AgentConfig {
                 policy: kind,
                 keep_goal_probability: 0.9,
                 learn: false,
@@ -291,6 +309,8 @@ mod tests {
         let e = AgentConfig::evaluation(PolicyKind::Intent);
         assert_eq!(e.keep_goal_probability, 0.9);
         assert!(!e.learn);
+        assert_eq!(e.movement_cost, EVAL_MOVEMENT_COST);
+        assert_eq!(AgentConfig::evaluation(PolicyKind::Rnn).movement_cost, 0.0);
         for kind in [PolicyKind::Random, PolicyKind::Greedy] {
             for c in [AgentConfig::training(kind), AgentConfig::evaluation(kind)] {
                 assert_eq!(c.keep_goal_probability, 0.998);

@@ -36,7 +36,7 @@ pub mod synthetic;
 
 pub use agent::Agent;
 pub use checkpoint::{CheckpointLoadError, CheckpointSaveError};
-pub use config::{AgentConfig, PolicyKind, Prior, RnnConfig};
+pub use config::{AgentConfig, PolicyKind, Prior, RnnConfig, EVAL_MOVEMENT_COST};
 pub use inference::Beliefs;
 pub use policy::{AgentType, Policy, PolicyUpdate, Theta, THETA_LAYOUT_ID, THETA_LEN};
 
