@@ -46,8 +46,16 @@ fn kill9(pid: u32) {
     unsafe { libc::kill(pid as i32, libc::SIGKILL) };
 }
 
-fn finish(child: Child) -> std::process::Output {
-    let out = child.wait_with_output().unwrap();
+/// Waits for the run to end, at most `limit` (a watchdog: a hung run fails
+/// the test instead of hanging it), and requires success.
+fn finish_within(child: Child, limit: Duration) -> std::process::Output {
+    let pid = child.id();
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || tx.send(child.wait_with_output().unwrap()).ok());
+    let Ok(out) = rx.recv_timeout(limit) else {
+        kill9(pid);
+        panic!("the run hung for {limit:?}");
+    };
     assert!(
         out.status.success(),
         "run failed: {}\n{}",
@@ -55,6 +63,10 @@ fn finish(child: Child) -> std::process::Output {
         String::from_utf8_lossy(&out.stderr)
     );
     out
+}
+
+fn finish(child: Child) -> std::process::Output {
+    finish_within(child, Duration::from_secs(300))
 }
 
 /// The ledger accounts for every entry, and the summary equals it.
@@ -150,11 +162,6 @@ fn the_restart_limit_holds() {
     ]);
     wait_until("the run under way", || pid_of(&dir, 1).is_some());
     for round in 0..3 {
-        // Kill each incarnation once it has joined: killing one while it
-        // creates its iceoryx2 ports can still break the run (issue 5 notes).
-        wait_until("robot 0's agent joined", || {
-            joins(&dir).iter().filter(|j| j["robot"] == 0).count() > round
-        });
         let victim = pid_of(&dir, 1).unwrap();
         kill9(victim);
         if round < 2 {
@@ -169,6 +176,54 @@ fn the_restart_limit_holds() {
     let procs = json(&dir, "processes.json");
     assert_eq!(procs["children"][1]["restarts"], 2);
     assert_ledger_whole(&dir);
+}
+
+#[test]
+fn agents_killed_while_they_start_never_hang_the_run() {
+    // Robot 0's agent is killed 30 times, each incarnation 0–29 ms after it
+    // appears (a fixed spread of delays), so several die while creating their
+    // iceoryx2 ports. The half-made files they leave used to hang the
+    // supervisor's dead-node cleanup forever (issue 5; before the janitor,
+    // about one such run in three hung after 20–40 kills); the janitor
+    // removes them (its unit test checks the rule deterministically). The run
+    // must finish, count every restart, keep its ledger whole and leave
+    // nothing behind.
+    let dir = fresh_dir("kill-at-start");
+    let child = start(&[
+        "eval",
+        "--policy",
+        "random",
+        "--clock",
+        "realtime",
+        "--tick-hz",
+        "1000",
+        "--ticks",
+        "20000",
+        "--restart",
+        "always",
+        "--max-restarts",
+        "1000",
+        "--restart-delay",
+        "0",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    wait_until("the run under way", || pid_of(&dir, 1).is_some());
+    let mut last = None;
+    for i in 0..30u64 {
+        wait_until("a new agent for robot 0", || {
+            pid_of(&dir, 1).is_some_and(|p| Some(p) != last)
+        });
+        let victim = pid_of(&dir, 1).unwrap();
+        std::thread::sleep(Duration::from_millis((i * 7) % 30));
+        kill9(victim);
+        last = Some(victim);
+    }
+    finish_within(child, Duration::from_secs(120));
+    let summary = json(&dir, "summary.json");
+    assert_eq!(summary["restarts"], 30, "{summary}");
+    assert_ledger_whole(&dir);
+    assert_no_leftovers(&dir);
 }
 
 #[test]

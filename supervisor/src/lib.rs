@@ -14,6 +14,7 @@ pub mod errors;
 pub mod evidence;
 pub mod heap;
 pub mod ipc;
+pub mod janitor;
 pub mod lockstep;
 pub mod nodes;
 pub mod report;

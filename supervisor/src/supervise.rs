@@ -60,7 +60,15 @@ pub fn run(
         spec.ipc.root.join("supervisor.pid"),
         std::process::id().to_string(),
     )?;
+    let janitor = crate::janitor::Janitor::start(&spec.ipc);
     let result = supervise(spec, initial, progress, started);
+    if janitor.removed() > 0 {
+        warn!(
+            files = janitor.removed(),
+            "removed half-made iceoryx2 resources of killed processes"
+        );
+    }
+    drop(janitor);
     remove_run_resources(&spec.ipc);
     result
 }
