@@ -445,6 +445,10 @@ fn garbage_published_into_a_run_cannot_crash_it() {
         "{summary}"
     );
     assert_ledger_whole(&dir);
+    // Nor did it steer the team's θ: 40 rewards move no entry far from 0.
+    let policy = imarl_agent::checkpoint::load_policy(&dir.join("theta.bin")).unwrap();
+    let largest = policy.theta.0.iter().fold(0.0f32, |m, v| m.max(v.abs()));
+    assert!(largest < 5.0, "θ was steered: largest |θ| = {largest}");
 }
 
 #[test]

@@ -124,7 +124,16 @@ fn own_type(phi: &[f32; THETA_LEN]) -> usize {
     (0..4).find(|&k| phi[k * 8 + k] != 0.0).unwrap_or(0)
 }
 
-/// A policy update from the wire, validated.
+/// The largest |α·δ| or |β·δ| a learning step may carry: step sizes are at
+/// most 1 and rewards ±1, so only a diverged or forged step comes near it.
+pub const MAX_STEP: f32 = 1e3;
+
+/// The largest φ entry: a sum of intent probabilities over the agents of one
+/// type (at most 64 robots, and far fewer humans alive at once).
+pub const MAX_PHI: f32 = 4096.0;
+
+/// A policy update from the wire, validated: robot in range, numbers finite
+/// and bounded, φ shaped as an agent makes it.
 pub fn update_from_wire(msg: &PolicyUpdateMsg, robots: usize) -> Result<PolicyUpdate, Reject> {
     let robot = robot(msg.robot, robots)?;
     if msg.own_type >= 4 {
@@ -132,11 +141,22 @@ pub fn update_from_wire(msg: &PolicyUpdateMsg, robots: usize) -> Result<PolicyUp
     }
     let finite = msg.alpha_delta.is_finite()
         && msg.beta_delta.is_finite()
-        && msg.phi.iter().all(|v| v.is_finite() && v.abs() < 1e6);
+        && msg.alpha_delta.abs() <= MAX_STEP
+        && msg.beta_delta.abs() <= MAX_STEP
+        && msg
+            .phi
+            .iter()
+            .all(|v| v.is_finite() && (0.0..=MAX_PHI).contains(v));
     if !finite {
         return Err(Reject::Number);
     }
     let k = msg.own_type as usize;
+    // φ's own part is the one-hot of the own goal type (eq. 5): a sample
+    // without it was not made by an agent.
+    let own_part = (0..8).all(|l| msg.phi[l] == if l == k { 1.0 } else { 0.0 });
+    if !own_part {
+        return Err(Reject::Field);
+    }
     let mut phi = [0.0f32; THETA_LEN];
     for (i, v) in msg.phi.iter().enumerate() {
         phi[block_index(k, i)] = *v;
@@ -185,6 +205,17 @@ mod tests {
         msg.alpha_delta = 0.0;
         msg.own_type = 7;
         assert_eq!(update_from_wire(&msg, 3), Err(Reject::Field));
+        // Well-typed but not made by an agent: no one-hot own part, or
+        // a step or φ no learning step can have.
+        msg.own_type = 1;
+        assert_eq!(update_from_wire(&msg, 3), Err(Reject::Field));
+        msg.phi[1] = 1.0;
+        assert!(update_from_wire(&msg, 3).is_ok());
+        msg.alpha_delta = 1e20;
+        assert_eq!(update_from_wire(&msg, 3), Err(Reject::Number));
+        msg.alpha_delta = 0.01;
+        msg.phi[9] = -0.5;
+        assert_eq!(update_from_wire(&msg, 3), Err(Reject::Number));
     }
 }
 

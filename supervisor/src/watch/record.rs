@@ -88,8 +88,7 @@ impl<T: Wire> Tap for TypedTap<T> {
             .receive()
             .map_err(|e| anyhow!("receive on {}: {e:?}", self.topic))?
         {
-            let m = *sample.payload();
-            drop(sample);
+            let m = sample.payload();
             if let Some((epoch, tick)) = m.clock() {
                 match self.last {
                     Some((e0, t0)) if e0 == epoch && tick > t0 + 1 => {
@@ -113,7 +112,7 @@ impl<T: Wire> Tap for TypedTap<T> {
                         log_time: t,
                         publish_time: t,
                     },
-                    &json::encode(&m),
+                    &json::encode(m),
                 )
                 .with_context(|| format!("cannot write a {} message", T::SCHEMA))?;
             self.sequence = self.sequence.wrapping_add(1);
