@@ -72,7 +72,8 @@ fn table1_quick_writes_every_cell_and_every_figure() {
                 "{method}: {cell}"
             );
             if *method == "RNN-POMDP" {
-                assert!(cell.contains("not yet implemented"), "{cell}");
+                // --quick leaves the RNN out (25 minutes per seed; tests/rnn.rs trains it).
+                assert!(cell.contains("not run"), "{cell}");
             } else {
                 assert!(cell.contains(" ± "), "{method}: {cell}");
             }
@@ -118,6 +119,22 @@ fn table1_quick_writes_every_cell_and_every_figure() {
     }
     assert!(out.join("runs/seed-1/train-1000/theta.bin").exists());
     assert_figures(&out.join("figures"));
+
+    // A second invocation with --reuse runs nothing and gives the same numbers.
+    let again = run_ok(&[
+        "table1",
+        "--quick",
+        "--seeds",
+        "1",
+        "--reuse",
+        "--no-figures",
+        "--out",
+        o,
+    ]);
+    let stdout = String::from_utf8_lossy(&again.stdout);
+    assert_eq!(stdout.matches(", reused)").count(), 10 + 5, "{stdout}");
+    let reused = json(&out, "table1.json");
+    assert_eq!(reused["rows"], table["rows"]);
 
     // `imarl figures` redraws them from the files alone.
     std::fs::remove_dir_all(out.join("figures")).unwrap();

@@ -46,6 +46,10 @@ pub struct Table1Args {
     /// The rows to run, by policy name [default: all: random, greedy, rnn, intent].
     #[arg(long, value_delimiter = ',', value_parser = ["random", "greedy", "rnn", "intent"])]
     pub methods: Vec<String>,
+    /// Run the RNN-POMDP row on the first N seeds only (it takes about 25
+    /// minutes per seed on 2 cores) [default: every seed, none with --quick].
+    #[arg(long, value_parser = clap::value_parser!(u64).range(0..=1000))]
+    pub rnn_seeds: Option<u64>,
     /// Reuse every child run whose directory already holds a summary.json
     /// (resume an interrupted table, or add a row to one).
     #[arg(long)]

@@ -26,6 +26,16 @@ pub struct Settings {
     pub methods: Vec<Method>,
     /// Reuse a child run whose directory already holds a `summary.json`.
     pub reuse: bool,
+    /// The RNN-POMDP row runs on the first this many seeds only.
+    pub rnn_seeds: u64,
+}
+
+impl Settings {
+    /// Whether `method` runs for the seed at `index` of `seeds`.
+    pub fn runs(&self, method: Method, index: usize) -> bool {
+        self.methods.contains(&method)
+            && (method != Method::RnnPomdp || (index as u64) < self.rnn_seeds)
+    }
 }
 
 /// The world seed of the evaluations of training seed `seed`: held out from
@@ -127,16 +137,23 @@ fn rnn_config(out: &Path) -> Result<PathBuf> {
 
 /// Runs every selected method for every seed, printing one progress line per child run.
 pub fn run(settings: &Settings, runner: &Runner) -> Result<Vec<RunRecord>> {
-    let per_seed: usize = settings.methods.iter().map(|&m| runs_per_seed(m)).sum();
+    let total = (0..settings.seeds.len())
+        .flat_map(|i| {
+            Method::ALL
+                .into_iter()
+                .filter(move |&m| settings.runs(m, i))
+        })
+        .map(runs_per_seed)
+        .sum();
     let mut seeds = Seeds {
         settings,
         runner,
         done: 0,
-        total: per_seed * settings.seeds.len(),
+        total,
         records: Vec::new(),
     };
-    for &seed in &settings.seeds {
-        for &method in &settings.methods {
+    for (i, &seed) in settings.seeds.iter().enumerate() {
+        for method in Method::ALL.into_iter().filter(|&m| settings.runs(m, i)) {
             match method {
                 Method::Ours | Method::RnnPomdp => seeds.learner(seed, method)?,
                 Method::Random | Method::Greedy => seeds.baseline(seed, method)?,

@@ -118,7 +118,12 @@ table1.json holds every number above"
     );
     let _ = writeln!(
         s,
-        "- RNN-POMDP (section V-C 3): one 1000-iteration training run per seed, each robot's W saved as the team passed 100, 200, 300 and 500 iterations; every robot evaluated with robot 0's W"
+        "- RNN-POMDP (section V-C 3): one 1000-iteration training run per seed, each robot's W saved as the team passed 100, 200, 300 and 500 iterations; every robot evaluated with robot 0's W; seeds {}",
+        if (t.rnn_seeds as usize) < t.seeds.len() {
+            format!("{} only (`--rnn-seeds`)", seeds[..t.rnn_seeds as usize].join(", "))
+        } else {
+            "all".to_string()
+        }
     );
 }
 

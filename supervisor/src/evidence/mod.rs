@@ -43,6 +43,11 @@ pub fn table1(args: Table1Args) -> Result<()> {
             .filter(|m| args.methods.is_empty() || args.methods.iter().any(|p| p == m.policy()))
             .collect(),
         reuse: args.reuse,
+        // A quick look leaves out the RNN (25 minutes per seed) unless asked.
+        rnn_seeds: args
+            .rnn_seeds
+            .unwrap_or(if args.quick { 0 } else { seeds })
+            .min(seeds),
     };
     let runner = children::Runner::current(args.engine.name())?;
     println!(

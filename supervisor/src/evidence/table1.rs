@@ -92,6 +92,8 @@ pub struct Table1 {
     pub engine: String,
     /// Whether this is the reduced `--quick` setting.
     pub quick: bool,
+    /// The RNN-POMDP row's seeds: the first this many of `seeds`.
+    pub rnn_seeds: u64,
     /// What made the numbers.
     pub versions: Versions,
     /// Every run behind the cells.
@@ -158,7 +160,7 @@ impl Table1 {
                     .collect();
                 Row {
                     method: method.label().into(),
-                    status: if settings.methods.contains(&method) {
+                    status: if runs.iter().any(|r| r.method == method.label()) {
                         "measured"
                     } else {
                         "not run"
@@ -182,6 +184,7 @@ impl Table1 {
             agents,
             engine: engine.into(),
             quick: settings.quick,
+            rnn_seeds: settings.rnn_seeds,
             versions: Versions::current()?,
             runs,
         })
