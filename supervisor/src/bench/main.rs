@@ -20,6 +20,7 @@ mod ipc_poll;
 mod ipc_uds;
 mod machine;
 mod peer;
+mod record;
 mod results;
 mod rss;
 mod runs;
@@ -69,6 +70,8 @@ enum Group {
     Scaling,
     /// `rss_mb` (the `imarl` binary).
     Rss,
+    /// `record_overhead` (the `imarl` binary with and without `--record`).
+    Record,
 }
 
 /// How big the run is.
@@ -140,7 +143,7 @@ fn run(cli: &Cli) -> Result<Exit> {
     };
     let mut results = Results::new(machine::Machine::probe(), cli.quick);
     let wanted = |g: Group| cli.only.is_empty() || cli.only.contains(&g);
-    if [Group::Train, Group::Scaling, Group::Rss]
+    if [Group::Train, Group::Scaling, Group::Rss, Group::Record]
         .into_iter()
         .any(wanted)
         && !imarl.is_file()
@@ -163,6 +166,7 @@ fn run(cli: &Cli) -> Result<Exit> {
         Group::Train,
         Group::Scaling,
         Group::Rss,
+        Group::Record,
     ];
     let mut ok = true;
     for group in groups {
@@ -182,6 +186,7 @@ fn run(cli: &Cli) -> Result<Exit> {
             Group::Train => train::measure(size, &imarl, &mut results),
             Group::Scaling => scaling::measure(size, &imarl, &mut results),
             Group::Rss => rss::measure(size, &imarl, &mut results),
+            Group::Record => record::measure(size, &imarl, &mut results),
         };
         if let Err(e) = outcome {
             eprintln!("imarl-bench: {name} failed: {e:#}");

@@ -53,6 +53,7 @@ pub fn measure(size: Size, imarl: &Path, results: &mut Results) -> Result<()> {
         engine: "processes",
         agents: 3,
         iterations: Some(4000),
+        record: false,
         cap: Duration::from_secs(size.pick(5, 30)),
     };
     let mut peak: BTreeMap<&'static str, Memory> = BTreeMap::new();

@@ -28,6 +28,8 @@ pub struct Train<'a> {
     pub agents: u16,
     /// `--iterations` (`None`: the default, 1000).
     pub iterations: Option<u64>,
+    /// `--record` (write DIR/run.mcap).
+    pub record: bool,
     /// Terminated (SIGTERM, then SIGKILL 10 s later) after this long.
     pub cap: Duration,
 }
@@ -63,6 +65,9 @@ pub fn train(run: &Train, out: &Path, hook: &mut dyn FnMut(&Path, u32)) -> Resul
         .arg(out);
     if let Some(k) = run.iterations {
         cmd.args(["--iterations", &k.to_string()]);
+    }
+    if run.record {
+        cmd.arg("--record");
     }
     let start = Instant::now();
     let mut child = cmd

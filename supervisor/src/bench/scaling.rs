@@ -37,6 +37,7 @@ pub fn measure(size: Size, imarl: &Path, results: &mut Results) -> Result<()> {
             engine: "processes",
             agents: n,
             iterations: Some(iterations(size, n)),
+            record: false,
             cap,
         };
         let o = runs::train(&run, &scratch.run_dir(&format!("n{n}")), &mut |_, _| {})

@@ -27,6 +27,7 @@ pub fn measure(size: Size, imarl: &Path, results: &mut Results) -> Result<()> {
                 engine: "processes",
                 agents: 3,
                 iterations: None,
+                record: false,
                 cap,
             };
             let o = runs::train(
@@ -54,6 +55,7 @@ pub fn measure(size: Size, imarl: &Path, results: &mut Results) -> Result<()> {
             engine: "inproc",
             agents: 3,
             iterations: None,
+            record: false,
             cap: Duration::from_secs(120),
         };
         let o = runs::train(

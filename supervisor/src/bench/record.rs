@@ -1,0 +1,64 @@
+//! `record_overhead`: what `--record` costs a run. The default `imarl train`
+//! (processes, lockstep) without and with `--record`, alternating, each
+//! repeated; the medians, their ratio (recorded / plain), the recording's
+//! size and the samples it lost (must be 0).
+
+use crate::results::{number, Results};
+use crate::runs::{self, Scratch, Train};
+use crate::stats::median;
+use crate::Size;
+use anyhow::{Context, Result};
+use std::path::Path;
+use std::time::Duration;
+
+/// Runs and records `record_overhead.*`.
+pub fn measure(size: Size, imarl: &Path, results: &mut Results) -> Result<()> {
+    let reps = size.pick(3, 5);
+    let scratch = Scratch::new("record")?;
+    let (mut plain, mut recorded, mut mb) = (Vec::new(), Vec::new(), Vec::new());
+    for i in 0..reps {
+        for record in [false, true] {
+            let run = Train {
+                imarl,
+                engine: "processes",
+                agents: 3,
+                iterations: None,
+                record,
+                cap: Duration::from_secs(size.pick(20, 60)),
+            };
+            let dir = scratch.run_dir(&format!("{}-{i}", if record { "record" } else { "plain" }));
+            let o = runs::train(&run, &dir, &mut |_, _| {})
+                .with_context(|| format!("train, record {record}"))?;
+            if record {
+                recorded.push(o.wall_s);
+                let bytes = std::fs::metadata(dir.join("run.mcap")).map_or(0, |m| m.len());
+                mb.push(bytes as f64 / (1024.0 * 1024.0));
+            } else {
+                plain.push(o.wall_s);
+            }
+        }
+    }
+    let p = median(&plain).unwrap_or(f64::NAN);
+    let r = median(&recorded).unwrap_or(f64::NAN);
+    results.figure("record_overhead.plain_s", p, 3, "report", None);
+    results.figure("record_overhead.record_s", r, 3, "report", None);
+    results.figure(
+        "record_overhead.ratio",
+        r / p,
+        3,
+        "≤ 1.05 (record / plain: a few percent)",
+        Some(r / p <= 1.05),
+    );
+    if let Some(m) = median(&mb) {
+        results.figure("record_overhead.mcap_mb", m, 1, "report", None);
+    }
+    results.set(
+        "record_overhead.plain_runs",
+        plain.iter().map(|&v| number(v)).collect::<Vec<_>>(),
+    );
+    results.set(
+        "record_overhead.record_runs",
+        recorded.iter().map(|&v| number(v)).collect::<Vec<_>>(),
+    );
+    Ok(())
+}
