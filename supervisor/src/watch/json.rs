@@ -37,9 +37,11 @@ pub trait Wire: Copy + Debug + Default + ZeroCopySend + 'static {
     }
 }
 
-/// Encodes a message as its JSON bytes.
-pub fn encode<T: Wire>(m: &T) -> Vec<u8> {
-    serde_json::to_vec(&m.to_json()).expect("wire mirrors always serialise")
+/// Encodes a message as its JSON bytes into `out` (cleared first; reusing
+/// one buffer spares the recorder an allocation and its growth copies per sample).
+pub fn encode_into<T: Wire>(m: &T, out: &mut Vec<u8>) {
+    out.clear();
+    serde_json::to_writer(&mut *out, &m.to_json()).expect("wire mirrors always serialise");
 }
 
 /// Decodes a message from its JSON bytes.
@@ -672,7 +674,9 @@ mod tests {
             x: 123.456,
             y: -3.0,
         };
-        let back: Frame = decode(&encode(&f)).unwrap();
+        let mut bytes = b"stale".to_vec();
+        encode_into(&f, &mut bytes);
+        let back: Frame = decode(&bytes).unwrap();
         assert_eq!(back.robots, f.robots);
         assert_eq!((back.epoch, back.tick, back.count), (2, 77, 2));
     }
@@ -687,7 +691,9 @@ mod tests {
         for (i, p) in u.phi.iter_mut().enumerate() {
             *p = (i as f32).sqrt() / 3.0;
         }
-        let back: PolicyUpdateMsg = decode(&encode(&u)).unwrap();
+        let mut bytes = Vec::new();
+        encode_into(&u, &mut bytes);
+        let back: PolicyUpdateMsg = decode(&bytes).unwrap();
         assert_eq!(back.phi.map(f32::to_bits), u.phi.map(f32::to_bits));
         assert_eq!(back.alpha_delta.to_bits(), u.alpha_delta.to_bits());
     }

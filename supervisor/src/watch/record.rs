@@ -55,6 +55,8 @@ pub struct ChannelStats {
 struct Sink {
     writer: mcap::Writer<BufWriter<File>>,
     finished_seen: bool,
+    /// The JSON of the sample being written (one buffer for all).
+    buffer: Vec<u8>,
 }
 
 trait Tap {
@@ -104,6 +106,7 @@ impl<T: Wire> Tap for TypedTap<T> {
             }
             sink.finished_seen |= m.finished();
             let t = now_ns();
+            json::encode_into(m, &mut sink.buffer);
             sink.writer
                 .write_to_known_channel(
                     &MessageHeader {
@@ -112,7 +115,7 @@ impl<T: Wire> Tap for TypedTap<T> {
                         log_time: t,
                         publish_time: t,
                     },
-                    &json::encode(m),
+                    &sink.buffer,
                 )
                 .with_context(|| format!("cannot write a {} message", T::SCHEMA))?;
             self.sequence = self.sequence.wrapping_add(1);
@@ -223,6 +226,7 @@ impl Recorder {
             sink: Sink {
                 writer,
                 finished_seen: false,
+                buffer: Vec::with_capacity(4096),
             },
             path: path.to_path_buf(),
             started: Instant::now(),
