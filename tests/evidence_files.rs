@@ -138,8 +138,15 @@ fn table1_quick_writes_every_cell_and_every_figure() {
 
     // `imarl figures` redraws them from the files alone.
     std::fs::remove_dir_all(out.join("figures")).unwrap();
-    run_ok(&["figures", "--out", o, "--ticks", "400"]);
+    let drawn = run_ok(&["figures", "--out", o, "--ticks", "400"]);
     assert_figures(&out.join("figures"));
+    // The map's in-process replay is the recorded run, goal for goal.
+    let said = format!(
+        "{}{}",
+        String::from_utf8_lossy(&drawn.stdout),
+        String::from_utf8_lossy(&drawn.stderr)
+    );
+    assert!(!said.contains("differs from its goals.jsonl"), "{said}");
 }
 
 #[test]

@@ -62,11 +62,18 @@ pub fn record(run_dir: &Path, timeline: &Timeline, window: u64, every: u64) -> R
                 }
             }
         }
+        // The engine reports a tick after moving the world to it and before
+        // that tick's decisions (the last report: after them).
+        let decided = if town.finished() {
+            tick
+        } else {
+            tick.saturating_sub(1)
+        };
         let differs = (0..robots).any(|r| match world.goal(RobotId(r as u16)) {
             // Hovering after a tracked human left is not a goal change.
             None => false,
             Some(goal) => {
-                timeline.goal_at(r, tick) != Some(goal_label(world.scene(), Some(goal)).as_str())
+                timeline.goal_at(r, decided) != Some(goal_label(world.scene(), Some(goal)).as_str())
             }
         });
         goal_mismatches += differs as u64;
