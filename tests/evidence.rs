@@ -19,6 +19,16 @@ use support::*;
 /// 1001–1005); these are others, so the tests check, not fit.
 const SEEDS: [u64; 5] = [11, 12, 13, 14, 15];
 
+/// Trains a team for 1000 iterations (the default) as processes; its θ.
+fn train(name: &str, seed: u64, extra: &[&str]) -> PathBuf {
+    let dir = fresh_dir(&format!("{name}-{seed}"));
+    let seed = seed.to_string();
+    let mut args = vec!["train", "--seed", &seed, "--out", dir.to_str().unwrap()];
+    args.extend(extra);
+    run_ok(&args);
+    dir.join("theta.bin")
+}
+
 /// A team trained for 1000 iterations on the training scene, per seed, as
 /// processes; shared by the tests of this file (trained once).
 fn models() -> &'static Vec<PathBuf> {
@@ -26,19 +36,7 @@ fn models() -> &'static Vec<PathBuf> {
     MODELS.get_or_init(|| {
         SEEDS
             .iter()
-            .map(|seed| {
-                let dir = fresh_dir(&format!("model-{seed}"));
-                run_ok(&[
-                    "train",
-                    "--iterations",
-                    "1000",
-                    "--seed",
-                    &seed.to_string(),
-                    "--out",
-                    dir.to_str().unwrap(),
-                ]);
-                dir.join("theta.bin")
-            })
+            .map(|&seed| train("model", seed, &[]))
             .collect()
     })
 }
@@ -332,17 +330,8 @@ fn paying_every_robot_instead_of_the_observers_cooperates_worse() {
     let mut team = Vec::new();
     let mut team_settled = 0;
     for seed in SEEDS {
-        let dir = fresh_dir(&format!("team-{seed}"));
-        run_ok(&[
-            "train",
-            "--scene",
-            scene.to_str().unwrap(),
-            "--seed",
-            &seed.to_string(),
-            "--out",
-            dir.to_str().unwrap(),
-        ]);
-        let run = eval(Some(&dir.join("theta.bin")), &[], seed, "team-eval");
+        let theta = train("team", seed, &["--scene", scene.to_str().unwrap()]);
+        let run = eval(Some(&theta), &[], seed, "team-eval");
         team_settled += json(&run, "summary.json")["equilibrium_tick"].is_u64() as usize;
         team.push(capture_rate(&run));
     }

@@ -143,10 +143,8 @@ pub fn update_from_wire(msg: &PolicyUpdateMsg, robots: usize) -> Result<PolicyUp
         && msg.beta_delta.is_finite()
         && msg.alpha_delta.abs() <= MAX_STEP
         && msg.beta_delta.abs() <= MAX_STEP
-        && msg
-            .phi
-            .iter()
-            .all(|v| v.is_finite() && (0.0..=MAX_PHI).contains(v));
+        // A range check also refuses NaN and infinities.
+        && msg.phi.iter().all(|v| (0.0..=MAX_PHI).contains(v));
     if !finite {
         return Err(Reject::Number);
     }

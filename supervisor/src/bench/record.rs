@@ -1,7 +1,7 @@
 //! `record_overhead`: what `--record` costs a run. The default `imarl train`
 //! (processes, lockstep) without and with `--record`, alternating, each
-//! repeated; the medians, their ratio (recorded / plain), the recording's
-//! size and the samples it lost (must be 0).
+//! repeated; the medians, their ratio (recorded / plain) and the recording's
+//! size. (That a recording loses no sample is tested in tests/watch.rs.)
 
 use crate::results::{number, Results};
 use crate::runs::{self, Scratch, Train};

@@ -176,7 +176,7 @@ impl Seeds<'_> {
     /// Trains a learner and evaluates its model in every column. Ours trains
     /// one run per column (about a second each, so each column is exactly a
     /// K-iteration run); the RNN trains once for 1000 iterations and saves W
-    /// as the team passes each column's iterations (13 minutes per seed).
+    /// as the team passes each column's iterations (about 16 minutes per seed).
     fn learner(&mut self, seed: u64, method: Method) -> Result<()> {
         let out = self.settings.out.clone();
         let policy = method.policy();
@@ -206,14 +206,12 @@ impl Seeds<'_> {
             )?;
             trained.push((k, dir, summary));
         }
-        let es = eval_seed(seed);
         for (k, scene) in columns() {
             let (_, tdir, train) = trained
                 .iter()
                 .find(|(t, _, _)| *t == k)
                 .or(trained.last())
-                .context("no training run")?
-                .clone();
+                .context("no training run")?;
             let model = match method {
                 Method::RnnPomdp if k < 1000 => {
                     imarl_agent::rnn::checkpoint_path(&tdir.join("rnn-0.bin"), k)
@@ -221,67 +219,61 @@ impl Seeds<'_> {
                 Method::RnnPomdp => tdir.join("rnn-0.bin"),
                 _ => tdir.join("theta.bin"),
             };
-            let dir = eval_dir(&out, seed, method, Some(k), scene);
-            let eval = self.step(
-                &format!("seed {seed}: eval {policy}@{k} on {scene}"),
-                &ChildRun {
-                    command: "eval",
-                    policy,
-                    scene,
-                    seed: es,
-                    stop: self.settings.entries,
-                    theta: Some(model),
-                    config: None,
-                    out: dir.clone(),
-                },
-            )?;
-            self.records.push(RunRecord {
-                method: method.label().into(),
-                seed,
-                eval_seed: es,
-                scene: scene.into(),
-                iterations: Some(k),
-                train_dir: Some(relative(&out, &tdir)),
-                train: Some(train),
-                dir: relative(&out, &dir),
-                eval,
-            });
+            let trained_by = Some((relative(&out, tdir), train.clone()));
+            self.eval(seed, method, Some(k), scene, Some(model), trained_by)?;
         }
         Ok(())
     }
 
     /// Evaluates a baseline that does not learn, once per scene.
     fn baseline(&mut self, seed: u64, method: Method) -> Result<()> {
+        for scene in ["training", "testing"] {
+            self.eval(seed, method, None, scene, None, None)?;
+        }
+        Ok(())
+    }
+
+    /// One evaluation of `method` (the model `theta`, trained `iterations` by
+    /// the run `trained_by`) on `scene`, recorded as a [`RunRecord`].
+    fn eval(
+        &mut self,
+        seed: u64,
+        method: Method,
+        iterations: Option<u64>,
+        scene: &'static str,
+        theta: Option<PathBuf>,
+        trained_by: Option<(String, ChildSummary)>,
+    ) -> Result<()> {
         let out = self.settings.out.clone();
         let policy = method.policy();
         let es = eval_seed(seed);
-        for scene in ["training", "testing"] {
-            let dir = eval_dir(&out, seed, method, None, scene);
-            let eval = self.step(
-                &format!("seed {seed}: eval {policy} on {scene}"),
-                &ChildRun {
-                    command: "eval",
-                    policy,
-                    scene,
-                    seed: es,
-                    stop: self.settings.entries,
-                    theta: None,
-                    config: None,
-                    out: dir.clone(),
-                },
-            )?;
-            self.records.push(RunRecord {
-                method: method.label().into(),
-                seed,
-                eval_seed: es,
-                scene: scene.into(),
-                iterations: None,
-                train_dir: None,
-                train: None,
-                dir: relative(&out, &dir),
-                eval,
-            });
-        }
+        let dir = eval_dir(&out, seed, method, iterations, scene);
+        let at = iterations.map_or(String::new(), |k| format!("@{k}"));
+        let eval = self.step(
+            &format!("seed {seed}: eval {policy}{at} on {scene}"),
+            &ChildRun {
+                command: "eval",
+                policy,
+                scene,
+                seed: es,
+                stop: self.settings.entries,
+                theta,
+                config: None,
+                out: dir.clone(),
+            },
+        )?;
+        let (train_dir, train) = trained_by.unzip();
+        self.records.push(RunRecord {
+            method: method.label().into(),
+            seed,
+            eval_seed: es,
+            scene: scene.into(),
+            iterations,
+            train_dir,
+            train,
+            dir: relative(&out, &dir),
+            eval,
+        });
         Ok(())
     }
 
@@ -296,7 +288,7 @@ impl Seeds<'_> {
             .then(|| ChildSummary::load(&child.out).ok())
             .flatten();
         let (summary, how) = match reused {
-            Some(s) => (s, "reused"),
+            Some(s) => (s, ", reused"),
             None => (
                 self.runner
                     .run(child)
@@ -312,11 +304,6 @@ impl Seeds<'_> {
             summary.entered,
             100.0 * summary.capture_rate,
             started.elapsed().as_secs_f64(),
-            how = if how.is_empty() {
-                String::new()
-            } else {
-                format!(", {how}")
-            },
         );
         Ok(summary)
     }
