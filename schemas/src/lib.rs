@@ -18,7 +18,7 @@ pub use agent_to_agent::{PolicyUpdateMsg, SharedSighting, SightingBatch, PHI_BLO
 pub use agent_to_sim::{AgentReport, ReportKind};
 pub use sim_to_agent::{AgentCall, CallKind, Camera, Frame, HumanSeen, RobotPose};
 pub use supervisor::{Control, ControlKind, PolicySnapshot, Status, WireGoal};
-pub use viewer::{HumanTruthWire, Truth};
+pub use viewer::{HumanTruthWire, RecorderProgress, Truth};
 
 /// Version of every message layout and of the protocol between processes.
 /// A process that joins a run checks it (service attribute `imarl.schema` and

@@ -39,3 +39,7 @@ pub const SCHEMA_ATTRIBUTE: &str = "imarl.schema";
 /// The simulator's ground truth for viewers and recorders, sim → viewers
 /// (pub-sub, no notification). EVALUATION SIDE ONLY: no agent subscribes to it.
 pub const TRUTH: &str = "imarl/viewer/truth";
+
+/// The recorder's progress, recorder → simulator (pub-sub, history 1, no
+/// notification): the back-pressure that keeps an idle-priority recorder lossless.
+pub const RECORDER_PROGRESS: &str = "imarl/recorder/progress";

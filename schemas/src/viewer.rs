@@ -54,3 +54,19 @@ impl Default for Truth {
         }
     }
 }
+
+/// How far a run's recorder has written (`imarl record` started by
+/// `--record`): the newest frame of its last complete drain. The simulator
+/// of a recorded run holds back when it runs too far ahead, so a recorder at
+/// idle priority loses nothing (`watch::gate`). Carries no world state.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("imarl.RecorderProgress.v1")]
+pub struct RecorderProgress {
+    /// Simulator epoch of that frame.
+    pub epoch: u32,
+    /// Padding, zero.
+    pub reserved: u32,
+    /// Tick of that frame.
+    pub tick: u64,
+}

@@ -237,6 +237,31 @@ pub fn main() -> ExitCode {
     }
 }
 
+/// `imarl-agent`'s command line: `imarl agent`'s.
+#[derive(Debug, Parser)]
+#[command(
+    name = "imarl-agent",
+    version,
+    about = "One robot's agent of a running town (as `imarl agent`)"
+)]
+struct AgentCli {
+    #[command(flatten)]
+    args: AgentArgs,
+}
+
+/// `imarl-agent`: `imarl agent` in a binary that holds nothing else.
+pub fn agent_main() -> ExitCode {
+    init_logging();
+    let a = AgentCli::parse().args;
+    match crate::nodes::agent::run(&a.run, a.robot, a.child) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("imarl-agent: error: {e:#}");
+            ExitCode::from(exit_code(&e))
+        }
+    }
+}
+
 fn init_logging() {
     let filter = tracing_subscriber::EnvFilter::try_from_default_env()
         .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn"));

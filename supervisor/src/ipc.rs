@@ -29,6 +29,8 @@ pub const REPLICA_BUFFER: usize = 1024;
 pub const CALL_BUFFER: usize = 16;
 /// Reports the simulator keeps unread (one per robot per tick at most).
 pub const REPORT_BUFFER: usize = 256;
+/// Departed publishers whose unread samples a subscriber still delivers.
+pub const EXPIRED_CONNECTIONS: usize = 16;
 
 /// A run's iceoryx2 isolation: every process of the run uses the same prefix
 /// (names in /dev/shm) and root (nodes, services, locks), so two runs never see
@@ -41,9 +43,10 @@ pub struct RunIpc {
     pub root: PathBuf,
     /// How many robots the run's services must hold.
     pub robots: usize,
-    /// The run is recorded: its per-tick services keep [`RECORD_BUFFER`]
-    /// samples for the recorder, so a lockstep run (tens of thousands of
-    /// ticks a second) loses no frame between two of its drains.
+    /// The run is recorded: its services keep [`RECORD_BUFFER`] (per-tick
+    /// services) or [`RECORD_SPARSE_BUFFER`] samples for the recorder, and the
+    /// simulator never runs more than `watch::gate::LAG` ticks ahead of it,
+    /// so a lockstep run (tens of thousands of ticks a second) loses nothing.
     #[serde(default)]
     pub recorded: bool,
 }
@@ -52,6 +55,11 @@ pub struct RunIpc {
 /// run (agents still keep [`WINDOW_BUFFER`]). Costs shared memory: subscribers
 /// × this × sample size per service, only in recorded runs.
 pub const RECORD_BUFFER: usize = 2048;
+/// Samples a recorder's subscriber keeps on every other service of a recorded
+/// run: each of their publishers sends at most one message a tick (a report
+/// or a policy update per decision, a batch per sync, a call per robot), so
+/// twice the simulator's lead over the recorder is room to spare.
+pub const RECORD_SPARSE_BUFFER: usize = 1024;
 
 /// Ports come in sets of this service type.
 pub type Svc = ipc::Service;
@@ -83,6 +91,14 @@ impl RunIpc {
         // it on creation (iceoryx2 issue #1880).
         config.global.node.cleanup_dead_nodes_on_creation = false;
         config.global.service.cleanup_dead_nodes_on_open = false;
+        // A subscriber keeps the unread samples of this many departed
+        // publishers (iceoryx2's default, 128, costs every subscriber 0.46 MB
+        // of slot map, most of an agent's heap; a run sees a few departures
+        // between two reads at most: a killed agent or simulator).
+        config
+            .defaults
+            .publish_subscribe
+            .subscriber_expired_connection_buffer = EXPIRED_CONNECTIONS;
         Ok(config)
     }
 
@@ -131,15 +147,17 @@ pub struct Qos {
 }
 
 /// The subscriber buffer a service of the run allows at most: its QoS
-/// buffer, or [`RECORD_BUFFER`] for the per-tick services of a recorded run.
+/// buffer, or in a recorded run the recorder's ([`RECORD_BUFFER`] on per-tick
+/// services, [`RECORD_SPARSE_BUFFER`] on the others).
 pub fn max_buffer(ipc: &RunIpc, name: &str, qos: Qos) -> usize {
     let per_tick = name == services::FRAME
         || name == services::TRUTH
         || (name.starts_with("imarl/robot/") && name.ends_with("/camera"));
-    if ipc.recorded && per_tick {
-        qos.buffer.max(RECORD_BUFFER)
-    } else {
-        qos.buffer
+    let recorded = ipc.recorded && name != services::RECORDER_PROGRESS;
+    match (recorded, per_tick) {
+        (false, _) => qos.buffer,
+        (true, true) => qos.buffer.max(RECORD_BUFFER),
+        (true, false) => qos.buffer.max(RECORD_SPARSE_BUFFER),
     }
 }
 
@@ -300,6 +318,15 @@ pub mod qos {
             history: 0,
             publishers: 4,
             subscribers: 6,
+        }
+    }
+    /// The recorder's progress (history 1): one recorder, the simulator and viewers.
+    pub fn recorder_progress() -> Qos {
+        Qos {
+            buffer: 2,
+            history: 1,
+            publishers: 2,
+            subscribers: 4,
         }
     }
     /// Simulator status (history 1).

@@ -248,6 +248,13 @@ pub struct WorldEnd {
     pub entered: u64,
     /// The world's own count of captured entries.
     pub captured: u64,
+    /// Recorded runs: times the simulator waited for the recorder
+    /// (`watch::gate`) and the seconds it waited in all.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub recorder_holds: Option<u64>,
+    /// See [`WorldEnd::recorder_holds`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub recorder_held_s: Option<f64>,
 }
 
 impl WorldEnd {
@@ -268,6 +275,8 @@ impl WorldEnd {
             rejected,
             entered: world.entered(),
             captured: world.captured(),
+            recorder_holds: None,
+            recorder_held_s: None,
         }
     }
 

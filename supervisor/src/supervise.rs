@@ -312,6 +312,19 @@ fn write_processes_file(spec: &RunSpec, children: &[Supervised]) -> Result<()> {
     Ok(())
 }
 
+/// The command that starts an agent: `imarl-agent` beside `exe` (the slim
+/// binary: a third less resident memory), else `exe agent`.
+fn agent_command(exe: &Path) -> Command {
+    let slim = exe.with_file_name("imarl-agent");
+    if slim.is_file() {
+        Command::new(slim)
+    } else {
+        let mut cmd = Command::new(exe);
+        cmd.arg("agent");
+        cmd
+    }
+}
+
 impl Supervised {
     fn new(role: Role) -> Self {
         Supervised {
@@ -327,16 +340,18 @@ impl Supervised {
 
     fn spawn(&mut self, spec: &RunSpec, resume: bool) -> Result<()> {
         let exe = std::env::current_exe().context("cannot find the imarl executable")?;
-        let mut cmd = Command::new(exe);
+        let mut cmd;
         match self.role {
             Role::Sim => {
+                cmd = Command::new(exe);
                 cmd.arg("sim");
                 if resume {
                     cmd.arg("--resume");
                 }
             }
             Role::Agent(r) => {
-                cmd.arg("agent").arg("--robot").arg(r.to_string());
+                cmd = agent_command(&exe);
+                cmd.arg("--robot").arg(r.to_string());
             }
         }
         cmd.arg("--run").arg(&spec.out).arg("--child");

@@ -8,6 +8,7 @@
 //! so Foxglove and other MCAP tools open them as they are.
 
 pub mod channels;
+pub mod gate;
 pub mod json;
 pub mod record;
 pub mod replay;

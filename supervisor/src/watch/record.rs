@@ -1,7 +1,9 @@
 //! The recorder: subscribes to every service of a run with the deepest buffer
 //! each service allows, drains them on a timer (never adding a wake-up to the
 //! simulator or the agents) and writes every sample to `DIR/run.mcap`, one
-//! channel per service, JSON messages with a JSON Schema per type.
+//! channel per service, JSON messages with a JSON Schema per type. Started by
+//! `--record`, it runs at idle priority and tells the simulator how far it has
+//! written, which holds a run that gets too far ahead ([`gate`]).
 //!
 //! Subscribers keep only `buffer` samples per publisher and a full buffer
 //! overwrites the oldest: losses are counted where they can be seen (frames
@@ -9,6 +11,7 @@
 //! channel's count and buffer, into the recording's `imarl.recording` metadata.
 
 use super::channels::{self, Channel, Kind};
+use super::gate;
 use super::json::{self, Wire};
 use crate::ipc::{self, Svc};
 use crate::spec::RunSpec;
@@ -16,6 +19,7 @@ use crate::with_wire_type;
 use anyhow::{anyhow, bail, Context, Result};
 use iceoryx2::node::Node;
 use iceoryx2::port::subscriber::Subscriber;
+use imarl_schemas::services;
 use mcap::records::{MessageHeader, Metadata};
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -63,6 +67,8 @@ trait Tap {
     fn drain(&mut self, sink: &mut Sink) -> Result<u64>;
     fn topic(&self) -> &str;
     fn stats(&self) -> ChannelStats;
+    /// `(epoch, tick)` of the newest per-tick message written.
+    fn written(&self) -> Option<(u32, u64)>;
 }
 
 struct TypedTap<T: Wire> {
@@ -129,6 +135,9 @@ impl<T: Wire> Tap for TypedTap<T> {
     }
     fn stats(&self) -> ChannelStats {
         self.stats.clone()
+    }
+    fn written(&self) -> Option<(u32, u64)> {
+        self.last
     }
 }
 
@@ -254,6 +263,12 @@ impl Recorder {
         Ok(n)
     }
 
+    /// `(epoch, tick)` of the newest frame written.
+    pub fn frames_written(&self) -> Option<(u32, u64)> {
+        let frames = self.taps.iter().find(|t| t.topic() == services::FRAME)?;
+        frames.written()
+    }
+
     /// Whether the simulator's last status (finished) was recorded.
     pub fn finished_seen(&self) -> bool {
         self.sink.finished_seen
@@ -339,6 +354,14 @@ pub fn run(dir: &Path, out: Option<PathBuf>, drain_ms: u64, child: bool) -> Resu
     let path = out.unwrap_or_else(|| recording_path(dir));
     let name = format!("recorder-{}", std::process::id());
     let mut recorder = Recorder::open(&spec, &path, &name, child)?;
+    // Started by `--record`, the recorder uses only CPU the run leaves free,
+    // and the simulator waits for it when it lags (`gate`): lossless and cheap.
+    let mut progress = if child {
+        idle_priority();
+        Some(gate::ProgressPort::open(&spec.ipc, &recorder.node)?)
+    } else {
+        None
+    };
     std::fs::write(ready_path(dir), std::process::id().to_string())?;
     let period = Duration::from_millis(drain_ms.clamp(1, 100));
     let mut interrupted_at: Option<Instant> = None;
@@ -352,6 +375,9 @@ pub fn run(dir: &Path, out: Option<PathBuf>, drain_ms: u64, child: bool) -> Resu
             interrupted_at = Some(Instant::now());
         }
         recorder.drain_all()?;
+        if let Some(progress) = &mut progress {
+            progress.publish(recorder.frames_written())?;
+        }
         // The simulator's last status ends the recording (what agents say
         // while leaving is not recorded): the supervisor removes the run's
         // shared memory soon after.
@@ -368,9 +394,22 @@ pub fn run(dir: &Path, out: Option<PathBuf>, drain_ms: u64, child: bool) -> Resu
             }
         }
     }
+    drop(progress);
     recorder.finish()?;
     std::fs::remove_file(ready_path(dir)).ok();
     Ok(())
+}
+
+/// Moves this process to `SCHED_IDLE`: it runs only on a core nothing else wants.
+fn idle_priority() {
+    let param = libc::sched_param { sched_priority: 0 };
+    // SAFETY: changes this process's own scheduling policy; `param` outlives the call.
+    if unsafe { libc::sched_setscheduler(0, libc::SCHED_IDLE, &param) } != 0 {
+        warn!(
+            error = %std::io::Error::last_os_error(),
+            "cannot lower the recorder to idle priority; it competes with the run"
+        );
+    }
 }
 
 /// A recorder child process started next to a run (`--record`).
