@@ -114,6 +114,80 @@ fn a_recording_lists_every_channel_with_its_schema() {
     assert!(all["imarl/robot/0/call"].len() > 1);
 }
 
+#[test]
+fn a_long_lockstep_recording_loses_nothing_on_any_channel() {
+    // 20 000 ticks at full lockstep speed: the idle-priority recorder falls
+    // behind now and then, and the simulator waits for it (watch::gate).
+    // Before, statuses and calls overflowed their small buffers unseen.
+    let dir = fresh_dir("watch-lossless");
+    run_ok(&[
+        "train",
+        "--ticks",
+        "20000",
+        "--seed",
+        "4",
+        "--record",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert_no_leftovers(&dir);
+    let all = messages(&dir.join("run.mcap"));
+    let parse = |topic: &str| -> Vec<serde_json::Value> {
+        all[topic]
+            .iter()
+            .map(|m| serde_json::from_slice(m).unwrap())
+            .collect()
+    };
+    let ticks = |msgs: &[serde_json::Value]| -> Vec<u64> {
+        msgs.iter().map(|m| m["tick"].as_u64().unwrap()).collect()
+    };
+    let every_tick: Vec<u64> = (0..=20_000).collect();
+    assert_same_ticks("frame", &ticks(&parse("imarl/frame")), &every_tick);
+    assert_same_ticks("truth", &ticks(&parse("imarl/viewer/truth")), &every_tick);
+    // A status every 16 ticks and the final one.
+    let mut status_ticks: Vec<u64> = (0..=20_000).step_by(16).collect();
+    status_ticks.push(20_000);
+    assert_same_ticks("status", &ticks(&parse("imarl/status")), &status_ticks);
+    // Every decision call has its robot's decision report, tick for tick.
+    let reports = parse("imarl/sim/report");
+    for robot in 0..3u64 {
+        let decide_calls: Vec<u64> = parse(&format!("imarl/robot/{robot}/call"))
+            .into_iter()
+            .filter(|c| c["kind"].as_u64().unwrap() & 1 == 1)
+            .map(|c| c["tick"].as_u64().unwrap())
+            .collect();
+        let decided: Vec<u64> = reports
+            .iter()
+            .filter(|r| r["robot"] == robot && r["kind"] == 2)
+            .map(|r| r["tick"].as_u64().unwrap())
+            .collect();
+        assert!(
+            decide_calls.len() > 100,
+            "robot {robot}: {} calls",
+            decide_calls.len()
+        );
+        assert_same_ticks(&format!("robot {robot}'s reports"), &decided, &decide_calls);
+    }
+    let world = support::json(&dir, "world.json");
+    assert!(world["recorder_holds"].is_u64(), "{world}");
+}
+
+/// Asserts a channel holds the expected ticks, naming the first missing ones.
+fn assert_same_ticks(what: &str, got: &[u64], expected: &[u64]) {
+    if got != expected {
+        let missing: Vec<&u64> = expected
+            .iter()
+            .filter(|t| !got.contains(t))
+            .take(8)
+            .collect();
+        panic!(
+            "{what}: {} messages, expected {}; first missing ticks {missing:?}",
+            got.len(),
+            expected.len()
+        );
+    }
+}
+
 /// Replays `DIR/run.mcap` into a second recording (as fast as possible) and
 /// asserts both hold the same messages, in the same order, on every channel.
 fn replay_equals_recording(dir: &Path, name: &str) -> BTreeMap<String, Vec<Vec<u8>>> {
@@ -162,9 +236,8 @@ fn a_replay_republishes_a_lockstep_recording_message_for_message() {
 
 #[test]
 fn a_replay_republishes_a_realtime_recording_message_for_message() {
-    // Realtime at 1 kHz: the recorder keeps up, so the recording holds
-    // (nearly) every frame; lockstep runs faster than a 24-deep buffer drained
-    // every few milliseconds holds, and the recording then has gaps (counted).
+    // Realtime at 1 kHz: the simulator is paced by its clock, not by the
+    // recorder, and still every message is recorded and replayed.
     let dir = record_short_run(
         "watch-replay-realtime",
         &["--clock", "realtime", "--tick-hz", "1000"],

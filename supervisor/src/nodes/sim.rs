@@ -52,6 +52,8 @@ struct Ports {
     status: Publisher<Svc, Status, ()>,
     /// Ground truth for viewers and recorders (EVALUATION SIDE: no agent reads it).
     truth: crate::watch::truth::TruthPort,
+    /// Holds a recorded run back while its recorder lags (`None`: not recorded).
+    gate: Option<crate::watch::gate::Gate>,
 }
 
 struct Sim {
@@ -93,6 +95,7 @@ pub fn run(dir: &Path, resume: bool, child: bool) -> Result<()> {
         control: ipc::subscriber(ipc, &node, services::CONTROL, qos::control())?,
         status: ipc::publisher(ipc, &node, services::STATUS, qos::status(n))?,
         truth: crate::watch::truth::TruthPort::open(ipc, &node, n)?,
+        gate: crate::watch::gate::Gate::open(ipc, &node)?,
     };
     let listener = ipc::listener(ipc, &node, services::SIM_WAKE)?;
     let waitset = WaitSetBuilder::new()
@@ -165,6 +168,9 @@ impl Sim {
             Clock::Realtime { tick_hz } => Duration::from_secs_f64(1.0 / tick_hz),
             Clock::Lockstep => Duration::ZERO,
         };
+        if let Some(gate) = &self.ports.gate {
+            gate.await_recorder(Duration::from_secs(20))?;
+        }
         let mut next_tick_at = Instant::now();
         self.snapshot()?;
         self.publish_tick()?;
@@ -234,6 +240,9 @@ impl Sim {
     fn publish_tick(&mut self) -> Result<()> {
         let world = self.town.world();
         let tick = world.tick();
+        if let Some(gate) = &mut self.ports.gate {
+            gate.hold(self.epoch, tick)?;
+        }
         let mut frame = Frame {
             epoch: self.epoch,
             tick,
@@ -510,7 +519,11 @@ impl Sim {
         }
         self.publish_status(true)?;
         self.snapshot()?;
-        let end = WorldEnd::of(&self.town, self.spec.agents, self.rejects.total());
+        let mut end = WorldEnd::of(&self.town, self.spec.agents, self.rejects.total());
+        if let Some(gate) = &self.ports.gate {
+            end.recorder_holds = Some(gate.holds);
+            end.recorder_held_s = Some(gate.held.as_secs_f64());
+        }
         write_json(&WorldEnd::path(&self.spec.out), &end)?;
         info!(
             tick = end.ticks,

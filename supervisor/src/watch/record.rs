@@ -419,8 +419,8 @@ pub struct RecorderChild {
 }
 
 impl RecorderChild {
-    /// Writes the run's spec and starts `imarl record --run DIR --child`;
-    /// returns once it is subscribed to every service.
+    /// Writes the run's spec and starts `imarl record --run DIR --child`
+    /// beside the run (the simulator waits for it before its first frame).
     pub fn start(spec: &RunSpec) -> Result<RecorderChild> {
         crate::spec::write_json(&RunSpec::path(&spec.out), spec)?;
         std::fs::remove_file(ready_path(&spec.out)).ok();
@@ -432,22 +432,10 @@ impl RecorderChild {
             .arg("--child")
             .spawn()
             .context("cannot start the recorder")?;
-        let mut me = RecorderChild {
+        Ok(RecorderChild {
             child,
             dir: spec.out.clone(),
-        };
-        let deadline = Instant::now() + Duration::from_secs(20);
-        while !ready_path(&me.dir).exists() {
-            if let Some(status) = me.child.try_wait()? {
-                bail!("the recorder exited before it was ready ({status})");
-            }
-            if Instant::now() > deadline {
-                me.stop();
-                bail!("the recorder was not ready within 20 s");
-            }
-            std::thread::sleep(Duration::from_millis(5));
-        }
-        Ok(me)
+        })
     }
 
     /// Waits briefly for the recorder to end by itself (it stops after the
