@@ -43,23 +43,22 @@ pub struct RunIpc {
     pub root: PathBuf,
     /// How many robots the run's services must hold.
     pub robots: usize,
-    /// The run is recorded: its services keep [`RECORD_BUFFER`] (per-tick
-    /// services) or [`RECORD_SPARSE_BUFFER`] samples for the recorder, and the
-    /// simulator never runs more than `watch::gate::LAG` ticks ahead of it,
-    /// so a lockstep run (tens of thousands of ticks a second) loses nothing.
+    /// The run is recorded: its services keep [`RECORD_BUFFER`] samples for
+    /// the recorder, and the simulator never runs more than `watch::gate::LAG`
+    /// ticks ahead of it, so a lockstep run (tens of thousands of ticks a
+    /// second) loses nothing.
     #[serde(default)]
     pub recorded: bool,
 }
 
-/// Samples a recorder's subscriber keeps on a per-tick service of a recorded
-/// run (agents still keep [`WINDOW_BUFFER`]). Costs shared memory: subscribers
-/// × this × sample size per service, only in recorded runs.
-pub const RECORD_BUFFER: usize = 2048;
-/// Samples a recorder's subscriber keeps on every other service of a recorded
-/// run: each of their publishers sends at most one message a tick (a report
-/// or a policy update per decision, a batch per sync, a call per robot), so
-/// twice the simulator's lead over the recorder is room to spare.
-pub const RECORD_SPARSE_BUFFER: usize = 1024;
+/// Samples a recorder's subscriber keeps on every service of a recorded run
+/// (agents still keep theirs, [`WINDOW_BUFFER`] for frames). Each publisher
+/// sends at most one message a tick (a frame, a camera sample, a call per
+/// robot, a report or a policy update per decision, a batch per sync), so
+/// twice the simulator's lead over the recorder (`watch::gate`) is room to
+/// spare. Costs shared memory: subscribers × this × sample size per
+/// service, only in recorded runs.
+pub const RECORD_BUFFER: usize = 1024;
 
 /// Ports come in sets of this service type.
 pub type Svc = ipc::Service;
@@ -147,17 +146,12 @@ pub struct Qos {
 }
 
 /// The subscriber buffer a service of the run allows at most: its QoS
-/// buffer, or in a recorded run the recorder's ([`RECORD_BUFFER`] on per-tick
-/// services, [`RECORD_SPARSE_BUFFER`] on the others).
+/// buffer, or in a recorded run the recorder's [`RECORD_BUFFER`].
 pub fn max_buffer(ipc: &RunIpc, name: &str, qos: Qos) -> usize {
-    let per_tick = name == services::FRAME
-        || name == services::TRUTH
-        || (name.starts_with("imarl/robot/") && name.ends_with("/camera"));
-    let recorded = ipc.recorded && name != services::RECORDER_PROGRESS;
-    match (recorded, per_tick) {
-        (false, _) => qos.buffer,
-        (true, true) => qos.buffer.max(RECORD_BUFFER),
-        (true, false) => qos.buffer.max(RECORD_SPARSE_BUFFER),
+    if ipc.recorded && name != services::RECORDER_PROGRESS {
+        qos.buffer.max(RECORD_BUFFER)
+    } else {
+        qos.buffer
     }
 }
 

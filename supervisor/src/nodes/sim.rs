@@ -168,9 +168,6 @@ impl Sim {
             Clock::Realtime { tick_hz } => Duration::from_secs_f64(1.0 / tick_hz),
             Clock::Lockstep => Duration::ZERO,
         };
-        if let Some(gate) = &self.ports.gate {
-            gate.await_recorder(Duration::from_secs(20))?;
-        }
         let mut next_tick_at = Instant::now();
         self.snapshot()?;
         self.publish_tick()?;

@@ -7,18 +7,16 @@
 //! recorder publishes the newest frame it wrote ([`RecorderProgress`]), and
 //! the simulator, every [`CHECK_EVERY`] ticks, naps while it is more than
 //! [`LAG`] ticks ahead. Every buffer the recorder reads holds more than that
-//! lead (`ipc::RECORD_BUFFER`, `ipc::RECORD_SPARSE_BUFFER`), so nothing is
+//! lead (`ipc::RECORD_BUFFER`), so nothing is
 //! overwritten before the recorder has read it. The simulator waits on
 //! nothing but a short sleep (the recorder wakes nobody); an unrecorded run
 //! has no gate.
 
 use crate::ipc::{self, qos, RunIpc, Svc};
-use anyhow::{anyhow, bail, Result};
+use anyhow::{anyhow, Result};
 use iceoryx2::node::Node;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
-use iceoryx2::prelude::PortFactory as _;
-use iceoryx2::service::port_factory::publish_subscribe::PortFactory;
 use imarl_schemas::{services, RecorderProgress};
 use std::time::{Duration, Instant};
 use tracing::warn;
@@ -34,7 +32,6 @@ const GIVE_UP: Duration = Duration::from_secs(5);
 
 /// The simulator's side: holds it back while the recorder lags.
 pub struct Gate {
-    service: PortFactory<Svc, RecorderProgress, ()>,
     progress: Subscriber<Svc, RecorderProgress, ()>,
     latest: Option<RecorderProgress>,
     /// The epoch and first tick this simulator published: what counts as
@@ -53,19 +50,13 @@ impl Gate {
         if !ipc.recorded {
             return Ok(None);
         }
-        let service = ipc::pubsub::<RecorderProgress>(
+        let progress = ipc::subscriber(
             ipc,
             node,
             services::RECORDER_PROGRESS,
             qos::recorder_progress(),
         )?;
-        let progress = service
-            .subscriber_builder()
-            .buffer_size(qos::recorder_progress().buffer)
-            .create()
-            .map_err(|e| anyhow!("recorder progress subscriber: {e:?}"))?;
         Ok(Some(Gate {
-            service,
             progress,
             latest: None,
             start: None,
@@ -73,24 +64,6 @@ impl Gate {
             holds: 0,
             held: Duration::ZERO,
         }))
-    }
-
-    /// Waits until the recorder is subscribed to every service (it opens its
-    /// progress publisher last), so the run's first frame is recorded. The
-    /// recorder starts beside the run, not before it: its start-up overlaps
-    /// the agents'.
-    pub fn await_recorder(&self, within: Duration) -> Result<()> {
-        let deadline = Instant::now() + within;
-        while self.service.dynamic_config().number_of_publishers() == 0 {
-            if Instant::now() > deadline {
-                bail!(
-                    "the recorder was not subscribed within {} s",
-                    within.as_secs()
-                );
-            }
-            std::thread::sleep(Duration::from_millis(1));
-        }
-        Ok(())
     }
 
     /// Before publishing `tick` of `epoch`: naps while the recorder is more

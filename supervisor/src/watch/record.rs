@@ -419,8 +419,12 @@ pub struct RecorderChild {
 }
 
 impl RecorderChild {
-    /// Writes the run's spec and starts `imarl record --run DIR --child`
-    /// beside the run (the simulator waits for it before its first frame).
+    /// Writes the run's spec and starts `imarl record --run DIR --child`;
+    /// returns once it is subscribed to every service. (Starting the run
+    /// meanwhile, the simulator waiting for the recorder, saved 0.07 s, but
+    /// twice in a dozen test runs the recording then held no call to one
+    /// robot at all: ports created concurrently with the recorder's did not
+    /// always connect.)
     pub fn start(spec: &RunSpec) -> Result<RecorderChild> {
         crate::spec::write_json(&RunSpec::path(&spec.out), spec)?;
         std::fs::remove_file(ready_path(&spec.out)).ok();
@@ -432,10 +436,22 @@ impl RecorderChild {
             .arg("--child")
             .spawn()
             .context("cannot start the recorder")?;
-        Ok(RecorderChild {
+        let mut me = RecorderChild {
             child,
             dir: spec.out.clone(),
-        })
+        };
+        let deadline = Instant::now() + Duration::from_secs(20);
+        while !ready_path(&me.dir).exists() {
+            if let Some(status) = me.child.try_wait()? {
+                bail!("the recorder exited before it was ready ({status})");
+            }
+            if Instant::now() > deadline {
+                me.stop();
+                bail!("the recorder was not ready within 20 s");
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        Ok(me)
     }
 
     /// Waits briefly for the recorder to end by itself (it stops after the

@@ -9,7 +9,7 @@ use iceoryx2::node::Node;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::prelude::PortFactory as _;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory;
-use imarl_schemas::{services, HumanTruthWire, Truth};
+use imarl_schemas::{services, HumanTruthWire, Truth, MAX_HUMANS};
 use imarl_sim::HumanTruth;
 
 /// The simulator's ground-truth publisher (EVALUATION SIDE).
@@ -30,8 +30,8 @@ impl TruthPort {
         Ok(TruthPort { service, publisher })
     }
 
-    /// Publishes the humans of one tick when anyone watches (a 4 kB copy a
-    /// tick is not paid by an unwatched run).
+    /// Publishes the humans of one tick when anyone watches (an unwatched
+    /// run pays nothing).
     pub fn publish(
         &self,
         epoch: u32,
@@ -41,23 +41,37 @@ impl TruthPort {
         if self.service.dynamic_config().number_of_subscribers() == 0 {
             return Ok(());
         }
-        let mut truth = Truth {
-            epoch,
-            tick,
-            ..Truth::default()
-        };
-        for (slot, h) in truth.humans.iter_mut().zip(humans) {
-            *slot = HumanTruthWire {
+        // Written in place, valid entries only: a 4 kB message built, copied
+        // and memset every tick was most of what recording cost a lockstep run.
+        let mut sample = self
+            .publisher
+            .loan_uninit()
+            .map_err(|e| anyhow!("truth: {e:?}"))?;
+        let truth = sample.payload_mut().as_mut_ptr();
+        let mut count = 0u32;
+        for (i, h) in humans.take(MAX_HUMANS).enumerate() {
+            let entry = HumanTruthWire {
                 human: h.id.0,
                 goal_target: h.goal.0 as u32,
                 x: h.pos.x,
                 y: h.pos.y,
             };
-            truth.count += 1;
+            // SAFETY: `truth` points to the loaned chunk, and i < MAX_HUMANS.
+            unsafe { std::ptr::addr_of_mut!((*truth).humans[i]).write(entry) };
+            count += 1;
         }
-        self.publisher
-            .send_copy(truth)
-            .map_err(|e| anyhow!("truth: {e:?}"))?;
+        // SAFETY: as above, the fields of the loaned chunk.
+        unsafe {
+            std::ptr::addr_of_mut!((*truth).epoch).write(epoch);
+            std::ptr::addr_of_mut!((*truth).count).write(count);
+            std::ptr::addr_of_mut!((*truth).tick).write(tick);
+        }
+        // SAFETY: every field is written but `humans[count..]`, which holds
+        // the bytes of an earlier sample in this chunk or the zeros of fresh
+        // shared memory: initialised plain integers and floats, and never read
+        // (readers take `humans[..count]`).
+        let sample = unsafe { sample.assume_init() };
+        sample.send().map_err(|e| anyhow!("truth: {e:?}"))?;
         Ok(())
     }
 }
