@@ -255,6 +255,11 @@ pub struct WorldEnd {
     /// See [`WorldEnd::recorder_holds`].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub recorder_held_s: Option<f64>,
+    /// CPU seconds (user + system) of the simulator process, the lockstep's
+    /// critical path (`None` in-process). A steadier figure than wall time
+    /// on a shared machine (`record_overhead.sim_cpu_ratio`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sim_cpu_s: Option<f64>,
 }
 
 impl WorldEnd {
@@ -277,6 +282,7 @@ impl WorldEnd {
             captured: world.captured(),
             recorder_holds: None,
             recorder_held_s: None,
+            sim_cpu_s: None,
         }
     }
 

@@ -1,7 +1,8 @@
 //! `record_overhead`: what `--record` costs a run. The default `imarl train`
 //! (processes, lockstep) without and with `--record`, alternating, each
 //! repeated; the medians, their ratio (recorded / plain) and the recording's
-//! size. (That a recording loses no sample is tested in tests/watch.rs.)
+//! size, and the same for the simulator's CPU time (the lockstep's critical
+//! path; steadier than wall time on a shared machine). (That a recording loses no sample is tested in tests/watch.rs.)
 
 use crate::results::{number, Results};
 use crate::runs::{self, Scratch, Train};
@@ -13,9 +14,10 @@ use std::time::Duration;
 
 /// Runs and records `record_overhead.*`.
 pub fn measure(size: Size, imarl: &Path, results: &mut Results) -> Result<()> {
-    let reps = size.pick(3, 5);
+    let reps = size.pick(5, 7);
     let scratch = Scratch::new("record")?;
     let (mut plain, mut recorded, mut mb) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut plain_cpu, mut recorded_cpu) = (Vec::new(), Vec::new());
     for i in 0..reps {
         for record in [false, true] {
             let run = Train {
@@ -29,11 +31,14 @@ pub fn measure(size: Size, imarl: &Path, results: &mut Results) -> Result<()> {
             let dir = scratch.run_dir(&format!("{}-{i}", if record { "record" } else { "plain" }));
             let o = runs::train(&run, &dir, &mut |_, _| {})
                 .with_context(|| format!("train, record {record}"))?;
+            let cpu = sim_cpu_s(&dir)?;
             if record {
+                recorded_cpu.push(cpu);
                 recorded.push(o.wall_s);
                 let bytes = std::fs::metadata(dir.join("run.mcap")).map_or(0, |m| m.len());
                 mb.push(bytes as f64 / (1024.0 * 1024.0));
             } else {
+                plain_cpu.push(cpu);
                 plain.push(o.wall_s);
             }
         }
@@ -49,6 +54,19 @@ pub fn measure(size: Size, imarl: &Path, results: &mut Results) -> Result<()> {
         "≤ 1.05 (record / plain: a few percent)",
         Some(r / p <= 1.05),
     );
+    let (pc, rc) = (
+        median(&plain_cpu).unwrap_or(f64::NAN),
+        median(&recorded_cpu).unwrap_or(f64::NAN),
+    );
+    results.figure("record_overhead.sim_cpu_plain_s", pc, 3, "report", None);
+    results.figure("record_overhead.sim_cpu_record_s", rc, 3, "report", None);
+    results.figure(
+        "record_overhead.sim_cpu_ratio",
+        rc / pc,
+        3,
+        "report: the simulator's CPU, recorded / plain",
+        None,
+    );
     if let Some(m) = median(&mb) {
         results.figure("record_overhead.mcap_mb", m, 1, "report", None);
     }
@@ -61,4 +79,16 @@ pub fn measure(size: Size, imarl: &Path, results: &mut Results) -> Result<()> {
         recorded.iter().map(|&v| number(v)).collect::<Vec<_>>(),
     );
     Ok(())
+}
+
+/// The simulator's CPU seconds of the run in `dir` (`world.json`).
+fn sim_cpu_s(dir: &Path) -> Result<f64> {
+    let path = dir.join("world.json");
+    let text = std::fs::read_to_string(&path)
+        .with_context(|| format!("cannot read {}", path.display()))?;
+    let world: serde_json::Value =
+        serde_json::from_str(&text).with_context(|| format!("malformed {}", path.display()))?;
+    world["sim_cpu_s"]
+        .as_f64()
+        .with_context(|| format!("{} has no sim_cpu_s", path.display()))
 }

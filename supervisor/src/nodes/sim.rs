@@ -521,6 +521,7 @@ impl Sim {
             end.recorder_holds = Some(gate.holds);
             end.recorder_held_s = Some(gate.held.as_secs_f64());
         }
+        end.sim_cpu_s = cpu_seconds();
         write_json(&WorldEnd::path(&self.spec.out), &end)?;
         info!(
             tick = end.ticks,
@@ -530,4 +531,15 @@ impl Sim {
         );
         Ok(())
     }
+}
+
+/// CPU seconds (user + system) this process has used.
+fn cpu_seconds() -> Option<f64> {
+    // SAFETY: getrusage fills the zeroed struct we own.
+    let usage = unsafe {
+        let mut usage: libc::rusage = std::mem::zeroed();
+        (libc::getrusage(libc::RUSAGE_SELF, &mut usage) == 0).then_some(usage)
+    }?;
+    let secs = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
+    Some(secs(usage.ru_utime) + secs(usage.ru_stime))
 }
