@@ -313,7 +313,7 @@ fn write_processes_file(spec: &RunSpec, children: &[Supervised]) -> Result<()> {
 }
 
 /// The command that starts an agent: `imarl-agent` beside `exe` (the slim
-/// binary: a third less resident memory), else `exe agent`.
+/// binary: 2 MiB fewer resident pages of code), else `exe agent`.
 fn agent_command(exe: &Path) -> Command {
     let slim = exe.with_file_name("imarl-agent");
     if slim.is_file() {

@@ -1,16 +1,15 @@
 //! Back-pressure from the recorder to the simulator of a recorded run.
 //!
 //! The recorder of `--record` runs at idle priority: it only gets CPU the run
-//! leaves free, so recording costs a lockstep run a few percent instead of a
-//! fourth busy process on two cores. Alone, that would lose samples whenever
-//! the run keeps both cores busy for long. So after each complete drain the
-//! recorder publishes the newest frame it wrote ([`RecorderProgress`]), and
-//! the simulator, every [`CHECK_EVERY`] ticks, naps while it is more than
-//! [`LAG`] ticks ahead. Every buffer the recorder reads holds more than that
-//! lead (`ipc::RECORD_BUFFER`), so nothing is
-//! overwritten before the recorder has read it. The simulator waits on
-//! nothing but a short sleep (the recorder wakes nobody); an unrecorded run
-//! has no gate.
+//! leaves free, instead of being a fourth busy process on two cores. Alone,
+//! that would lose samples whenever the run keeps both cores busy for long.
+//! So after each complete drain the recorder publishes the newest frame it
+//! wrote ([`RecorderProgress`]), and the simulator, every [`CHECK_EVERY`]
+//! ticks, naps while it is more than [`LAG`] ticks ahead. Every buffer the
+//! recorder reads holds more than that lead (`ipc::RECORD_BUFFER`), so
+//! nothing is overwritten before the recorder has read it. The simulator
+//! waits on nothing but a short sleep (the recorder wakes nobody); an
+//! unrecorded run has no gate.
 
 use crate::ipc::{self, qos, RunIpc, Svc};
 use anyhow::{anyhow, Result};

@@ -355,7 +355,8 @@ pub fn run(dir: &Path, out: Option<PathBuf>, drain_ms: u64, child: bool) -> Resu
     let name = format!("recorder-{}", std::process::id());
     let mut recorder = Recorder::open(&spec, &path, &name, child)?;
     // Started by `--record`, the recorder uses only CPU the run leaves free,
-    // and the simulator waits for it when it lags (`gate`): lossless and cheap.
+    // and the simulator waits for it when it lags (`gate`): lossless without
+    // taking a busy core from the run.
     let mut progress = if child {
         idle_priority();
         Some(gate::ProgressPort::open(&spec.ipc, &recorder.node)?)
