@@ -171,3 +171,37 @@ fn processes_json_names_every_child() {
     assert_eq!(children[1]["robot"], 0);
     assert!(children.iter().all(|c| c["pid"].as_u64().unwrap() > 0));
 }
+
+#[test]
+fn without_imarl_agent_beside_it_the_supervisor_starts_agents_as_imarl_agent() {
+    // `cargo run` builds only `imarl`: its agents then run as `imarl agent`,
+    // the same code as `imarl-agent`, so a lockstep run gives the same summary.
+    let alone = fresh_dir("alone-bin");
+    let exe = alone.join("imarl");
+    std::fs::copy(env!("CARGO_BIN_EXE_imarl"), &exe).unwrap();
+    let args = |dir: &std::path::Path| {
+        vec![
+            "train".to_string(),
+            "--agents".into(),
+            "2".into(),
+            "--ticks".into(),
+            "600".into(),
+            "--out".into(),
+            dir.to_str().unwrap().into(),
+        ]
+    };
+    let (slim, fallback) = (fresh_dir("with-slim"), fresh_dir("fallback"));
+    run_ok(&args(&slim).iter().map(String::as_str).collect::<Vec<_>>());
+    let out = std::process::Command::new(&exe)
+        .args(args(&fallback))
+        .env("RUST_LOG", "warn")
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_no_leftovers(&fallback);
+    assert_eq!(comparable_summary(&slim), comparable_summary(&fallback));
+}
