@@ -17,7 +17,7 @@ pub fn measure(size: Size, imarl: &Path, results: &mut Results) -> Result<()> {
     let reps = size.pick(5, 7);
     let scratch = Scratch::new("record")?;
     let (mut plain, mut recorded, mut mb) = (Vec::new(), Vec::new(), Vec::new());
-    let (mut plain_cpu, mut recorded_cpu) = (Vec::new(), Vec::new());
+    let (mut plain_cpu, mut recorded_cpu, mut holds) = (Vec::new(), Vec::new(), Vec::new());
     for i in 0..reps {
         for record in [false, true] {
             let run = Train {
@@ -31,9 +31,13 @@ pub fn measure(size: Size, imarl: &Path, results: &mut Results) -> Result<()> {
             let dir = scratch.run_dir(&format!("{}-{i}", if record { "record" } else { "plain" }));
             let o = runs::train(&run, &dir, &mut |_, _| {})
                 .with_context(|| format!("train, record {record}"))?;
-            let cpu = sim_cpu_s(&dir)?;
+            let world = world_json(&dir)?;
+            let cpu = world["sim_cpu_s"]
+                .as_f64()
+                .with_context(|| format!("{} has no sim_cpu_s", dir.display()))?;
             if record {
                 recorded_cpu.push(cpu);
+                holds.push(world["recorder_holds"].as_f64().unwrap_or(f64::NAN));
                 recorded.push(o.wall_s);
                 let bytes = std::fs::metadata(dir.join("run.mcap")).map_or(0, |m| m.len());
                 mb.push(bytes as f64 / (1024.0 * 1024.0));
@@ -67,6 +71,13 @@ pub fn measure(size: Size, imarl: &Path, results: &mut Results) -> Result<()> {
         "report: the simulator's CPU, recorded / plain",
         None,
     );
+    results.figure(
+        "record_overhead.recorder_holds",
+        median(&holds).unwrap_or(f64::NAN),
+        0,
+        "report: times the simulator waited for the recorder (watch::gate)",
+        None,
+    );
     if let Some(m) = median(&mb) {
         results.figure("record_overhead.mcap_mb", m, 1, "report", None);
     }
@@ -81,14 +92,10 @@ pub fn measure(size: Size, imarl: &Path, results: &mut Results) -> Result<()> {
     Ok(())
 }
 
-/// The simulator's CPU seconds of the run in `dir` (`world.json`).
-fn sim_cpu_s(dir: &Path) -> Result<f64> {
+/// The run's `world.json` (the simulator's account, CPU time included).
+fn world_json(dir: &Path) -> Result<serde_json::Value> {
     let path = dir.join("world.json");
     let text = std::fs::read_to_string(&path)
         .with_context(|| format!("cannot read {}", path.display()))?;
-    let world: serde_json::Value =
-        serde_json::from_str(&text).with_context(|| format!("malformed {}", path.display()))?;
-    world["sim_cpu_s"]
-        .as_f64()
-        .with_context(|| format!("{} has no sim_cpu_s", path.display()))
+    serde_json::from_str(&text).with_context(|| format!("malformed {}", path.display()))
 }
