@@ -179,21 +179,12 @@ fn without_imarl_agent_beside_it_the_supervisor_starts_agents_as_imarl_agent() {
     let alone = fresh_dir("alone-bin");
     let exe = alone.join("imarl");
     std::fs::copy(env!("CARGO_BIN_EXE_imarl"), &exe).unwrap();
-    let args = |dir: &std::path::Path| {
-        vec![
-            "train".to_string(),
-            "--agents".into(),
-            "2".into(),
-            "--ticks".into(),
-            "600".into(),
-            "--out".into(),
-            dir.to_str().unwrap().into(),
-        ]
-    };
     let (slim, fallback) = (fresh_dir("with-slim"), fresh_dir("fallback"));
-    run_ok(&args(&slim).iter().map(String::as_str).collect::<Vec<_>>());
+    let args = ["train", "--agents", "2", "--ticks", "600", "--out"];
+    run_ok(&[&args[..], &[slim.to_str().unwrap()]].concat());
     let out = std::process::Command::new(&exe)
-        .args(args(&fallback))
+        .args(args)
+        .arg(&fallback)
         .env("RUST_LOG", "warn")
         .output()
         .unwrap();

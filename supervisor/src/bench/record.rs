@@ -2,7 +2,8 @@
 //! (processes, lockstep) without and with `--record`, alternating, each
 //! repeated; the medians, their ratio (recorded / plain) and the recording's
 //! size, and the same for the simulator's CPU time (the lockstep's critical
-//! path; steadier than wall time on a shared machine). (That a recording loses no sample is tested in tests/watch.rs.)
+//! path; steadier than wall time on a shared machine). (That a recording
+//! loses no sample is tested in tests/watch.rs.)
 
 use crate::results::{number, Results};
 use crate::runs::{self, Scratch, Train};
@@ -31,7 +32,8 @@ pub fn measure(size: Size, imarl: &Path, results: &mut Results) -> Result<()> {
             let dir = scratch.run_dir(&format!("{}-{i}", if record { "record" } else { "plain" }));
             let o = runs::train(&run, &dir, &mut |_, _| {})
                 .with_context(|| format!("train, record {record}"))?;
-            let world = world_json(&dir)?;
+            let world = runs::read_json(&dir.join("world.json"))
+                .with_context(|| format!("no readable world.json in {}", dir.display()))?;
             let cpu = world["sim_cpu_s"]
                 .as_f64()
                 .with_context(|| format!("{} has no sim_cpu_s", dir.display()))?;
@@ -47,26 +49,18 @@ pub fn measure(size: Size, imarl: &Path, results: &mut Results) -> Result<()> {
             }
         }
     }
-    let p = median(&plain).unwrap_or(f64::NAN);
-    let r = median(&recorded).unwrap_or(f64::NAN);
-    results.figure("record_overhead.plain_s", p, 3, "report", None);
-    results.figure("record_overhead.record_s", r, 3, "report", None);
+    let ratio = compare(results, "", &plain, &recorded);
     results.figure(
         "record_overhead.ratio",
-        r / p,
+        ratio,
         3,
         "≤ 1.05 (record / plain: a few percent)",
-        Some(r / p <= 1.05),
+        Some(ratio <= 1.05),
     );
-    let (pc, rc) = (
-        median(&plain_cpu).unwrap_or(f64::NAN),
-        median(&recorded_cpu).unwrap_or(f64::NAN),
-    );
-    results.figure("record_overhead.sim_cpu_plain_s", pc, 3, "report", None);
-    results.figure("record_overhead.sim_cpu_record_s", rc, 3, "report", None);
+    let cpu_ratio = compare(results, "sim_cpu_", &plain_cpu, &recorded_cpu);
     results.figure(
         "record_overhead.sim_cpu_ratio",
-        rc / pc,
+        cpu_ratio,
         3,
         "report: the simulator's CPU, recorded / plain",
         None,
@@ -92,10 +86,24 @@ pub fn measure(size: Size, imarl: &Path, results: &mut Results) -> Result<()> {
     Ok(())
 }
 
-/// The run's `world.json` (the simulator's account, CPU time included).
-fn world_json(dir: &Path) -> Result<serde_json::Value> {
-    let path = dir.join("world.json");
-    let text = std::fs::read_to_string(&path)
-        .with_context(|| format!("cannot read {}", path.display()))?;
-    serde_json::from_str(&text).with_context(|| format!("malformed {}", path.display()))
+/// Reports `record_overhead.{what}plain_s` and `{what}record_s`, the medians
+/// of the two, and returns their ratio (recorded / plain).
+fn compare(results: &mut Results, what: &str, plain: &[f64], recorded: &[f64]) -> f64 {
+    let p = median(plain).unwrap_or(f64::NAN);
+    let r = median(recorded).unwrap_or(f64::NAN);
+    results.figure(
+        &format!("record_overhead.{what}plain_s"),
+        p,
+        3,
+        "report",
+        None,
+    );
+    results.figure(
+        &format!("record_overhead.{what}record_s"),
+        r,
+        3,
+        "report",
+        None,
+    );
+    r / p
 }

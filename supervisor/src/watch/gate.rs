@@ -71,11 +71,15 @@ impl Gate {
         if self.start.is_none_or(|(e, _)| e != epoch) {
             self.start = Some((epoch, tick));
         }
-        if self.given_up || !tick.is_multiple_of(CHECK_EVERY) || self.lead(epoch, tick)? <= LAG {
+        if self.given_up || !tick.is_multiple_of(CHECK_EVERY) {
+            return Ok(());
+        }
+        let lead = self.lead(epoch, tick)?;
+        if lead <= LAG {
             return Ok(());
         }
         let began = Instant::now();
-        let mut last_progress = (Instant::now(), self.lead(epoch, tick)?);
+        let mut last_progress = (began, lead);
         self.holds += 1;
         loop {
             std::thread::sleep(NAP);
