@@ -18,12 +18,13 @@ pub use agent_to_agent::{PolicyUpdateMsg, SharedSighting, SightingBatch, PHI_BLO
 pub use agent_to_sim::{AgentReport, ReportKind};
 pub use sim_to_agent::{AgentCall, CallKind, Camera, Frame, HumanSeen, RobotPose};
 pub use supervisor::{Control, ControlKind, PolicySnapshot, Status, WireGoal};
-pub use viewer::{HumanTruthWire, RecorderProgress, Truth};
+pub use viewer::{HumanTruthWire, RecorderProgress, Tape, Truth, TAPE_BYTES, TAPE_TICKS};
 
 /// Version of every message layout and of the protocol between processes.
 /// A process that joins a run checks it (service attribute `imarl.schema` and
 /// the `schema` field of [`AgentReport`]) and refuses to talk to another version.
-pub const SCHEMA_VERSION: u32 = 2;
+/// 3: recorders get what the simulator publishes on tapes ([`Tape`]).
+pub const SCHEMA_VERSION: u32 = 3;
 
 /// The most robots a run can hold (θ's robot sets are `u64` masks).
 pub const MAX_ROBOTS: usize = 64;

@@ -43,3 +43,7 @@ pub const TRUTH: &str = "imarl/viewer/truth";
 /// The recorder's progress, recorder → simulator (pub-sub, history 1, no
 /// notification): the back-pressure that keeps an idle-priority recorder lossless.
 pub const RECORDER_PROGRESS: &str = "imarl/recorder/progress";
+
+/// Tapes, sim → recorders (pub-sub, no history, no notification): a lockstep
+/// run's frames, cameras and truth, 16 ticks per sample. EVALUATION SIDE ONLY.
+pub const TAPE: &str = "imarl/recorder/tape";

@@ -1,4 +1,5 @@
-//! Messages for viewers and recorders only: the simulator's ground truth.
+//! Messages for viewers and recorders only: the simulator's ground truth and
+//! the tapes that carry a tick's messages to recorders.
 //!
 //! EVALUATION SIDE ONLY. No agent subscribes to these services, and no agent
 //! may ever read them: the paper's robots infer the humans' intents from
@@ -55,13 +56,59 @@ impl Default for Truth {
     }
 }
 
+/// Bytes one [`Tape`] carries at most.
+pub const TAPE_BYTES: usize = 32 * 1024;
+
+/// The simulator's per-tick messages (frames, cameras, ground truth) for
+/// recorders, packed: one sample per [`TAPE_TICKS`] ticks in lockstep
+/// (every tick in realtime), published only while a recorder subscribes.
+///
+/// Why: a recorder subscribed to the per-tick services themselves made the
+/// simulator, the lockstep's critical path, deliver three more samples a tick
+/// across cores (≈ 0.5 µs each, measured); one tape every 16 ticks is a few
+/// percent of that. The recorder unpacks a tape into the frame, camera and
+/// truth channels of the recording, so the recording is the same.
+///
+/// `bytes[..len]` holds whole items, each a little-endian `u32` kind
+/// (`TAPE_FRAME`, `TAPE_CAMERA`, `TAPE_TRUTH`) followed by that message's
+/// fields and its valid entries (layout: `watch::tape` in the supervisor).
+/// EVALUATION SIDE ONLY (it carries true goals): no agent subscribes.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, ZeroCopySend)]
+#[type_name("imarl.Tape.v1")]
+pub struct Tape {
+    /// Simulator epoch.
+    pub epoch: u32,
+    /// Valid bytes in `bytes`.
+    pub len: u32,
+    /// Tapes this simulator published before this one in this epoch.
+    pub seq: u64,
+    /// The packed items, `bytes[..len]`.
+    pub bytes: [u8; TAPE_BYTES],
+}
+
+impl Default for Tape {
+    fn default() -> Self {
+        Tape {
+            epoch: 0,
+            len: 0,
+            seq: 0,
+            bytes: [0; TAPE_BYTES],
+        }
+    }
+}
+
+/// In lockstep, the simulator sends a tape every this many ticks (or sooner
+/// when it is full).
+pub const TAPE_TICKS: u64 = 16;
+
 /// How far a run's recorder has written (`imarl record` started by
 /// `--record`): the newest frame of its last complete drain. The simulator
 /// of a recorded run holds back when it runs too far ahead, so a recorder at
 /// idle priority loses nothing (`watch::gate`). Carries no world state.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
-#[type_name("imarl.RecorderProgress.v1")]
+#[type_name("imarl.RecorderProgress.v2")]
 pub struct RecorderProgress {
     /// Simulator epoch of that frame.
     pub epoch: u32,
@@ -69,4 +116,6 @@ pub struct RecorderProgress {
     pub reserved: u32,
     /// Tick of that frame.
     pub tick: u64,
+    /// Tapes of that epoch written ([`Tape::seq`] of the newest + 1).
+    pub tapes: u64,
 }

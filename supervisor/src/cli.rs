@@ -572,6 +572,7 @@ fn execute(spec: RunSpec, engine: &str) -> Result<()> {
             average_reward: Some(e.policy().average_reward),
             rejected: 0,
             wall_s: started.elapsed().as_secs_f64(),
+            run_cpu_s: crate::report::cpu_seconds(false),
         };
         (Summary::of(&spec, "inproc", &end)?, e.policy().clone())
     } else {

@@ -29,6 +29,10 @@ pub const REPLICA_BUFFER: usize = 1024;
 pub const CALL_BUFFER: usize = 16;
 /// Reports the simulator keeps unread (one per robot per tick at most).
 pub const REPORT_BUFFER: usize = 256;
+/// Tapes a recorder keeps unread (`watch::tape`): 16 ticks each in lockstep,
+/// and the simulator of a recorded run stays `watch::gate::TAPE_LAG` tapes
+/// ahead at most.
+pub const TAPE_BUFFER: usize = 256;
 /// Departed publishers whose unread samples a subscriber still delivers.
 pub const EXPIRED_CONNECTIONS: usize = 16;
 
@@ -146,9 +150,14 @@ pub struct Qos {
 }
 
 /// The subscriber buffer a service of the run allows at most: its QoS
-/// buffer, or in a recorded run the recorder's [`RECORD_BUFFER`].
+/// buffer, or in a recorded run, on a service the recorder subscribes to,
+/// the recorder's [`RECORD_BUFFER`] (frames, cameras and truth reach it on
+/// tapes instead, `watch::tape`).
 pub fn max_buffer(ipc: &RunIpc, name: &str, qos: Qos) -> usize {
-    if ipc.recorded && name != services::RECORDER_PROGRESS {
+    let recorder_reads = name != services::RECORDER_PROGRESS
+        && name != services::TAPE
+        && !crate::watch::channels::taped(name);
+    if ipc.recorded && recorder_reads {
         qos.buffer.max(RECORD_BUFFER)
     } else {
         qos.buffer
@@ -312,6 +321,16 @@ pub mod qos {
             history: 0,
             publishers: 4,
             subscribers: 6,
+        }
+    }
+    /// Tapes (no history: a recorder records from when it joins): the
+    /// simulator (and a restarted one), a recorder and one more.
+    pub fn tape() -> Qos {
+        Qos {
+            buffer: TAPE_BUFFER,
+            history: 0,
+            publishers: 2,
+            subscribers: 3,
         }
     }
     /// The recorder's progress (history 1): one recorder, the simulator and viewers.

@@ -224,6 +224,10 @@ pub struct Summary {
     pub rejected_samples: u64,
     /// Wall time of the run, seconds.
     pub wall_s: f64,
+    /// CPU seconds of the run's simulator and agents, every incarnation (a
+    /// recorder or viewer is not counted); inproc: of the one process.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub run_cpu_s: Option<f64>,
 }
 
 /// The simulator's account of a run's end (written by the simulator process
@@ -304,6 +308,25 @@ pub struct RunEnd {
     pub rejected: u64,
     /// Wall time.
     pub wall_s: f64,
+    /// See [`Summary::run_cpu_s`].
+    pub run_cpu_s: Option<f64>,
+}
+
+/// CPU seconds (user + system) of this process, or with `children` of its
+/// children that ended and were waited for.
+pub fn cpu_seconds(children: bool) -> Option<f64> {
+    let who = if children {
+        libc::RUSAGE_CHILDREN
+    } else {
+        libc::RUSAGE_SELF
+    };
+    // SAFETY: getrusage fills the zeroed struct we own.
+    let usage = unsafe {
+        let mut usage: libc::rusage = std::mem::zeroed();
+        (libc::getrusage(who, &mut usage) == 0).then_some(usage)
+    }?;
+    let secs = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
+    Some(secs(usage.ru_utime) + secs(usage.ru_stime))
 }
 
 impl Summary {
@@ -347,6 +370,7 @@ impl Summary {
             average_reward: end.average_reward,
             rejected_samples: end.rejected + world.rejected,
             wall_s: end.wall_s,
+            run_cpu_s: end.run_cpu_s,
         })
     }
 

@@ -222,6 +222,9 @@ fn supervise(
         average_reward: Some(replica.policy().average_reward),
         rejected: rejects.total(),
         wall_s: started.elapsed().as_secs_f64(),
+        // Every child of this process so far: the simulator and the agents
+        // (a `--record` recorder belongs to the caller and ends later).
+        run_cpu_s: crate::report::cpu_seconds(true),
     };
     let summary = Summary::of(spec, "processes", &end)?;
     Ok((summary, replica.policy().clone()))

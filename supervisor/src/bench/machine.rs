@@ -44,3 +44,37 @@ pub fn load_1min() -> Option<f64> {
         .parse()
         .ok()
 }
+
+/// The machine's CPU time so far (`/proc/stat`, all cores, in ticks): what
+/// was stolen by the hypervisor, and everything.
+#[derive(Debug, Clone, Copy)]
+pub struct CpuTimes {
+    steal: u64,
+    total: u64,
+}
+
+impl CpuTimes {
+    /// Reads `/proc/stat`.
+    pub fn now() -> Option<CpuTimes> {
+        let text = std::fs::read_to_string("/proc/stat").ok()?;
+        let fields: Vec<u64> = text
+            .lines()
+            .next()?
+            .split_whitespace()
+            .skip(1)
+            .filter_map(|v| v.parse().ok())
+            .collect();
+        Some(CpuTimes {
+            steal: *fields.get(7)?,
+            total: fields.iter().take(8).sum(),
+        })
+    }
+
+    /// The share of the machine's CPU time since `earlier` that the
+    /// hypervisor gave to other guests: on a shared host, what makes wall
+    /// times of the same work differ from run to run.
+    pub fn steal_since(&self, earlier: &CpuTimes) -> f64 {
+        let total = self.total.saturating_sub(earlier.total);
+        self.steal.saturating_sub(earlier.steal) as f64 / total.max(1) as f64
+    }
+}

@@ -1,10 +1,12 @@
 //! `record_overhead`: what `--record` costs a run. The default `imarl train`
 //! (processes, lockstep) without and with `--record`, alternating, each
 //! repeated; the medians, their ratio (recorded / plain) and the recording's
-//! size, and the same for the simulator's CPU time (the lockstep's critical
-//! path; steadier than wall time on a shared machine). (That a recording
+//! size, and the same for the CPU time of the simulator (the lockstep's
+//! critical path) and of the simulator and agents together (steadier than
+//! wall time on a shared host; the steal share says how shared it was). (That a recording
 //! loses no sample is tested in tests/watch.rs.)
 
+use crate::machine::CpuTimes;
 use crate::results::{number, Results};
 use crate::runs::{self, Scratch, Train};
 use crate::stats::median;
@@ -19,6 +21,8 @@ pub fn measure(size: Size, imarl: &Path, results: &mut Results) -> Result<()> {
     let scratch = Scratch::new("record")?;
     let (mut plain, mut recorded, mut mb) = (Vec::new(), Vec::new(), Vec::new());
     let (mut plain_cpu, mut recorded_cpu, mut holds) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut plain_run_cpu, mut recorded_run_cpu) = (Vec::new(), Vec::new());
+    let before = CpuTimes::now();
     for i in 0..reps {
         for record in [false, true] {
             let run = Train {
@@ -37,13 +41,20 @@ pub fn measure(size: Size, imarl: &Path, results: &mut Results) -> Result<()> {
             let cpu = world["sim_cpu_s"]
                 .as_f64()
                 .with_context(|| format!("{} has no sim_cpu_s", dir.display()))?;
+            let summary = runs::read_json(&dir.join("summary.json"))
+                .with_context(|| format!("no readable summary.json in {}", dir.display()))?;
+            let run_cpu = summary["run_cpu_s"]
+                .as_f64()
+                .with_context(|| format!("{} has no run_cpu_s", dir.display()))?;
             if record {
+                recorded_run_cpu.push(run_cpu);
                 recorded_cpu.push(cpu);
                 holds.push(world["recorder_holds"].as_f64().unwrap_or(f64::NAN));
                 recorded.push(o.wall_s);
                 let bytes = std::fs::metadata(dir.join("run.mcap")).map_or(0, |m| m.len());
                 mb.push(bytes as f64 / (1024.0 * 1024.0));
             } else {
+                plain_run_cpu.push(run_cpu);
                 plain_cpu.push(cpu);
                 plain.push(o.wall_s);
             }
@@ -56,6 +67,14 @@ pub fn measure(size: Size, imarl: &Path, results: &mut Results) -> Result<()> {
         3,
         "≤ 1.05 (record / plain: a few percent)",
         Some(ratio <= 1.05),
+    );
+    let run_cpu_ratio = compare(results, "run_cpu_", &plain_run_cpu, &recorded_run_cpu);
+    results.figure(
+        "record_overhead.run_cpu_ratio",
+        run_cpu_ratio,
+        3,
+        "report: the simulator's and agents' CPU, recorded / plain",
+        None,
     );
     let cpu_ratio = compare(results, "sim_cpu_", &plain_cpu, &recorded_cpu);
     results.figure(
@@ -72,6 +91,15 @@ pub fn measure(size: Size, imarl: &Path, results: &mut Results) -> Result<()> {
         "report: times the simulator waited for the recorder (watch::gate)",
         None,
     );
+    if let (Some(a), Some(b)) = (before, CpuTimes::now()) {
+        results.figure(
+            "record_overhead.steal_share",
+            b.steal_since(&a),
+            3,
+            "report: CPU time the hypervisor gave to other guests meanwhile (wall-time noise)",
+            None,
+        );
+    }
     if let Some(m) = median(&mb) {
         results.figure("record_overhead.mcap_mb", m, 1, "report", None);
     }

@@ -50,8 +50,10 @@ struct Ports {
     reports: Subscriber<Svc, AgentReport, ()>,
     control: Subscriber<Svc, Control, ()>,
     status: Publisher<Svc, Status, ()>,
-    /// Ground truth for viewers and recorders (EVALUATION SIDE: no agent reads it).
+    /// Ground truth for viewers (EVALUATION SIDE: no agent reads it).
     truth: crate::watch::truth::TruthPort,
+    /// Frames, cameras and truth for recorders, 16 ticks a sample (EVALUATION SIDE).
+    tape: crate::watch::tape::TapePort,
     /// Holds a recorded run back while its recorder lags (`None`: not recorded).
     gate: Option<crate::watch::gate::Gate>,
 }
@@ -95,6 +97,7 @@ pub fn run(dir: &Path, resume: bool, child: bool) -> Result<()> {
         control: ipc::subscriber(ipc, &node, services::CONTROL, qos::control())?,
         status: ipc::publisher(ipc, &node, services::STATUS, qos::status(n))?,
         truth: crate::watch::truth::TruthPort::open(ipc, &node, n)?,
+        tape: crate::watch::tape::TapePort::open(ipc, &node)?,
         gate: crate::watch::gate::Gate::open(ipc, &node)?,
     };
     let listener = ipc::listener(ipc, &node, services::SIM_WAKE)?;
@@ -238,7 +241,7 @@ impl Sim {
         let world = self.town.world();
         let tick = world.tick();
         if let Some(gate) = &mut self.ports.gate {
-            gate.hold(self.epoch, tick)?;
+            gate.hold(self.epoch, tick, self.ports.tape.sent)?;
         }
         let mut frame = Frame {
             epoch: self.epoch,
@@ -259,11 +262,16 @@ impl Sim {
             .frame
             .loan_uninit()
             .map_err(|e| anyhow!("{e:?}"))?;
+        let taped = self.ports.tape.watched();
+        if taped {
+            self.ports.tape.packer(self.epoch)?.frame(&frame);
+        }
         sample
             .write_payload(frame)
             .send()
             .map_err(|e| anyhow!("frame: {e:?}"))?;
         for (r, publisher) in self.ports.cameras.iter().enumerate() {
+            let tape = &mut self.ports.tape;
             let seen = world.camera(RobotId(r as u16));
             if seen.is_empty() {
                 continue;
@@ -282,6 +290,9 @@ impl Sim {
                 };
                 camera.count += 1;
             }
+            if taped {
+                tape.packer(self.epoch)?.camera(&camera);
+            }
             let sample = publisher.loan_uninit().map_err(|e| anyhow!("{e:?}"))?;
             sample
                 .write_payload(camera)
@@ -292,13 +303,20 @@ impl Sim {
         self.ports
             .truth
             .publish(self.epoch, tick, world.truth_humans())?;
+        if taped {
+            let humans = world.truth_humans().map(crate::watch::truth::wire);
+            let tape = &mut self.ports.tape;
+            tape.packer(self.epoch)?.truth(self.epoch, tick, humans);
+            let realtime = !matches!(self.spec.clock, Clock::Lockstep);
+            tape.end_tick(tick, realtime)?;
+        }
         if tick.is_multiple_of(16) {
             self.publish_status(false)?;
         }
         Ok(())
     }
 
-    fn publish_status(&self, finished: bool) -> Result<()> {
+    fn publish_status(&mut self, finished: bool) -> Result<()> {
         let world = self.town.world();
         let mut status = Status {
             epoch: self.epoch,
@@ -314,6 +332,7 @@ impl Sim {
         for r in 0..self.spec.agents {
             status.goals[r] = codec::goal_to_wire(world.goal(RobotId(r as u16)));
         }
+        self.ports.tape.offer(&status)?;
         let sample = self
             .ports
             .status
@@ -326,7 +345,7 @@ impl Sim {
         Ok(())
     }
 
-    fn call_one(&self, robot: RobotId, calls: &Calls, kind: u32) -> Result<()> {
+    fn call_one(&mut self, robot: RobotId, calls: &Calls, kind: u32) -> Result<()> {
         let mut sync_with = calls.sharers;
         sync_with.remove(robot);
         let reward = self.town.reward(robot);
@@ -343,6 +362,7 @@ impl Sim {
             owner: self.owners[robot.index()].unwrap_or(0),
             iterations: self.town.stats().iterations.min(u32::MAX as u64) as u32,
         };
+        self.ports.tape.offer(&call)?;
         self.ports.calls[robot.index()]
             .send_copy(call)
             .map_err(|e| anyhow!("call: {e:?}"))?;
@@ -352,7 +372,7 @@ impl Sim {
         Ok(())
     }
 
-    fn call(&self, calls: &Calls, lockstep: bool) -> Result<()> {
+    fn call(&mut self, calls: &Calls, lockstep: bool) -> Result<()> {
         let realtime = if lockstep { 0 } else { CallKind::REALTIME };
         for robot in calls.called().iter() {
             let mut kind = realtime;
@@ -511,17 +531,20 @@ impl Sim {
                 robot: r as u32,
                 ..AgentCall::default()
             };
+            self.ports.tape.offer(&call)?;
             self.ports.calls[robot.index()].send_copy(call).ok();
             self.ports.wakes[robot.index()].notify().ok();
         }
         self.publish_status(true)?;
+        // Recorders get the last ticks, calls and status.
+        self.ports.tape.flush()?;
         self.snapshot()?;
         let mut end = WorldEnd::of(&self.town, self.spec.agents, self.rejects.total());
         if let Some(gate) = &self.ports.gate {
             end.recorder_holds = Some(gate.holds);
             end.recorder_held_s = Some(gate.held.as_secs_f64());
         }
-        end.sim_cpu_s = cpu_seconds();
+        end.sim_cpu_s = crate::report::cpu_seconds(false);
         write_json(&WorldEnd::path(&self.spec.out), &end)?;
         info!(
             tick = end.ticks,
@@ -531,15 +554,4 @@ impl Sim {
         );
         Ok(())
     }
-}
-
-/// CPU seconds (user + system) this process has used.
-fn cpu_seconds() -> Option<f64> {
-    // SAFETY: getrusage fills the zeroed struct we own.
-    let usage = unsafe {
-        let mut usage: libc::rusage = std::mem::zeroed();
-        (libc::getrusage(libc::RUSAGE_SELF, &mut usage) == 0).then_some(usage)
-    }?;
-    let secs = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
-    Some(secs(usage.ru_utime) + secs(usage.ru_stime))
 }

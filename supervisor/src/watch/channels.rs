@@ -118,6 +118,17 @@ pub struct Channel {
     pub qos: Qos,
 }
 
+/// Whether the recorder gets this service's messages on tapes
+/// ([`super::tape`]) rather than by subscribing to it: everything the
+/// simulator publishes (frames, cameras, truth, status, calls).
+pub fn taped(topic: &str) -> bool {
+    let robot = topic.starts_with("imarl/robot/");
+    topic == services::FRAME
+        || topic == services::TRUTH
+        || topic == services::STATUS
+        || (robot && (topic.ends_with("/camera") || topic.ends_with("/call")))
+}
+
 /// Every publish-subscribe service of a run with `robots` robots.
 pub fn of_run(robots: usize) -> Vec<Channel> {
     let c = |topic: &str, kind, qos| Channel {

@@ -4,10 +4,11 @@
 //! leaves free, instead of being a fourth busy process on two cores. Alone,
 //! that would lose samples whenever the run keeps both cores busy for long.
 //! So after each complete drain the recorder publishes the newest frame it
-//! wrote ([`RecorderProgress`]), and the simulator, every [`CHECK_EVERY`]
-//! ticks, naps while it is more than [`LAG`] ticks ahead. Every buffer the
-//! recorder reads holds more than that lead (`ipc::RECORD_BUFFER`), so
-//! nothing is overwritten before the recorder has read it. The simulator
+//! wrote and the tapes it read ([`RecorderProgress`]), and the simulator,
+//! every [`CHECK_EVERY`] ticks, naps while it is more than [`LAG`] ticks or
+//! [`TAPE_LAG`] tapes ahead. Every buffer the recorder reads holds more than
+//! that lead (`ipc::RECORD_BUFFER`, `ipc::TAPE_BUFFER`), so nothing is
+//! overwritten before the recorder has read it. The simulator
 //! waits on nothing but a short sleep (the recorder wakes nobody); an
 //! unrecorded run has no gate.
 
@@ -22,6 +23,9 @@ use tracing::warn;
 
 /// The most ticks the simulator runs ahead of the recorder's last drain.
 pub const LAG: u64 = 448;
+/// The most tapes the simulator sends ahead of the recorder's last drain
+/// (half of `ipc::TAPE_BUFFER`; at 16 ticks a tape, [`LAG`] is 28).
+pub const TAPE_LAG: u64 = 128;
 /// The simulator looks at the recorder's progress every this many ticks.
 pub const CHECK_EVERY: u64 = 16;
 /// One nap of a held-back simulator.
@@ -65,34 +69,33 @@ impl Gate {
         }))
     }
 
-    /// Before publishing `tick` of `epoch`: naps while the recorder is more
-    /// than [`LAG`] ticks behind (at most [`GIVE_UP`] without progress).
-    pub fn hold(&mut self, epoch: u32, tick: u64) -> Result<()> {
+    /// Before publishing `tick` of `epoch`, with `tapes` tapes sent in this
+    /// epoch: naps while the recorder is more than [`LAG`] ticks or
+    /// [`TAPE_LAG`] tapes behind (at most [`GIVE_UP`] without progress).
+    pub fn hold(&mut self, epoch: u32, tick: u64, tapes: u64) -> Result<()> {
         if self.start.is_none_or(|(e, _)| e != epoch) {
             self.start = Some((epoch, tick));
         }
         if self.given_up || !tick.is_multiple_of(CHECK_EVERY) {
             return Ok(());
         }
-        let lead = self.lead(epoch, tick)?;
-        if lead <= LAG {
+        if !self.behind(epoch, tick, tapes)? {
             return Ok(());
         }
         let began = Instant::now();
-        let mut last_progress = (began, lead);
+        let mut last_progress = (began, self.latest);
         self.holds += 1;
         loop {
             std::thread::sleep(NAP);
-            let lead = self.lead(epoch, tick)?;
-            if lead <= LAG {
+            if !self.behind(epoch, tick, tapes)? {
                 break;
             }
-            if lead < last_progress.1 {
-                last_progress = (Instant::now(), lead);
+            if self.latest != last_progress.1 {
+                last_progress = (Instant::now(), self.latest);
             } else if last_progress.0.elapsed() > GIVE_UP {
                 warn!(
                     tick,
-                    lead, "the recorder made no progress for 5 s: no longer waiting for it"
+                    "the recorder made no progress for 5 s: no longer waiting for it"
                 );
                 self.given_up = true;
                 break;
@@ -102,24 +105,25 @@ impl Gate {
         Ok(())
     }
 
-    /// Ticks between `tick` and the newest frame the recorder has written.
-    fn lead(&mut self, epoch: u32, tick: u64) -> Result<u64> {
+    /// Whether the recorder's newest written frame is more than [`LAG`]
+    /// ticks before `tick`, or its tapes more than [`TAPE_LAG`] behind `tapes`.
+    fn behind(&mut self, epoch: u32, tick: u64, tapes: u64) -> Result<bool> {
         while let Some(sample) = self.progress.receive().map_err(|e| anyhow!("{e:?}"))? {
             self.latest = Some(*sample.payload());
         }
-        let written = match (self.latest, self.start) {
-            (Some(p), _) if p.epoch == epoch => p.tick,
-            (_, Some((_, first))) => first,
-            (_, None) => tick,
+        let (written, tapes_written) = match (self.latest, self.start) {
+            (Some(p), _) if p.epoch == epoch => (p.tick, p.tapes),
+            (_, Some((_, first))) => (first, 0),
+            (_, None) => (tick, tapes),
         };
-        Ok(tick.saturating_sub(written))
+        Ok(tick.saturating_sub(written) > LAG || tapes.saturating_sub(tapes_written) > TAPE_LAG)
     }
 }
 
 /// The recorder's side: says how far it has written.
 pub struct ProgressPort {
     publisher: Publisher<Svc, RecorderProgress, ()>,
-    last: Option<(u32, u64)>,
+    last: Option<(u32, u64, u64)>,
 }
 
 impl ProgressPort {
@@ -137,20 +141,22 @@ impl ProgressPort {
         })
     }
 
-    /// Publishes `(epoch, tick)` of the newest frame written, when it moved.
-    pub fn publish(&mut self, written: Option<(u32, u64)>) -> Result<()> {
+    /// Publishes `(epoch, tick)` of the newest frame written and the tapes
+    /// of that epoch written, when they moved.
+    pub fn publish(&mut self, written: Option<(u32, u64)>, tapes: u64) -> Result<()> {
         let Some((epoch, tick)) = written else {
             return Ok(());
         };
-        if self.last == Some((epoch, tick)) {
+        if self.last == Some((epoch, tick, tapes)) {
             return Ok(());
         }
-        self.last = Some((epoch, tick));
+        self.last = Some((epoch, tick, tapes));
         self.publisher
             .send_copy(RecorderProgress {
                 epoch,
                 reserved: 0,
                 tick,
+                tapes,
             })
             .map_err(|e| anyhow!("recorder progress: {e:?}"))?;
         Ok(())

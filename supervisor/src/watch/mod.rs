@@ -12,6 +12,8 @@ pub mod gate;
 pub mod json;
 pub mod record;
 pub mod replay;
+pub mod tape;
+pub mod taps;
 pub mod top;
 pub mod truth;
 pub mod view;

@@ -1,33 +1,35 @@
-//! The recorder: subscribes to every service of a run with the deepest buffer
-//! each service allows, drains them on a timer (never adding a wake-up to the
-//! simulator or the agents) and writes every sample to `DIR/run.mcap`, one
-//! channel per service, JSON messages with a JSON Schema per type. Started by
-//! `--record`, it runs at idle priority and tells the simulator how far it has
-//! written, which holds a run that gets too far ahead ([`gate`]).
+//! The recorder: takes every message of a run, drains on a timer (never
+//! adding a wake-up to the simulator or the agents) and writes every sample
+//! to `DIR/run.mcap`, one channel per service, JSON messages with a JSON
+//! Schema per type. What the simulator publishes arrives on its tapes (one
+//! sample per 16 ticks, [`super::tape`]); every other service it subscribes
+//! to with the deepest buffer the service allows ([`super::taps`]). Started
+//! by `--record`, it runs at idle priority and tells the simulator how far it
+//! has written, which holds a run that gets too far ahead ([`gate`]).
 //!
 //! Subscribers keep only `buffer` samples per publisher and a full buffer
 //! overwrites the oldest: losses are counted where they can be seen (frames
-//! and truth, one per tick: gaps in the tick) and written, with every
-//! channel's count and buffer, into the recording's `imarl.recording` metadata.
+//! and truth, one per tick: gaps in the tick; tapes: gaps in their sequence)
+//! and written, with every channel's count and buffer, into the recording's
+//! `imarl.recording` metadata.
 
-use super::channels::{self, Channel, Kind};
+use super::channels::{self, Kind};
 use super::gate;
-use super::json::{self, Wire};
-use crate::ipc::{self, Svc};
+use super::json::Wire;
+use super::taps::{self, Sink, Tap, TapeTap};
+use crate::ipc::Svc;
 use crate::spec::RunSpec;
 use crate::with_wire_type;
 use anyhow::{anyhow, bail, Context, Result};
 use iceoryx2::node::Node;
-use iceoryx2::port::subscriber::Subscriber;
 use imarl_schemas::services;
-use mcap::records::{MessageHeader, Metadata};
-use serde::Serialize;
+use mcap::records::Metadata;
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 use std::process::Child;
-use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use std::time::{Duration, Instant};
 use tracing::{info, warn};
 
 /// The MCAP message encoding and schema encoding of every channel.
@@ -44,135 +46,7 @@ pub fn recording_path(dir: &Path) -> PathBuf {
     dir.join("run.mcap")
 }
 
-/// What one channel's recording saw.
-#[derive(Debug, Clone, Default, Serialize)]
-pub struct ChannelStats {
-    /// Samples written.
-    pub recorded: u64,
-    /// Samples known lost to a full buffer (tick gaps); `None`: not detectable
-    /// for this message type.
-    pub dropped: Option<u64>,
-    /// The recorder's subscriber buffer (the service's maximum).
-    pub buffer: usize,
-}
-
-struct Sink {
-    writer: mcap::Writer<BufWriter<File>>,
-    finished_seen: bool,
-    /// The JSON of the sample being written (one buffer for all).
-    buffer: Vec<u8>,
-}
-
-trait Tap {
-    fn drain(&mut self, sink: &mut Sink) -> Result<u64>;
-    fn topic(&self) -> &str;
-    fn stats(&self) -> ChannelStats;
-    /// `(epoch, tick)` of the newest per-tick message written.
-    fn written(&self) -> Option<(u32, u64)>;
-}
-
-struct TypedTap<T: Wire> {
-    subscriber: Subscriber<Svc, T, ()>,
-    channel_id: u16,
-    topic: String,
-    sequence: u32,
-    stats: ChannelStats,
-    last: Option<(u32, u64)>,
-    from_start: bool,
-}
-
-fn now_ns() -> u64 {
-    SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map(|d| d.as_nanos() as u64)
-        .unwrap_or(0)
-}
-
-impl<T: Wire> Tap for TypedTap<T> {
-    fn drain(&mut self, sink: &mut Sink) -> Result<u64> {
-        let mut n = 0;
-        while let Some(sample) = self
-            .subscriber
-            .receive()
-            .map_err(|e| anyhow!("receive on {}: {e:?}", self.topic))?
-        {
-            let m = sample.payload();
-            if let Some((epoch, tick)) = m.clock() {
-                match self.last {
-                    Some((e0, t0)) if e0 == epoch && tick > t0 + 1 => {
-                        *self.stats.dropped.get_or_insert(0) += tick - t0 - 1;
-                    }
-                    // Recording from the run's start: ticks before the first seen were lost.
-                    None if self.from_start && epoch == 0 => {
-                        *self.stats.dropped.get_or_insert(0) += tick;
-                    }
-                    _ => {}
-                }
-                self.last = Some((epoch, tick));
-            }
-            sink.finished_seen |= m.finished();
-            let t = now_ns();
-            json::encode_into(m, &mut sink.buffer);
-            sink.writer
-                .write_to_known_channel(
-                    &MessageHeader {
-                        channel_id: self.channel_id,
-                        sequence: self.sequence,
-                        log_time: t,
-                        publish_time: t,
-                    },
-                    &sink.buffer,
-                )
-                .with_context(|| format!("cannot write a {} message", T::SCHEMA))?;
-            self.sequence = self.sequence.wrapping_add(1);
-            self.stats.recorded += 1;
-            n += 1;
-        }
-        Ok(n)
-    }
-    fn topic(&self) -> &str {
-        &self.topic
-    }
-    fn stats(&self) -> ChannelStats {
-        self.stats.clone()
-    }
-    fn written(&self) -> Option<(u32, u64)> {
-        self.last
-    }
-}
-
-fn tap<T: Wire>(
-    spec: &RunSpec,
-    node: &Node<Svc>,
-    channel: &Channel,
-    channel_id: u16,
-    from_start: bool,
-) -> Result<Box<dyn Tap>> {
-    // A recorded run's per-tick services keep more samples for the recorder
-    // than for the agents (ipc::RECORD_BUFFER), so no frame is lost between drains.
-    let qos = ipc::Qos {
-        buffer: ipc::max_buffer(&spec.ipc, &channel.topic, channel.qos),
-        ..channel.qos
-    };
-    let subscriber = ipc::pubsub::<T>(&spec.ipc, node, &channel.topic, channel.qos)?
-        .subscriber_builder()
-        .buffer_size(qos.buffer)
-        .create()
-        .map_err(|e| anyhow!("cannot subscribe to {}: {e:?}", channel.topic))?;
-    Ok(Box::new(TypedTap::<T> {
-        subscriber,
-        channel_id,
-        topic: channel.topic.clone(),
-        sequence: 0,
-        stats: ChannelStats {
-            recorded: 0,
-            dropped: T::default().clock().map(|_| 0),
-            buffer: qos.buffer,
-        },
-        last: None,
-        from_start,
-    }))
-}
+pub use super::taps::ChannelStats;
 
 /// A recording in progress: one subscriber per service of a run.
 pub struct Recorder {
@@ -217,6 +91,9 @@ impl Recorder {
             metadata: BTreeMap::from([("run.json".to_string(), serde_json::to_string(spec)?)]),
         })?;
         let mut taps = Vec::new();
+        // Frames, cameras and truth come on the simulator's tapes (one
+        // subscriber for all), everything else from its own service.
+        let mut tapes = TapeTap::open(spec, &node, spec.agents)?;
         for channel in channels::of_run(spec.agents) {
             let meta = BTreeMap::from([
                 ("buffer".to_string(), channel.qos.buffer.to_string()),
@@ -228,8 +105,13 @@ impl Recorder {
                 MESSAGE_ENCODING,
                 &meta,
             )?;
-            taps.push(with_wire_type!(channel.kind, T => tap::<T>(spec, &node, &channel, id, from_start)?));
+            if channels::taped(&channel.topic) {
+                tapes.add(&channel, id, from_start)?;
+            } else {
+                taps.push(with_wire_type!(channel.kind, T => taps::typed::<T>(spec, &node, &channel, id, from_start)?));
+            }
         }
+        taps.push(Box::new(tapes));
         Ok(Recorder {
             taps,
             sink: Sink {
@@ -257,7 +139,10 @@ impl Recorder {
     /// Writes what waits on one topic.
     pub fn drain_topic(&mut self, topic: &str) -> Result<u64> {
         let mut n = 0;
-        for t in self.taps.iter_mut().filter(|t| t.topic() == topic) {
+        for t in self.taps.iter_mut() {
+            if !t.outs().iter().any(|o| o.topic == topic) {
+                continue;
+            }
             n += t.drain(&mut self.sink)?;
         }
         Ok(n)
@@ -265,8 +150,20 @@ impl Recorder {
 
     /// `(epoch, tick)` of the newest frame written.
     pub fn frames_written(&self) -> Option<(u32, u64)> {
-        let frames = self.taps.iter().find(|t| t.topic() == services::FRAME)?;
-        frames.written()
+        self.taps
+            .iter()
+            .flat_map(|t| t.outs())
+            .find(|o| o.topic == services::FRAME)?
+            .last
+    }
+
+    /// Tapes read in `epoch`.
+    pub fn tapes_read(&self, epoch: u32) -> u64 {
+        self.taps
+            .iter()
+            .find_map(|t| t.tapes_read())
+            .filter(|&(e, _)| e == epoch)
+            .map_or(0, |(_, n)| n)
     }
 
     /// Whether the simulator's last status (finished) was recorded.
@@ -278,7 +175,8 @@ impl Recorder {
     pub fn stats(&self) -> BTreeMap<String, ChannelStats> {
         self.taps
             .iter()
-            .map(|t| (t.topic().to_string(), t.stats()))
+            .flat_map(|t| t.outs())
+            .map(|o| (o.topic.clone(), o.stats.clone()))
             .collect()
     }
 
@@ -286,6 +184,11 @@ impl Recorder {
     pub fn finish(mut self) -> Result<BTreeMap<String, ChannelStats>> {
         self.drain_all()?;
         let stats = self.stats();
+        let (tapes_lost, tapes_malformed) = self
+            .taps
+            .iter()
+            .find_map(|t| t.tape_losses())
+            .unwrap_or_default();
         // Leave the run before writing: the supervisor removes its shared
         // memory soon after the simulator's last status.
         let Recorder {
@@ -305,11 +208,14 @@ impl Recorder {
             ("dropped_detected".to_string(), dropped.to_string()),
             (
                 "dropped_note".to_string(),
-                "losses are detected on per-tick channels (frame, truth) from tick gaps; \
-                 on the others they cannot be seen: their counts are what reached the \
-                 recorder through a buffer of the given size"
+                "losses are detected on per-tick channels (frame, truth) from tick gaps \
+                 and on tapes (what the simulator publishes) from their sequence; on the \
+                 others they cannot be seen: their counts are what reached the recorder \
+                 through a buffer of the given size"
                     .to_string(),
             ),
+            ("tapes_lost".to_string(), tapes_lost.to_string()),
+            ("tapes_malformed".to_string(), tapes_malformed.to_string()),
             ("drains".to_string(), drains.to_string()),
             (
                 "wall_s".to_string(),
@@ -326,8 +232,14 @@ impl Recorder {
         sink.writer
             .finish()
             .with_context(|| format!("cannot finish {}", path.display()))?;
-        if dropped > 0 {
-            warn!(dropped, "the recorder lost samples to full buffers");
+        if dropped > 0 || tapes_lost > 0 {
+            warn!(
+                dropped,
+                tapes_lost, "the recorder lost samples to full buffers"
+            );
+        }
+        if tapes_malformed > 0 {
+            warn!(tapes_malformed, "the recorder refused malformed tapes");
         }
         info!(recorded, dropped, path = %path.display(), "recording written");
         Ok(stats)
@@ -377,7 +289,9 @@ pub fn run(dir: &Path, out: Option<PathBuf>, drain_ms: u64, child: bool) -> Resu
         }
         recorder.drain_all()?;
         if let Some(progress) = &mut progress {
-            progress.publish(recorder.frames_written())?;
+            let written = recorder.frames_written();
+            let tapes = written.map_or(0, |(epoch, _)| recorder.tapes_read(epoch));
+            progress.publish(written, tapes)?;
         }
         // The simulator's last status ends the recording (what agents say
         // while leaving is not recorded): the supervisor removes the run's

@@ -5,6 +5,7 @@
 use super::channels::{self, Kind};
 use super::json::{self, Wire};
 use super::record::{Recorder, RUN_METADATA};
+use super::tape::{TapePort, Taped};
 use crate::ipc::{self, RunIpc, Svc};
 use crate::spec::{write_json, RunSpec};
 use crate::with_wire_type;
@@ -57,32 +58,61 @@ pub fn recorded_spec(bytes: &[u8]) -> Result<RunSpec> {
 }
 
 trait Pub {
-    fn publish(&self, data: &[u8]) -> Result<()>;
+    /// Republishes one recorded message; what the simulator publishes also
+    /// on `tape` for recorders of the replay, as the simulator would.
+    fn publish(&self, data: &[u8], tape: &mut TapePort) -> Result<()>;
 }
 
 struct TypedPub<T: Wire>(Publisher<Svc, T, ()>);
 
-impl<T: Wire> Pub for TypedPub<T> {
-    fn publish(&self, data: &[u8]) -> Result<()> {
+impl<T: Wire> TypedPub<T> {
+    fn send(&self, data: &[u8]) -> Result<T> {
         let m: T = json::decode(data)?;
         self.0
             .send_copy(m)
             .map_err(|e| anyhow!("send {}: {e:?}", T::SCHEMA))?;
-        Ok(())
+        Ok(m)
     }
 }
 
-fn publisher<T: Wire>(
+impl<T: Wire> Pub for TypedPub<T> {
+    fn publish(&self, data: &[u8], _: &mut TapePort) -> Result<()> {
+        self.send(data).map(drop)
+    }
+}
+
+struct TapedPub<T: Wire + Taped>(TypedPub<T>);
+
+impl<T: Wire + Taped> Pub for TapedPub<T> {
+    fn publish(&self, data: &[u8], tape: &mut TapePort) -> Result<()> {
+        tape.offer(&self.0.send(data)?)?;
+        tape.flush()
+    }
+}
+
+fn typed<T: Wire>(
     ipc: &RunIpc,
     node: &Node<Svc>,
     channel: &channels::Channel,
-) -> Result<Box<dyn Pub>> {
-    Ok(Box::new(TypedPub::<T>(ipc::publisher::<T>(
+) -> Result<TypedPub<T>> {
+    Ok(TypedPub(ipc::publisher::<T>(
         ipc,
         node,
         &channel.topic,
         channel.qos,
-    )?)))
+    )?))
+}
+
+fn publisher(ipc: &RunIpc, node: &Node<Svc>, channel: &channels::Channel) -> Result<Box<dyn Pub>> {
+    use imarl_schemas::{AgentCall, Camera, Frame, Status, Truth};
+    Ok(match channel.kind {
+        Kind::Frame => Box::new(TapedPub(typed::<Frame>(ipc, node, channel)?)),
+        Kind::Camera => Box::new(TapedPub(typed::<Camera>(ipc, node, channel)?)),
+        Kind::Truth => Box::new(TapedPub(typed::<Truth>(ipc, node, channel)?)),
+        Kind::Status => Box::new(TapedPub(typed::<Status>(ipc, node, channel)?)),
+        Kind::Call => Box::new(TapedPub(typed::<AgentCall>(ipc, node, channel)?)),
+        kind => with_wire_type!(kind, T => Box::new(typed::<T>(ipc, node, channel)?)),
+    })
 }
 
 /// Replays a recording (see [`ReplayOptions`]); cleans the replay's shared
@@ -122,6 +152,7 @@ fn replay(spec: &RunSpec, bytes: &[u8], opts: &ReplayOptions) -> Result<ReplayRe
         .map(|c| (c.topic.clone(), c))
         .collect();
     let mut pubs: BTreeMap<u16, (String, Box<dyn Pub>)> = BTreeMap::new();
+    let mut tape = TapePort::open(&spec.ipc, &node)?;
     if opts.wait_s > 0.0 {
         std::thread::sleep(Duration::from_secs_f64(opts.wait_s));
     }
@@ -147,7 +178,7 @@ fn replay(spec: &RunSpec, bytes: &[u8], opts: &ReplayOptions) -> Result<ReplayRe
             if channel.kind != kind {
                 bail!("channel {topic}: schema {schema} does not match the service");
             }
-            let p = with_wire_type!(kind, T => publisher::<T>(&spec.ipc, &node, channel)?);
+            let p = publisher(&spec.ipc, &node, channel)?;
             slot.insert((topic, p));
         }
         if opts.speed > 0.0 {
@@ -162,7 +193,7 @@ fn replay(spec: &RunSpec, bytes: &[u8], opts: &ReplayOptions) -> Result<ReplayRe
             }
         }
         let (topic, p) = &pubs[&id];
-        p.publish(&message.data)?;
+        p.publish(&message.data, &mut tape)?;
         *report.published.entry(topic.clone()).or_default() += 1;
         if let Some(r) = recorder.as_mut() {
             r.drain_topic(topic)?;

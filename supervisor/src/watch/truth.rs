@@ -1,7 +1,7 @@
 //! The simulator's side of the viewers' ground truth
 //! ([`imarl_schemas::services::TRUTH`]): every tick, without a notification,
-//! and only while a viewer or recorder is subscribed (nobody else ever is:
-//! agents must never read true goals).
+//! and only while a viewer is subscribed (recorders get it on tapes; no agent
+//! ever is: agents must never read true goals).
 
 use crate::ipc::{self, RunIpc, Svc};
 use anyhow::{anyhow, Result};
@@ -50,12 +50,7 @@ impl TruthPort {
         let truth = sample.payload_mut().as_mut_ptr();
         let mut count = 0u32;
         for (i, h) in humans.take(MAX_HUMANS).enumerate() {
-            let entry = HumanTruthWire {
-                human: h.id.0,
-                goal_target: h.goal.0 as u32,
-                x: h.pos.x,
-                y: h.pos.y,
-            };
+            let entry = wire(h);
             // SAFETY: `truth` points to the loaned chunk, and i < MAX_HUMANS.
             unsafe { std::ptr::addr_of_mut!((*truth).humans[i]).write(entry) };
             count += 1;
@@ -73,5 +68,15 @@ impl TruthPort {
         let sample = unsafe { sample.assume_init() };
         sample.send().map_err(|e| anyhow!("truth: {e:?}"))?;
         Ok(())
+    }
+}
+
+/// One human of the world's truth as it travels.
+pub fn wire(h: HumanTruth) -> HumanTruthWire {
+    HumanTruthWire {
+        human: h.id.0,
+        goal_target: h.goal.0 as u32,
+        x: h.pos.x,
+        y: h.pos.y,
     }
 }
