@@ -250,6 +250,58 @@ fn a_killed_simulator_resumes_from_its_snapshot() {
 }
 
 #[test]
+fn a_recording_goes_on_across_a_simulator_restart() {
+    let dir = fresh_dir("kill-sim-recorded");
+    let child = start(&[
+        "train",
+        "--iterations",
+        "3000",
+        "--snapshot-every",
+        "200",
+        "--record",
+        // Faults tests run side by side: an idle recorder would starve.
+        "--record-priority",
+        "normal",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    wait_until("training under way", || ledger_lines(&dir).len() >= 300);
+    kill9(pid_of(&dir, 0).unwrap());
+    finish(child);
+    assert_eq!(json(&dir, "summary.json")["restarts"], 1);
+    assert_no_leftovers(&dir);
+    let recording = dir.join("run.mcap");
+    // Both simulators' frames, each epoch's ticks without a gap (the second
+    // resumes from a snapshot, before the first one's last frame).
+    let frames: Vec<(u64, u64)> = messages(&recording)["imarl/frame"]
+        .iter()
+        .map(|m| {
+            let v: Value = serde_json::from_slice(m).unwrap();
+            (v["epoch"].as_u64().unwrap(), v["tick"].as_u64().unwrap())
+        })
+        .collect();
+    for epoch in [0, 1] {
+        let ticks: Vec<u64> = frames
+            .iter()
+            .filter(|f| f.0 == epoch)
+            .map(|f| f.1)
+            .collect();
+        assert!(ticks.len() > 100, "epoch {epoch}: {} frames", ticks.len());
+        assert!(
+            ticks.windows(2).all(|w| w[1] == w[0] + 1),
+            "epoch {epoch}: a gap in the frames"
+        );
+    }
+    let last_status: Value =
+        serde_json::from_slice(messages(&recording)["imarl/status"].last().unwrap()).unwrap();
+    assert_eq!(last_status["finished"], 1, "{last_status}");
+    let stats = recording_stats(&recording);
+    for key in ["dropped_detected", "tapes_lost", "tapes_malformed"] {
+        assert_eq!(stats[key], "0", "{key}: {stats:?}");
+    }
+}
+
+#[test]
 fn a_killed_supervisor_leaves_no_orphan_and_the_next_run_cleans_up() {
     let dir = fresh_dir("kill-supervisor");
     let child = start(&[

@@ -7,20 +7,7 @@ mod support;
 
 use std::collections::BTreeMap;
 use std::path::Path;
-use support::{assert_no_leftovers, fresh_dir, run_ok};
-
-/// Every message of a recording, per topic, in order.
-fn messages(path: &Path) -> BTreeMap<String, Vec<Vec<u8>>> {
-    let bytes = std::fs::read(path).unwrap();
-    let mut out: BTreeMap<String, Vec<Vec<u8>>> = BTreeMap::new();
-    for m in mcap::MessageStream::new(&bytes).unwrap() {
-        let m = m.unwrap();
-        out.entry(m.channel.topic.clone())
-            .or_default()
-            .push(m.data.into_owned());
-    }
-    out
-}
+use support::{assert_no_leftovers, fresh_dir, messages, run_ok};
 
 /// A 2-robot run of 400 ticks recorded with `--record`; `clock` extra args.
 fn record_short_run(name: &str, clock: &[&str]) -> std::path::PathBuf {

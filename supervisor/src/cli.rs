@@ -142,6 +142,12 @@ struct CommonArgs {
     /// Record every message of the run into DIR/run.mcap.
     #[arg(long)]
     record: bool,
+    /// The recorder's CPU priority: `idle` costs the run least on a quiet
+    /// machine; `normal` keeps a run from crawling when other work fills
+    /// every core (an idle recorder then gets almost no CPU, and the
+    /// simulator waits for it).
+    #[arg(long, value_enum, default_value_t = crate::watch::Priority::Idle)]
+    record_priority: crate::watch::Priority,
 }
 
 #[derive(Debug, Args)]
@@ -282,7 +288,8 @@ fn run(cli: Cli) -> Result<()> {
                 .map_or(StopAt::Iterations(a.iterations), StopAt::Ticks);
             let spec = build_spec(Mode::Train, &a.common, stop, a.out, theta_in)?;
             let engine = engine_name(a.common.engine);
-            crate::watch::record::around(spec, a.common.record, engine, execute)
+            let record = a.common.record.then_some(a.common.record_priority);
+            crate::watch::record::around(spec, record, engine, execute)
         }
         Command::Eval(a) => {
             let policy = policy_kind(a.common.policy);
@@ -318,7 +325,8 @@ fn run(cli: Cli) -> Result<()> {
                 theta,
             )?;
             let engine = engine_name(a.common.engine);
-            crate::watch::record::around(spec, a.common.record, engine, execute)
+            let record = a.common.record.then_some(a.common.record_priority);
+            crate::watch::record::around(spec, record, engine, execute)
         }
         Command::Agent(a) => crate::nodes::agent::run(&a.run, a.robot, a.child),
         Command::Sim(a) => crate::nodes::sim::run(&a.run, a.resume, a.child),

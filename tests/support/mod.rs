@@ -100,3 +100,29 @@ pub fn hand_theta(path: &Path, track: f32) -> PathBuf {
     imarl_agent::checkpoint::save_policy(path, &policy).unwrap();
     path.to_path_buf()
 }
+
+/// Every message of a recording, per topic, in order.
+pub fn messages(path: &Path) -> std::collections::BTreeMap<String, Vec<Vec<u8>>> {
+    let bytes = std::fs::read(path).unwrap();
+    let mut out = std::collections::BTreeMap::<String, Vec<Vec<u8>>>::new();
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        out.entry(m.channel.topic.clone())
+            .or_default()
+            .push(m.data.into_owned());
+    }
+    out
+}
+
+/// The recorder's counts (the `imarl.recording` metadata of a recording).
+pub fn recording_stats(path: &Path) -> std::collections::BTreeMap<String, String> {
+    let bytes = std::fs::read(path).unwrap();
+    for record in mcap::read::LinearReader::new(&bytes).unwrap() {
+        if let mcap::records::Record::Metadata(m) = record.unwrap() {
+            if m.name == "imarl.recording" {
+                return m.metadata;
+            }
+        }
+    }
+    panic!("{} has no imarl.recording metadata", path.display())
+}

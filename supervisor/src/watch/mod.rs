@@ -63,6 +63,18 @@ pub struct RecordArgs {
     /// Started by `--record`: exit when the supervisor dies.
     #[arg(long, hide = true)]
     pub child: bool,
+    /// CPU priority (default: idle when started by `--record`, else normal).
+    #[arg(long, value_enum)]
+    pub priority: Option<Priority>,
+}
+
+/// A recorder's CPU priority.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Priority {
+    /// `SCHED_IDLE`: only CPU nothing else wants.
+    Idle,
+    /// The default scheduling, like the run's processes.
+    Normal,
 }
 
 /// `imarl replay`: republish a recording.
@@ -106,7 +118,12 @@ pub struct ViewArgs {
 
 /// Runs `imarl record`.
 pub fn record_cmd(a: RecordArgs) -> anyhow::Result<()> {
-    record::run(&a.run, a.out, a.drain_ms, a.child)
+    let priority = a.priority.unwrap_or(if a.child {
+        Priority::Idle
+    } else {
+        Priority::Normal
+    });
+    record::run(&a.run, a.out, a.drain_ms, a.child, priority)
 }
 
 /// Runs `imarl replay`.

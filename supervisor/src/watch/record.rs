@@ -253,7 +253,13 @@ fn ready_path(dir: &Path) -> PathBuf {
 
 /// `imarl record --run DIR`: records the run in `dir` into `out` (default
 /// `DIR/run.mcap`) until SIGINT/SIGTERM, or shortly after the simulator's last status.
-pub fn run(dir: &Path, out: Option<PathBuf>, drain_ms: u64, child: bool) -> Result<()> {
+pub fn run(
+    dir: &Path,
+    out: Option<PathBuf>,
+    drain_ms: u64,
+    child: bool,
+    priority: super::Priority,
+) -> Result<()> {
     let spec = RunSpec::load(dir)?;
     if child && !crate::nodes::lifeline::tie_to_parent(spec.supervisor_pid) {
         bail!("supervisor {} is gone", spec.supervisor_pid);
@@ -266,11 +272,15 @@ pub fn run(dir: &Path, out: Option<PathBuf>, drain_ms: u64, child: bool) -> Resu
     let path = out.unwrap_or_else(|| recording_path(dir));
     let name = format!("recorder-{}", std::process::id());
     let mut recorder = Recorder::open(&spec, &path, &name, child)?;
-    // Started by `--record`, the recorder uses only CPU the run leaves free,
-    // and the simulator waits for it when it lags (`gate`): lossless without
-    // taking a busy core from the run.
-    let mut progress = if child {
+    // Started by `--record`, the recorder (by default) uses only CPU the run
+    // leaves free, and the simulator waits for it when it lags (`gate`):
+    // lossless without taking a busy core from the run. When other work
+    // fills every core it gets almost nothing and the run crawls with it;
+    // `--record-priority normal` is for that.
+    if priority == super::Priority::Idle {
         idle_priority();
+    }
+    let mut progress = if child {
         Some(gate::ProgressPort::open(&spec.ipc, &recorder.node)?)
     } else {
         None
@@ -340,7 +350,7 @@ impl RecorderChild {
     /// twice in a dozen test runs the recording then held no call to one
     /// robot at all: ports created concurrently with the recorder's did not
     /// always connect.)
-    pub fn start(spec: &RunSpec) -> Result<RecorderChild> {
+    pub fn start(spec: &RunSpec, priority: super::Priority) -> Result<RecorderChild> {
         crate::spec::write_json(&RunSpec::path(&spec.out), spec)?;
         std::fs::remove_file(ready_path(&spec.out)).ok();
         let exe = std::env::current_exe().context("cannot find the imarl binary")?;
@@ -349,6 +359,11 @@ impl RecorderChild {
             .arg("--run")
             .arg(&spec.out)
             .arg("--child")
+            .arg("--priority")
+            .arg(match priority {
+                super::Priority::Idle => "idle",
+                super::Priority::Normal => "normal",
+            })
             .spawn()
             .context("cannot start the recorder")?;
         let mut me = RecorderChild {
@@ -402,15 +417,15 @@ impl RecorderChild {
 /// removes the run's shared memory again once the recorder is gone.
 pub fn around(
     spec: RunSpec,
-    record: bool,
+    record: Option<super::Priority>,
     engine: &str,
     execute: impl FnOnce(RunSpec, &str) -> Result<()>,
 ) -> Result<()> {
-    if !record {
+    let Some(priority) = record else {
         // A run directory holds one run: an earlier run's recording goes.
         std::fs::remove_file(recording_path(&spec.out)).ok();
         return execute(spec, engine);
-    }
+    };
     if engine == "inproc" {
         return Err(crate::errors::bad_input(anyhow!(
             "--record needs --engine processes (the in-process engine has no messages)"
@@ -419,7 +434,7 @@ pub fn around(
     let mut spec = spec;
     spec.ipc.recorded = true;
     let ipc = spec.ipc.clone();
-    let mut recorder = match RecorderChild::start(&spec) {
+    let mut recorder = match RecorderChild::start(&spec, priority) {
         Ok(recorder) => recorder,
         Err(e) => {
             crate::supervise::remove_run_resources(&ipc);
