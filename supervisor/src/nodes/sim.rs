@@ -214,7 +214,20 @@ impl Sim {
 
     fn await_joins(&mut self, waitset: &WaitSet<Svc>, listener: &Listener<Svc>) -> Result<()> {
         let deadline = Instant::now() + Duration::from_secs(60);
-        while self.town.live().len() < self.spec.agents {
+        loop {
+            // Look before sleeping, and nap briefly: an agent that joined
+            // before this simulator subscribed reaches it through the
+            // report's history, which its next `update_connections` (every
+            // 10 ms) delivers without a wake-up (measured: 100 ms naps made
+            // start-up 0.1 s longer).
+            self.drain_reports(None, &mut RobotSet::EMPTY.clone())?;
+            self.drain_control(None)?;
+            if self.stop_requested {
+                bail!("stopped before every agent joined");
+            }
+            if self.town.live().len() >= self.spec.agents {
+                break;
+            }
             if Instant::now() > deadline {
                 bail!(
                     "only {} of {} agents joined within 60 s",
@@ -222,14 +235,9 @@ impl Sim {
                     self.spec.agents
                 );
             }
-            let r = ipc::sleep_on(waitset, listener, Duration::from_millis(100))?;
+            let r = ipc::sleep_on(waitset, listener, Duration::from_millis(10))?;
             if matches!(r, WaitSetRunResult::TerminationRequest) {
                 bail!("terminated before every agent joined");
-            }
-            self.drain_reports(None, &mut RobotSet::EMPTY.clone())?;
-            self.drain_control(None)?;
-            if self.stop_requested {
-                bail!("stopped before every agent joined");
             }
         }
         info!(agents = self.spec.agents, "every agent joined");
