@@ -44,6 +44,6 @@ pub const TRUTH: &str = "imarl/viewer/truth";
 /// notification): the back-pressure that keeps an idle-priority recorder lossless.
 pub const RECORDER_PROGRESS: &str = "imarl/recorder/progress";
 
-/// Tapes, sim → recorders (pub-sub, no history, no notification): a lockstep
-/// run's frames, cameras and truth, 16 ticks per sample. EVALUATION SIDE ONLY.
+/// Tapes, sim → recorders (pub-sub, no history, no notification): what the
+/// simulator publishes, 16 lockstep ticks per sample. EVALUATION SIDE ONLY.
 pub const TAPE: &str = "imarl/recorder/tape";

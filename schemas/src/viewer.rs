@@ -59,20 +59,20 @@ impl Default for Truth {
 /// Bytes one [`Tape`] carries at most.
 pub const TAPE_BYTES: usize = 32 * 1024;
 
-/// The simulator's per-tick messages (frames, cameras, ground truth) for
-/// recorders, packed: one sample per [`TAPE_TICKS`] ticks in lockstep
-/// (every tick in realtime), published only while a recorder subscribes.
+/// What the simulator publishes (frames, cameras, ground truth, status,
+/// calls), packed for recorders: one sample per [`TAPE_TICKS`] ticks in
+/// lockstep (every tick in realtime), only while a recorder subscribes.
 ///
-/// Why: a recorder subscribed to the per-tick services themselves made the
-/// simulator, the lockstep's critical path, deliver three more samples a tick
-/// across cores (≈ 0.5 µs each, measured); one tape every 16 ticks is a few
-/// percent of that. The recorder unpacks a tape into the frame, camera and
-/// truth channels of the recording, so the recording is the same.
+/// Why: a recorder subscribed to the simulator's services themselves made the
+/// simulator, the lockstep's critical path, deliver three or more samples a
+/// tick more across cores (≈ 0.5 µs each, measured); one tape every 16 ticks
+/// is a few percent of that. The recorder unpacks a tape into the channels of
+/// those services, so the recording is the same.
 ///
-/// `bytes[..len]` holds whole items, each a little-endian `u32` kind
-/// (`TAPE_FRAME`, `TAPE_CAMERA`, `TAPE_TRUTH`) followed by that message's
-/// fields and its valid entries (layout: `watch::tape` in the supervisor).
-/// EVALUATION SIDE ONLY (it carries true goals): no agent subscribes.
+/// `bytes[..len]` holds whole items, each a little-endian `u32` kind followed
+/// by that message's fields and its valid entries (the layout is documented
+/// in the supervisor's `watch::tape`). EVALUATION SIDE ONLY (it carries true
+/// goals): no agent subscribes.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
 #[type_name("imarl.Tape.v1")]
