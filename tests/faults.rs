@@ -226,22 +226,25 @@ fn agents_killed_while_they_start_never_hang_the_run() {
     assert_no_leftovers(&dir);
 }
 
+/// A 3000-iteration training (a snapshot every 200 ticks, `extra` args)
+/// whose simulator is killed once training is under way; returns its
+/// directory when the run has ended.
+fn train_and_kill_the_simulator(name: &str, extra: &[&str]) -> std::path::PathBuf {
+    let dir = fresh_dir(name);
+    let out = dir.to_str().unwrap().to_string();
+    let mut args = vec!["train", "--iterations", "3000", "--snapshot-every", "200"];
+    args.extend_from_slice(extra);
+    args.extend(["--out", &out]);
+    let child = start(&args);
+    wait_until("training under way", || ledger_lines(&dir).len() >= 300);
+    kill9(pid_of(&dir, 0).unwrap());
+    finish(child);
+    dir
+}
+
 #[test]
 fn a_killed_simulator_resumes_from_its_snapshot() {
-    let dir = fresh_dir("kill-sim");
-    let child = start(&[
-        "train",
-        "--iterations",
-        "3000",
-        "--snapshot-every",
-        "200",
-        "--out",
-        dir.to_str().unwrap(),
-    ]);
-    wait_until("training under way", || ledger_lines(&dir).len() >= 300);
-    let victim = pid_of(&dir, 0).unwrap();
-    kill9(victim);
-    finish(child);
+    let dir = train_and_kill_the_simulator("kill-sim", &[]);
     let summary = json(&dir, "summary.json");
     assert_eq!(summary["restarts"], 1);
     assert_eq!(summary["iterations"], 3000);
@@ -251,23 +254,9 @@ fn a_killed_simulator_resumes_from_its_snapshot() {
 
 #[test]
 fn a_recording_goes_on_across_a_simulator_restart() {
-    let dir = fresh_dir("kill-sim-recorded");
-    let child = start(&[
-        "train",
-        "--iterations",
-        "3000",
-        "--snapshot-every",
-        "200",
-        "--record",
-        // Faults tests run side by side: an idle recorder would starve.
-        "--record-priority",
-        "normal",
-        "--out",
-        dir.to_str().unwrap(),
-    ]);
-    wait_until("training under way", || ledger_lines(&dir).len() >= 300);
-    kill9(pid_of(&dir, 0).unwrap());
-    finish(child);
+    // Faults tests run side by side: an idle recorder would starve.
+    let record = ["--record", "--record-priority", "normal"];
+    let dir = train_and_kill_the_simulator("kill-sim-recorded", &record);
     assert_eq!(json(&dir, "summary.json")["restarts"], 1);
     assert_no_leftovers(&dir);
     let recording = dir.join("run.mcap");
