@@ -56,12 +56,12 @@ pub struct RunIpc {
 }
 
 /// Samples a recorder's subscriber keeps on every service of a recorded run
-/// (agents still keep theirs, [`WINDOW_BUFFER`] for frames). Each publisher
-/// sends at most one message a tick (a frame, a camera sample, a call per
-/// robot, a report or a policy update per decision, a batch per sync), so
-/// twice the simulator's lead over the recorder (`watch::gate`) is room to
-/// spare. Costs shared memory: subscribers × this × sample size per
-/// service, only in recorded runs.
+/// it subscribes to (what the simulator publishes reaches it on tapes,
+/// [`TAPE_BUFFER`]). Each publisher sends at most one message a tick (a
+/// report or a policy update per decision, a batch per sync), so twice the
+/// simulator's lead over the recorder (`watch::gate`) is room to spare.
+/// Costs shared memory: subscribers × this × sample size per service, only
+/// in recorded runs.
 pub const RECORD_BUFFER: usize = 1024;
 
 /// Ports come in sets of this service type.

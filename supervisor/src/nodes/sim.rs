@@ -52,7 +52,7 @@ struct Ports {
     status: Publisher<Svc, Status, ()>,
     /// Ground truth for viewers (EVALUATION SIDE: no agent reads it).
     truth: crate::watch::truth::TruthPort,
-    /// Frames, cameras and truth for recorders, 16 ticks a sample (EVALUATION SIDE).
+    /// Everything it publishes, for recorders, 16 ticks a sample (EVALUATION SIDE).
     tape: crate::watch::tape::TapePort,
     /// Holds a recorded run back while its recorder lags (`None`: not recorded).
     gate: Option<crate::watch::gate::Gate>,

@@ -50,7 +50,10 @@ pub use super::taps::ChannelStats;
 
 /// A recording in progress: one subscriber per service of a run.
 pub struct Recorder {
+    /// The services it subscribes to itself.
     taps: Vec<Box<dyn Tap>>,
+    /// Everything the simulator publishes.
+    tapes: TapeTap,
     sink: Sink,
     path: PathBuf,
     started: Instant,
@@ -91,8 +94,8 @@ impl Recorder {
             metadata: BTreeMap::from([("run.json".to_string(), serde_json::to_string(spec)?)]),
         })?;
         let mut taps = Vec::new();
-        // Frames, cameras and truth come on the simulator's tapes (one
-        // subscriber for all), everything else from its own service.
+        // What the simulator publishes comes on its tapes (one subscriber
+        // for all), everything else from its own service.
         let mut tapes = TapeTap::open(spec, &node, spec.agents)?;
         for channel in channels::of_run(spec.agents) {
             let meta = BTreeMap::from([
@@ -111,9 +114,9 @@ impl Recorder {
                 taps.push(with_wire_type!(channel.kind, T => taps::typed::<T>(spec, &node, &channel, id, from_start)?));
             }
         }
-        taps.push(Box::new(tapes));
         Ok(Recorder {
             taps,
+            tapes,
             sink: Sink {
                 writer,
                 finished_seen: false,
@@ -129,41 +132,43 @@ impl Recorder {
     /// Writes everything waiting in every subscriber; returns how many samples.
     pub fn drain_all(&mut self) -> Result<u64> {
         self.drains += 1;
-        let mut n = 0;
-        for t in self.taps.iter_mut() {
-            n += t.drain(&mut self.sink)?;
-        }
-        Ok(n)
+        self.drain_where(|_| true)
     }
 
     /// Writes what waits on one topic.
     pub fn drain_topic(&mut self, topic: &str) -> Result<u64> {
+        self.drain_where(|t| t.outs().iter().any(|o| o.topic == topic))
+    }
+
+    fn drain_where(&mut self, mut which: impl FnMut(&dyn Tap) -> bool) -> Result<u64> {
+        let tapes: &mut dyn Tap = &mut self.tapes;
         let mut n = 0;
-        for t in self.taps.iter_mut() {
-            if !t.outs().iter().any(|o| o.topic == topic) {
-                continue;
+        for t in self.taps.iter_mut().map(|t| &mut **t).chain([tapes]) {
+            if which(t) {
+                n += t.drain(&mut self.sink)?;
             }
-            n += t.drain(&mut self.sink)?;
         }
         Ok(n)
     }
 
-    /// `(epoch, tick)` of the newest frame written.
-    pub fn frames_written(&self) -> Option<(u32, u64)> {
+    /// Every channel being written.
+    fn outs(&self) -> impl Iterator<Item = &taps::ChannelOut> {
+        let tapes: &dyn Tap = &self.tapes;
         self.taps
             .iter()
+            .map(|t| &**t)
+            .chain([tapes])
             .flat_map(|t| t.outs())
-            .find(|o| o.topic == services::FRAME)?
-            .last
     }
 
-    /// Tapes read in `epoch`.
+    /// `(epoch, tick)` of the newest frame written.
+    pub fn frames_written(&self) -> Option<(u32, u64)> {
+        self.outs().find(|o| o.topic == services::FRAME)?.last
+    }
+
+    /// Tapes read of the simulator of `epoch`.
     pub fn tapes_read(&self, epoch: u32) -> u64 {
-        self.taps
-            .iter()
-            .find_map(|t| t.tapes_read())
-            .filter(|&(e, _)| e == epoch)
-            .map_or(0, |(_, n)| n)
+        self.tapes.read_in(epoch)
     }
 
     /// Whether the simulator's last status (finished) was recorded.
@@ -173,9 +178,7 @@ impl Recorder {
 
     /// Every channel's counts.
     pub fn stats(&self) -> BTreeMap<String, ChannelStats> {
-        self.taps
-            .iter()
-            .flat_map(|t| t.outs())
+        self.outs()
             .map(|o| (o.topic.clone(), o.stats.clone()))
             .collect()
     }
@@ -184,22 +187,19 @@ impl Recorder {
     pub fn finish(mut self) -> Result<BTreeMap<String, ChannelStats>> {
         self.drain_all()?;
         let stats = self.stats();
-        let (tapes_lost, tapes_malformed) = self
-            .taps
-            .iter()
-            .find_map(|t| t.tape_losses())
-            .unwrap_or_default();
+        let (tapes_lost, tapes_malformed) = (self.tapes.lost, self.tapes.malformed);
         // Leave the run before writing: the supervisor removes its shared
         // memory soon after the simulator's last status.
         let Recorder {
             taps,
+            tapes,
             mut sink,
             path,
             started,
             drains,
             node,
         } = self;
-        drop(taps);
+        drop((taps, tapes));
         drop(node);
         let dropped: u64 = stats.values().filter_map(|s| s.dropped).sum();
         let recorded: u64 = stats.values().map(|s| s.recorded).sum();

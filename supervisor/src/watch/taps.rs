@@ -123,14 +123,6 @@ pub trait Tap {
     fn drain(&mut self, sink: &mut Sink) -> Result<u64>;
     /// The channels it writes.
     fn outs(&self) -> Vec<&ChannelOut>;
-    /// `(epoch, tapes read in that epoch)`, for a tape tap.
-    fn tapes_read(&self) -> Option<(u32, u64)> {
-        None
-    }
-    /// `(lost, malformed)` tapes, for a tape tap.
-    fn tape_losses(&self) -> Option<(u64, u64)> {
-        None
-    }
 }
 
 /// A subscriber on one service of the run.
@@ -242,6 +234,11 @@ impl TapeTap {
         })
     }
 
+    /// Tapes read of the simulator of `epoch`.
+    pub fn read_in(&self, epoch: u32) -> u64 {
+        self.read.filter(|&(e, _)| e == epoch).map_or(0, |(_, n)| n)
+    }
+
     /// Writes `channel` (one the simulator publishes) from tapes.
     pub fn add(&mut self, channel: &Channel, channel_id: u16, from_start: bool) -> Result<()> {
         use super::channels::Kind;
@@ -337,11 +334,5 @@ impl Tap for TapeTap {
         let robots = o.cameras.iter().chain(&o.calls).flatten();
         let world = o.frame.iter().chain(&o.truth).chain(&o.status);
         world.chain(robots).collect()
-    }
-    fn tapes_read(&self) -> Option<(u32, u64)> {
-        self.read
-    }
-    fn tape_losses(&self) -> Option<(u64, u64)> {
-        Some((self.lost, self.malformed))
     }
 }

@@ -41,8 +41,9 @@ impl TruthPort {
         if self.service.dynamic_config().number_of_subscribers() == 0 {
             return Ok(());
         }
-        // Written in place, valid entries only: a 4 kB message built, copied
-        // and memset every tick was most of what recording cost a lockstep run.
+        // Written in place, valid entries only: building, memsetting and
+        // copying the whole 4 kB message every tick cost a watched lockstep
+        // run more than the simulator's own work for it.
         let mut sample = self
             .publisher
             .loan_uninit()
