@@ -11,16 +11,16 @@
 //!    own speed; those reaching their goal are collected as arrivals.
 //! 4. For each arrival at a building (in human id order): the observers are the
 //!    present robots whose camera disc (radius `camera_radius`, robots' new
-//!    positions, the human on the door point) holds the human, or that track
-//!    it; the reward rule pays `+1/m` to each of `m >= 1` observers, else
+//!    positions, the human on the door point) holds the human (tracking does
+//!    not count: a robot sees only what is in its disc); the reward rule pays `+1/m` to each of `m >= 1` observers, else
 //!    `−1/n` to each of the `n` present robots; an [`EntryEvent`] records it.
 //!    Arrivals at an entrance (leavers) pay nothing.
 //! 5. Arrived humans are removed; a robot tracking one gets goal `None`
 //!    (hover) and is listed in [`StepOutcome::goal_ended`].
 //! 6. Spawn check, RNG draws in this order: spawn chance; entrance index;
 //!    building-or-leave chance; goal index; speed (see `humans.rs`).
-//! 7. Every present robot's camera list is computed (humans in its disc, plus
-//!    the one it tracks), sorted by human id.
+//! 7. Every present robot's camera list is computed (the humans in its disc),
+//!    sorted by human id.
 //!
 //! [`World::new`] and [`World::restore`] compute the cameras of tick 0 (resp.
 //! the snapshot's tick) too, so [`World::camera`] is always current.
@@ -251,7 +251,7 @@ impl World {
         self.robots.len()
     }
 
-    /// Humans in a robot's camera this tick (inside its disc, or tracked), `(id, position)` in id order.
+    /// Humans in a robot's camera this tick (inside its disc), `(id, position)` in id order.
     ///
     /// Empty for an absent robot.
     pub fn camera(&self, robot: RobotId) -> &[(HumanId, Pos)] {

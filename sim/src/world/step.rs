@@ -31,9 +31,12 @@ impl World {
         }
     }
 
-    /// Whether robot `r` observes a human at `pos` (disc or tracking).
-    fn observes(r: &Robot, radius2: f32, id: HumanId, pos: Pos) -> bool {
-        (pos - r.pos).norm_squared() <= radius2 || r.goal == Some(Goal::Track(id))
+    /// Whether robot `r` observes a human at `pos`: only inside its camera
+    /// disc. Tracking steers a robot; it does not let it see at a distance, or
+    /// a robot tracking a human it heard of from a teammate would be paid for
+    /// an entry it never saw.
+    fn observes(r: &Robot, radius2: f32, pos: Pos) -> bool {
+        (pos - r.pos).norm_squared() <= radius2
     }
 
     /// Step (4): reward every entry into a building.
@@ -45,7 +48,7 @@ impl World {
             }
             let mut observers = RobotSet::EMPTY;
             for (i, r) in self.robots.iter().enumerate() {
-                if r.present && Self::observes(r, radius2, h.id, h.at.pos) {
+                if r.present && Self::observes(r, radius2, h.at.pos) {
                     observers.insert(RobotId(i as u16));
                 }
             }
@@ -108,8 +111,9 @@ impl World {
     }
 
     /// The camera list of one slot (empty when absent), in human id order:
-    /// the humans of the grid cells near the robot that are inside its disc,
-    /// plus the human it tracks wherever it is. Uses the grid as of the last
+    /// the humans of the grid cells near the robot that are inside its disc
+    /// (a tracked human too, but only once the robot is close enough to see
+    /// it). Uses the grid as of the last
     /// [`World::update_cameras`] (humans only change in `step`, which ends
     /// with one).
     pub(super) fn update_camera(&mut self, slot: usize) {
@@ -126,14 +130,6 @@ impl World {
                 camera.push((id, pos));
             }
         });
-        if let Some(Goal::Track(id)) = r.goal {
-            if let Ok(i) = self.humans.binary_search_by_key(&id, |h| h.id) {
-                let pos = self.humans[i].at.pos;
-                if (pos - r.pos).norm_squared() > radius2 {
-                    camera.push((id, pos));
-                }
-            }
-        }
         if !camera.is_sorted_by_key(|&(id, _)| id) {
             camera.sort_unstable_by_key(|&(id, _)| id);
         }

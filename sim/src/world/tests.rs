@@ -392,7 +392,7 @@ fn humans_move_exactly_as_predict_walk_predicts_for_their_true_goal() {
 }
 
 #[test]
-fn a_tracking_robot_keeps_its_human_in_camera_until_it_leaves() {
+fn a_tracking_robot_sees_its_human_once_in_its_disc_and_keeps_it_there() {
     let scene = tiny("max_alive = 1\nbuilding_probability = 1.0");
     let mut world = World::new(scene, 11, 2);
     while world.human_count() == 0 {
@@ -425,22 +425,47 @@ fn a_tracking_robot_keeps_its_human_in_camera_until_it_leaves() {
             assert!(caught, "it caught up before the human arrived");
             break;
         }
-        assert_eq!(world.camera(RobotId(0)).len(), 1);
-        assert_eq!(world.camera(RobotId(0))[0].0, human);
         assert!(world.camera(RobotId(1)).is_empty());
-        let (r, h) = (
-            world.robot_pos(RobotId(0)).unwrap(),
-            world.camera(RobotId(0))[0].1,
-        );
+        let r = world.robot_pos(RobotId(0)).unwrap();
+        let h = world.truth_humans().next().unwrap().pos;
+        // Seen only inside the disc: tracking steers, it does not see.
+        let inside = (r - h).norm() <= world.scene().camera_radius;
+        let seen = world.camera(RobotId(0));
+        assert_eq!(seen.len(), usize::from(inside), "tick {ticks}");
+        if inside {
+            assert_eq!(seen[0].0, human);
+        }
         // Flying 2 m/tick after a human walking at most 1.2: once inside the
         // disc it never leaves it.
-        let inside = (r - h).norm() <= world.scene().camera_radius;
         assert!(inside || !caught, "lost it out of the disc at tick {ticks}");
         caught |= inside;
         assert!(ticks < 1_000);
     }
     let out = world.step();
     assert!(out.goal_ended.is_empty(), "goal_ended lasts one tick");
+}
+
+#[test]
+fn a_tracker_that_never_reaches_its_human_is_not_paid_for_its_entry() {
+    let scene = tiny("max_alive = 1\nbuilding_probability = 1.0");
+    let mut slow = (*scene).clone();
+    slow.robot_speed = 0.01;
+    let mut world = World::new(Arc::new(slow), 11, 2);
+    while world.human_count() == 0 {
+        world.step();
+    }
+    let human = world.truth_humans().next().unwrap().id;
+    world.set_goal(RobotId(0), Goal::Track(human)).unwrap();
+    for _ in 0..1_000 {
+        let out = world.step().clone();
+        assert!(world.camera(RobotId(0)).is_empty(), "too far to see it");
+        if let Some(entry) = out.entries.first() {
+            assert!(entry.observers.is_empty(), "tracking is not seeing");
+            assert!(!entry.captured());
+            return;
+        }
+    }
+    panic!("the human never arrived");
 }
 
 #[test]
@@ -523,15 +548,11 @@ fn cameras_hold_humans_inside_the_disc_in_id_order() {
         for (r, pos) in world.robots() {
             let camera = world.camera(r);
             assert!(camera.windows(2).all(|w| w[0].0 < w[1].0), "sorted by id");
-            let tracked = match world.goal(r) {
-                Some(Goal::Track(h)) => Some(h),
-                _ => None,
-            };
             let expected: Vec<(HumanId, Pos)> = humans
                 .iter()
                 .filter(|h| {
                     let r2 = scene.camera_radius * scene.camera_radius;
-                    (h.pos - pos).norm_squared() <= r2 || tracked == Some(h.id)
+                    (h.pos - pos).norm_squared() <= r2
                 })
                 .map(|h| (h.id, h.pos))
                 .collect();
