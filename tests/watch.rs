@@ -328,3 +328,147 @@ fn a_viewer_and_top_attach_to_a_running_town_and_leave_it_undisturbed() {
     assert!(String::from_utf8_lossy(&late.stderr).contains("is not running"));
     assert_no_leftovers(&dir);
 }
+
+/// Starts a lockstep `--record`ed training of `ticks` ticks (`extra` args)
+/// and returns it with its recorder's pid, read from `run.json` as soon as
+/// the supervisor wrote it (before the run's first tick: the recorder is
+/// subscribed by then).
+fn start_recorded(dir: &Path, ticks: &str, extra: &[&str]) -> (std::process::Child, libc::pid_t) {
+    let child = support::imarl()
+        .args(["train", "--ticks", ticks, "--seed", "5", "--record"])
+        .args(extra)
+        .args(["--out", dir.to_str().unwrap()])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(60);
+    loop {
+        let pid = std::fs::read_to_string(dir.join("run.json"))
+            .ok()
+            .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+            .and_then(|v| v["ipc"]["recorder_pid"].as_u64());
+        if let Some(pid) = pid {
+            return (child, pid as libc::pid_t);
+        }
+        assert!(
+            std::time::Instant::now() < deadline,
+            "the run never started"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(2));
+    }
+}
+
+#[test]
+fn a_stalled_recorder_holds_the_run_and_the_recording_stays_complete() {
+    // The recorder is stopped (SIGSTOP) for 7 s before the run's first
+    // tick: the simulator must wait for it however long (it used to give
+    // up after 5 s without progress, and the recording then lacked the
+    // messages that overflowed its buffers while the run still succeeded).
+    let dir = fresh_dir("watch-stalled-recorder");
+    let (child, recorder) = start_recorded(&dir, "3000", &[]);
+    unsafe { libc::kill(recorder, libc::SIGSTOP) };
+    std::thread::sleep(std::time::Duration::from_secs(7));
+    assert!(
+        !dir.join("summary.json").exists(),
+        "the run went on without its recorder"
+    );
+    unsafe { libc::kill(recorder, libc::SIGCONT) };
+    let out = child.wait_with_output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_no_leftovers(&dir);
+    let recording = dir.join("run.mcap");
+    assert_eq!(recording_stats(&recording)["complete"], "true");
+    let ticks: Vec<u64> = messages(&recording)["imarl/frame"]
+        .iter()
+        .map(|m| {
+            serde_json::from_slice::<serde_json::Value>(m).unwrap()["tick"]
+                .as_u64()
+                .unwrap()
+        })
+        .collect();
+    assert_same_ticks("frame", &ticks, &(0..=3000).collect::<Vec<u64>>());
+    let world = support::json(&dir, "world.json");
+    assert!(
+        world["recorder_held_s"].as_f64().unwrap() > 5.0,
+        "the simulator did not wait: {world}"
+    );
+    assert_eq!(world["recorder_gone"], false);
+}
+
+#[test]
+fn a_recorder_that_dies_fails_the_run_loudly_and_its_recording_is_refused() {
+    for best_effort in [false, true] {
+        let dir = fresh_dir("watch-dead-recorder");
+        let extra: &[&str] = if best_effort {
+            &["--record-best-effort"]
+        } else {
+            &[]
+        };
+        let (child, recorder) = start_recorded(&dir, "3000", extra);
+        unsafe { libc::kill(recorder, libc::SIGKILL) };
+        let out = child.wait_with_output().unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        // The run itself is whole: it went on without the recorder.
+        assert_eq!(support::json(&dir, "summary.json")["ticks"], 3000);
+        assert_eq!(support::json(&dir, "world.json")["recorder_gone"], true);
+        assert_no_leftovers(&dir);
+        assert!(stderr.contains("is incomplete"), "{stderr}");
+        if best_effort {
+            assert!(out.status.success(), "{stderr}");
+            assert!(stderr.contains("WARN"), "{stderr}");
+        } else {
+            assert_eq!(out.status.code(), Some(1), "{stderr}");
+        }
+        // Replay refuses what the dead recorder left (exit 2, bad input).
+        let replay = support::imarl()
+            .args([
+                "replay",
+                dir.join("run.mcap").to_str().unwrap(),
+                "--speed",
+                "0",
+            ])
+            .args([
+                "--run",
+                fresh_dir("watch-dead-recorder-replay").to_str().unwrap(),
+            ])
+            .output()
+            .unwrap();
+        assert_eq!(replay.status.code(), Some(2), "{replay:?}");
+        assert!(String::from_utf8_lossy(&replay.stderr).contains("run.mcap"));
+    }
+}
+
+#[test]
+fn a_replay_refuses_an_incomplete_recording_unless_allowed() {
+    let dir = record_short_run("watch-incomplete", &[]);
+    let whole = std::fs::read(dir.join("run.mcap")).unwrap();
+    let cut = dir.join("cut.mcap");
+    std::fs::write(&cut, &whole[..whole.len() / 2]).unwrap();
+    let replay = |extra: &[&str]| {
+        let run = fresh_dir("watch-incomplete-replay");
+        let out = support::imarl()
+            .args(["replay", cut.to_str().unwrap(), "--speed", "0"])
+            .args(["--run", run.to_str().unwrap()])
+            .args(extra)
+            .output()
+            .unwrap();
+        assert_no_leftovers(&run);
+        out
+    };
+    let refused = replay(&[]);
+    assert_eq!(refused.status.code(), Some(2), "{refused:?}");
+    let said = String::from_utf8_lossy(&refused.stderr);
+    assert!(
+        said.contains("incomplete") && said.contains("cut.mcap"),
+        "{said}"
+    );
+    let allowed = replay(&["--allow-incomplete"]);
+    assert!(allowed.status.success(), "{allowed:?}");
+    let said = String::from_utf8_lossy(&allowed.stdout);
+    assert!(said.contains("replayed"), "{said}");
+}

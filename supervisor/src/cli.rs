@@ -148,6 +148,20 @@ struct CommonArgs {
     /// simulator waits for it).
     #[arg(long, value_enum, default_value_t = crate::watch::Priority::Idle)]
     record_priority: crate::watch::Priority,
+    /// With --record: a recording that lost messages (or whose recorder
+    /// died) is a warning, not a failed run (exit 1).
+    #[arg(long, requires = "record")]
+    record_best_effort: bool,
+}
+
+impl CommonArgs {
+    /// What `--record` and its options ask for.
+    fn record_options(&self) -> Option<crate::watch::record::RecordOptions> {
+        self.record.then_some(crate::watch::record::RecordOptions {
+            priority: self.record_priority,
+            best_effort: self.record_best_effort,
+        })
+    }
 }
 
 #[derive(Debug, Args)]
@@ -288,7 +302,7 @@ fn run(cli: Cli) -> Result<()> {
                 .map_or(StopAt::Iterations(a.iterations), StopAt::Ticks);
             let spec = build_spec(Mode::Train, &a.common, stop, a.out, theta_in)?;
             let engine = engine_name(a.common.engine);
-            let record = a.common.record.then_some(a.common.record_priority);
+            let record = a.common.record_options();
             crate::watch::record::around(spec, record, engine, execute)
         }
         Command::Eval(a) => {
@@ -325,7 +339,7 @@ fn run(cli: Cli) -> Result<()> {
                 theta,
             )?;
             let engine = engine_name(a.common.engine);
-            let record = a.common.record.then_some(a.common.record_priority);
+            let record = a.common.record_options();
             crate::watch::record::around(spec, record, engine, execute)
         }
         Command::Agent(a) => crate::nodes::agent::run(&a.run, a.robot, a.child),

@@ -9,12 +9,14 @@ use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::port::{DegradationAction, DegradationCause, DegradationInfo};
 use iceoryx2::prelude::*;
 use iceoryx2::service::attribute::{AttributeKey, AttributeValue};
 use imarl_schemas::{services, SCHEMA_VERSION};
 use serde::{Deserialize, Serialize};
 use std::fmt::Debug;
 use std::path::PathBuf;
+use std::sync::atomic::{AtomicU64, Ordering};
 
 /// Frames, cameras and shared batches a subscriber keeps: more than the belief
 /// window, so nothing inside the window is ever overwritten (older samples are,
@@ -35,6 +37,34 @@ pub const REPORT_BUFFER: usize = 256;
 pub const TAPE_BUFFER: usize = 256;
 /// Departed publishers whose unread samples a subscriber still delivers.
 pub const EXPIRED_CONNECTIONS: usize = 16;
+/// How long a process waits for another to finish creating a resource they
+/// share (a service, a port's connection or data segment). iceoryx2's 1 s
+/// default is shorter than a live process can be descheduled on a loaded
+/// machine, and a connection that timed out is never tried again (the port
+/// connects to each peer once, when it appears): its messages would never
+/// arrive, with one warning. A creator that died stays half-made, and the
+/// janitor removes what it left after about a second.
+pub const CREATION_TIMEOUT: std::time::Duration = std::time::Duration::from_secs(10);
+
+/// Connections to peers this process's ports could not establish. iceoryx2
+/// connects a port to each peer once, when the peer appears; one that fails
+/// is not tried again, so its messages never arrive. Counted so that what
+/// depends on every message (a recording) can say so instead of going on.
+static FAILED_CONNECTIONS: AtomicU64 = AtomicU64::new(0);
+
+/// The degradation handler of every port of a run: counts failed connections
+/// ([`connection_failures`]) and lets iceoryx2 warn.
+pub fn on_degradation(cause: DegradationCause, _: &DegradationInfo) -> DegradationAction {
+    if matches!(cause, DegradationCause::FailedToEstablishConnection) {
+        FAILED_CONNECTIONS.fetch_add(1, Ordering::Relaxed);
+    }
+    DegradationAction::Warn
+}
+
+/// Connections this process's ports failed to establish so far.
+pub fn connection_failures() -> u64 {
+    FAILED_CONNECTIONS.load(Ordering::Relaxed)
+}
 
 /// A run's iceoryx2 isolation: every process of the run uses the same prefix
 /// (names in /dev/shm) and root (nodes, services, locks), so two runs never see
@@ -53,6 +83,10 @@ pub struct RunIpc {
     /// second) loses nothing.
     #[serde(default)]
     pub recorded: bool,
+    /// The process of a recorded run's recorder, which the simulator waits
+    /// for while it lives (`watch::gate`).
+    #[serde(default)]
+    pub recorder_pid: Option<u32>,
 }
 
 /// Samples a recorder's subscriber keeps on every service of a recorded run
@@ -75,6 +109,7 @@ impl RunIpc {
             root: std::env::temp_dir().join("imarl").join(run_id),
             robots,
             recorded: false,
+            recorder_pid: None,
         }
     }
 
@@ -94,6 +129,7 @@ impl RunIpc {
         // it on creation (iceoryx2 issue #1880).
         config.global.node.cleanup_dead_nodes_on_creation = false;
         config.global.service.cleanup_dead_nodes_on_open = false;
+        config.global.creation_timeout = CREATION_TIMEOUT;
         // A subscriber keeps the unread samples of this many departed
         // publishers (iceoryx2's default, 128, costs every subscriber 0.46 MB
         // of slot map, most of an agent's heap; a run sees a few departures
@@ -208,6 +244,7 @@ pub fn publisher<T: Debug + ZeroCopySend + 'static>(
 ) -> Result<Publisher<Svc, T, ()>> {
     pubsub::<T>(ipc, node, name, qos)?
         .publisher_builder()
+        .set_degradation_handler(on_degradation)
         .max_loaned_samples(2)
         .create()
         .map_err(|e| anyhow!("cannot create publisher on {name}: {e:?}"))
@@ -222,6 +259,7 @@ pub fn subscriber<T: Debug + ZeroCopySend + 'static>(
 ) -> Result<Subscriber<Svc, T, ()>> {
     pubsub::<T>(ipc, node, name, qos)?
         .subscriber_builder()
+        .set_degradation_handler(on_degradation)
         .buffer_size(qos.buffer)
         .create()
         .map_err(|e| anyhow!("cannot create subscriber on {name}: {e:?}"))

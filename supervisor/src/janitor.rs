@@ -8,16 +8,23 @@
 //! opens it next waits: for an empty shared-memory object forever
 //! (`MappingSizeIsZero` is retried without a timeout, `iceoryx2-cal`
 //! `posix_shared_memory.rs`), which hung the supervisor's dead-node cleanup
-//! and the simulator when an agent was killed during its start. A live
-//! creator finishes in microseconds, so a file still half-made after
-//! [`HALF_MADE_AFTER`] has a dead creator: the janitor removes it, and the
-//! waiting open sees "does not exist" and carries on.
+//! and the simulator when an agent was killed during its start. The janitor
+//! removes such a file, and the waiting open sees "does not exist" and
+//! carries on.
+//!
+//! A creator holds the file open until it is complete, so a file half-made
+//! for [`HALF_MADE_AFTER`] that no process holds open has a dead creator. Age
+//! alone is not enough: on a loaded machine a live creator can be
+//! descheduled for longer than that (an idle-priority recorder beside busy
+//! cores, for seconds), and removing its file under it leaves it holding a
+//! nameless object its peers never find, a connection that silently never
+//! delivers.
 //!
 //! It runs on its own thread of the supervisor, so it works even while the
 //! supervisor's main thread is the one stuck in such an open.
 
 use crate::ipc::RunIpc;
-use std::collections::HashMap;
+use std::collections::{HashMap, HashSet};
 use std::os::unix::fs::PermissionsExt;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -83,20 +90,62 @@ impl Drop for Janitor {
 }
 
 /// One look: remembers when each half-made file was first seen and removes
-/// those half-made for [`HALF_MADE_AFTER`]. Returns how many it removed.
+/// those half-made for [`HALF_MADE_AFTER`] that no process holds open.
+/// Returns how many it removed.
 pub fn sweep(ipc: &RunIpc, seen: &mut HashMap<PathBuf, Instant>, now: Instant) -> u64 {
     let half_made = half_made_files(ipc);
     seen.retain(|path, _| half_made.contains(path));
+    let old: Vec<PathBuf> = half_made
+        .into_iter()
+        .filter(|path| {
+            now.duration_since(*seen.entry(path.clone()).or_insert(now)) >= HALF_MADE_AFTER
+        })
+        .collect();
+    if old.is_empty() {
+        return 0;
+    }
+    // Rare (a creator killed mid-creation), so the scan of every process's
+    // open files runs only then.
+    let held = files_held_open();
     let mut removed = 0;
-    for path in half_made {
-        let first = *seen.entry(path.clone()).or_insert(now);
-        if now.duration_since(first) >= HALF_MADE_AFTER && std::fs::remove_file(&path).is_ok() {
+    for path in old {
+        let real = std::fs::canonicalize(&path).unwrap_or_else(|_| path.clone());
+        if held.contains(&real) {
+            continue;
+        }
+        if std::fs::remove_file(&path).is_ok() {
             warn!(file = %path.display(), "removed an iceoryx2 resource its dead creator left half-made");
             seen.remove(&path);
             removed += 1;
         }
     }
     removed
+}
+
+/// Every file some process of this machine holds open (that we may look at).
+fn files_held_open() -> HashSet<PathBuf> {
+    let mut held = HashSet::new();
+    let Ok(procs) = std::fs::read_dir("/proc") else {
+        return held;
+    };
+    for p in procs.flatten() {
+        if !p
+            .file_name()
+            .to_string_lossy()
+            .bytes()
+            .all(|b| b.is_ascii_digit())
+        {
+            continue;
+        }
+        let Ok(fds) = std::fs::read_dir(p.path().join("fd")) else {
+            continue;
+        };
+        held.extend(
+            fds.flatten()
+                .filter_map(|fd| std::fs::read_link(fd.path()).ok()),
+        );
+    }
+    held
 }
 
 /// The run's files that are still being created (or never will be).
@@ -143,9 +192,12 @@ mod tests {
         std::fs::create_dir_all(&services).unwrap();
         let shm_empty = PathBuf::from(format!("/dev/shm/{}a.connection", ipc.prefix));
         let shm_ready = PathBuf::from(format!("/dev/shm/{}b.connection", ipc.prefix));
+        let shm_held = PathBuf::from(format!("/dev/shm/{}e.connection", ipc.prefix));
         let locked = services.join("c.service");
         let complete = services.join("d.service");
         std::fs::write(&shm_empty, b"").unwrap();
+        // A live creator, however slow, still holds its file open.
+        let creator = std::fs::File::create(&shm_held).unwrap();
         std::fs::write(&shm_ready, b"ready").unwrap();
         std::fs::write(&locked, b"{").unwrap();
         std::fs::write(&complete, b"{}").unwrap();
@@ -166,6 +218,10 @@ mod tests {
         assert_eq!(sweep(&ipc, &mut seen, t0 + HALF_MADE_AFTER), 2);
         assert!(!shm_empty.exists() && !locked.exists());
         assert!(shm_ready.exists() && complete.exists());
+        assert!(shm_held.exists(), "its creator still holds it");
+        drop(creator);
+        assert_eq!(sweep(&ipc, &mut seen, t0 + 2 * HALF_MADE_AFTER), 1);
+        assert!(!shm_held.exists(), "its creator is gone");
         crate::supervise::remove_run_resources(&ipc);
         assert!(!shm_ready.exists());
     }

@@ -259,6 +259,10 @@ pub struct WorldEnd {
     /// See [`WorldEnd::recorder_holds`].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub recorder_held_s: Option<f64>,
+    /// Recorded runs: the simulator stopped waiting for the recorder during
+    /// the run (it died, or a connection to it failed).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub recorder_gone: Option<bool>,
     /// CPU seconds (user + system) of the simulator process, the lockstep's
     /// critical path (`None` in-process). A steadier figure than wall time
     /// on a shared machine (`record_overhead.sim_cpu_ratio`).
@@ -286,6 +290,7 @@ impl WorldEnd {
             captured: world.captured(),
             recorder_holds: None,
             recorder_held_s: None,
+            recorder_gone: None,
             sim_cpu_s: None,
         }
     }

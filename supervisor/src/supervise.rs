@@ -95,6 +95,7 @@ fn supervise(
             qos::policy_update(n),
         )?
         .subscriber_builder()
+        .set_degradation_handler(crate::ipc::on_degradation)
         .buffer_size(ipc::REPLICA_BUFFER)
         .create()
         .map_err(|e| anyhow!("update subscriber: {e:?}"))?,
@@ -479,6 +480,7 @@ pub fn clean_stale_runs() {
             root: dir.clone(),
             robots: 0,
             recorded: false,
+            recorder_pid: None,
         });
     }
 }

@@ -182,6 +182,7 @@ fn open_ports(ipc: &RunIpc, node: &Node<Svc>, robot: usize, robots: usize) -> Re
         qos::policy_update(robots),
     )?
     .subscriber_builder()
+    .set_degradation_handler(crate::ipc::on_degradation)
     .buffer_size(ipc::UPDATE_BUFFER)
     .create()
     .map_err(|e| anyhow!("update subscriber: {e:?}"))?;

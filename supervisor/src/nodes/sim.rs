@@ -551,6 +551,7 @@ impl Sim {
         if let Some(gate) = &self.ports.gate {
             end.recorder_holds = Some(gate.holds);
             end.recorder_held_s = Some(gate.held.as_secs_f64());
+            end.recorder_gone = Some(gate.given_up);
         }
         end.sim_cpu_s = crate::report::cpu_seconds(false);
         write_json(&WorldEnd::path(&self.spec.out), &end)?;

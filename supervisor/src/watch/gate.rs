@@ -11,15 +11,23 @@
 //! overwritten before the recorder has read it. The simulator
 //! waits on nothing but a short sleep (the recorder wakes nobody); an
 //! unrecorded run has no gate.
+//!
+//! The simulator waits for a live recorder however long it takes: on a
+//! machine whose cores are busy with other work an idle-priority recorder
+//! gets almost no CPU, and a run that went on without it would lose messages
+//! (a recording must hold every message, or say loudly that it does not).
+//! Only a recorder that is gone is given up: the run goes on, and the
+//! supervisor fails the run's recording ([`super::record::around`]).
 
 use crate::ipc::{self, qos, RunIpc, Svc};
+use crate::nodes::lifeline::process_alive;
 use anyhow::{anyhow, Result};
 use iceoryx2::node::Node;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use imarl_schemas::{services, RecorderProgress};
 use std::time::{Duration, Instant};
-use tracing::warn;
+use tracing::{info, warn};
 
 /// The most ticks the simulator runs ahead of the recorder's last drain.
 pub const LAG: u64 = 448;
@@ -30,17 +38,23 @@ pub const TAPE_LAG: u64 = 128;
 pub const CHECK_EVERY: u64 = 16;
 /// One nap of a held-back simulator.
 const NAP: Duration = Duration::from_micros(200);
-/// A recorder that makes no progress for this long is taken for gone.
-const GIVE_UP: Duration = Duration::from_secs(5);
+/// A recorder that made no progress for this long is checked for life.
+const PROBE: Duration = Duration::from_secs(1);
+/// A held simulator says it still waits this often.
+const REMIND: Duration = Duration::from_secs(10);
 
 /// The simulator's side: holds it back while the recorder lags.
 pub struct Gate {
     progress: Subscriber<Svc, RecorderProgress, ()>,
+    /// The recorder process; `None`: not known, wait for it forever.
+    recorder: Option<u32>,
     latest: Option<RecorderProgress>,
     /// The epoch and first tick this simulator published: what counts as
     /// written before the recorder reports a frame of the epoch.
     start: Option<(u32, u64)>,
-    given_up: bool,
+    /// The recorder died (or a connection failed): the simulator no longer
+    /// waits for it.
+    pub given_up: bool,
     /// Times the simulator was held back, and for how long in all.
     pub holds: u64,
     /// See [`Gate::holds`].
@@ -61,6 +75,7 @@ impl Gate {
         )?;
         Ok(Some(Gate {
             progress,
+            recorder: ipc.recorder_pid,
             latest: None,
             start: None,
             given_up: false,
@@ -71,7 +86,7 @@ impl Gate {
 
     /// Before publishing `tick` of `epoch`, with `tapes` tapes sent in this
     /// epoch: naps while the recorder is more than [`LAG`] ticks or
-    /// [`TAPE_LAG`] tapes behind (at most [`GIVE_UP`] without progress).
+    /// [`TAPE_LAG`] tapes behind, for as long as the recorder lives.
     pub fn hold(&mut self, epoch: u32, tick: u64, tapes: u64) -> Result<()> {
         if self.start.is_none_or(|(e, _)| e != epoch) {
             self.start = Some((epoch, tick));
@@ -84,6 +99,7 @@ impl Gate {
         }
         let began = Instant::now();
         let mut last_progress = (began, self.latest);
+        let mut reminded = began;
         self.holds += 1;
         loop {
             std::thread::sleep(NAP);
@@ -92,13 +108,35 @@ impl Gate {
             }
             if self.latest != last_progress.1 {
                 last_progress = (Instant::now(), self.latest);
-            } else if last_progress.0.elapsed() > GIVE_UP {
-                warn!(
+            } else if last_progress.0.elapsed() > PROBE {
+                last_progress.0 = Instant::now();
+                if let Some(pid) = self.recorder.filter(|&pid| !process_alive(pid)) {
+                    warn!(
+                        tick,
+                        pid, "the recorder died: the recording is incomplete, the run goes on"
+                    );
+                    self.given_up = true;
+                    break;
+                }
+                // A port that failed to connect never will (`ipc::on_degradation`):
+                // the recorder may never see what it waits for.
+                if ipc::connection_failures() > 0 {
+                    warn!(
+                        tick,
+                        "a connection of the simulator failed: no longer waiting for the recorder"
+                    );
+                    self.given_up = true;
+                    break;
+                }
+            }
+            if reminded.elapsed() > REMIND {
+                reminded = Instant::now();
+                info!(
                     tick,
-                    "the recorder made no progress for 5 s: no longer waiting for it"
+                    waited_s = began.elapsed().as_secs(),
+                    "waiting for the recorder (it gets little CPU on this busy machine; \
+                     --record-priority normal gives it more)"
                 );
-                self.given_up = true;
-                break;
             }
         }
         self.held += began.elapsed();

@@ -94,6 +94,10 @@ pub struct ReplayArgs {
     /// Seconds to wait after writing run.json before publishing (attach a viewer).
     #[arg(long, default_value_t = 0.0)]
     pub wait: f64,
+    /// Replay a recording that does not hold every message of its run (one
+    /// whose recorder died or lost messages) instead of refusing it.
+    #[arg(long)]
+    pub allow_incomplete: bool,
 }
 
 /// `imarl view`: a terminal view of a running town.
@@ -140,6 +144,7 @@ pub fn replay_cmd(a: ReplayArgs) -> anyhow::Result<()> {
         run: a.run,
         record: a.record,
         wait_s: a.wait,
+        allow_incomplete: a.allow_incomplete,
     })?;
     let total: u64 = report.published.values().sum();
     println!(

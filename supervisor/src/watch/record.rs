@@ -11,7 +11,9 @@
 //! overwrites the oldest: losses are counted where they can be seen (frames
 //! and truth, one per tick: gaps in the tick; tapes: gaps in their sequence)
 //! and written, with every channel's count and buffer, into the recording's
-//! `imarl.recording` metadata.
+//! `imarl.recording` metadata, which also says whether the recording is
+//! complete ([`Completeness`]): nothing lost, and the run's end recorded. A
+//! recorder that died leaves no such record, which counts as incomplete too.
 
 use super::channels::{self, Kind};
 use super::gate;
@@ -51,14 +53,69 @@ pub use super::taps::ChannelStats;
 /// The recorder's counts in a recording (its [`STATS_METADATA`] record).
 pub fn read_stats(path: &Path) -> Result<BTreeMap<String, String>> {
     let bytes = std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
-    for record in mcap::read::LinearReader::new(&bytes)? {
-        if let mcap::records::Record::Metadata(m) = record? {
-            if m.name == STATS_METADATA {
-                return Ok(m.metadata);
+    stats_of(&bytes)?.ok_or_else(|| anyhow!("{} has no {STATS_METADATA} metadata", path.display()))
+}
+
+/// The [`STATS_METADATA`] record of a recording's bytes, `None` when it has
+/// none (a recorder that did not finish). Looks it up through the summary's
+/// index when the file has one (a finished file), else reads every record.
+fn stats_of(bytes: &[u8]) -> Result<Option<BTreeMap<String, String>>> {
+    if let Ok(Some(summary)) = mcap::Summary::read(bytes) {
+        let index = summary
+            .metadata_indexes
+            .iter()
+            .find(|i| i.name == STATS_METADATA);
+        return match index {
+            Some(index) => Ok(Some(mcap::read::metadata(bytes, index)?.metadata)),
+            None => Ok(None),
+        };
+    }
+    for record in mcap::read::LinearReader::new(bytes)? {
+        match record {
+            Ok(mcap::records::Record::Metadata(m)) if m.name == STATS_METADATA => {
+                return Ok(Some(m.metadata))
             }
+            Ok(_) => {}
+            // A file cut short ends in a partial record.
+            Err(_) => break,
         }
     }
-    bail!("{} has no {STATS_METADATA} metadata", path.display())
+    Ok(None)
+}
+
+/// Whether a recording holds every message of its run.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Completeness {
+    /// Nothing lost, and the run's last status is in it.
+    Complete,
+    /// What is known to be missing, in words.
+    Incomplete(String),
+}
+
+/// Reads a recording's [`Completeness`]; a file that cannot be read at all is an error.
+pub fn completeness(path: &Path) -> Result<Completeness> {
+    let bytes = std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
+    completeness_of(&bytes)
+}
+
+/// [`completeness`] of a recording's bytes.
+pub fn completeness_of(bytes: &[u8]) -> Result<Completeness> {
+    let Some(stats) = stats_of(bytes)? else {
+        return Ok(Completeness::Incomplete(
+            "its recorder did not finish it (no imarl.recording record): \
+             it ends wherever the recorder stopped"
+                .into(),
+        ));
+    };
+    Ok(match stats.get("complete").map(String::as_str) {
+        Some("true") => Completeness::Complete,
+        _ => Completeness::Incomplete(
+            stats
+                .get("incomplete")
+                .cloned()
+                .unwrap_or_else(|| "it does not say it is complete".into()),
+        ),
+    })
 }
 
 /// A recording in progress: one subscriber per service of a run.
@@ -217,7 +274,27 @@ impl Recorder {
         drop(node);
         let dropped: u64 = stats.values().filter_map(|s| s.dropped).sum();
         let recorded: u64 = stats.values().map(|s| s.recorded).sum();
+        let mut missing = Vec::new();
+        if dropped > 0 {
+            missing.push(format!("{dropped} messages lost to full buffers"));
+        }
+        if tapes_lost > 0 {
+            missing.push(format!("{tapes_lost} tapes of the simulator lost"));
+        }
+        if tapes_malformed > 0 {
+            missing.push(format!("{tapes_malformed} malformed tapes refused"));
+        }
+        let failed = crate::ipc::connection_failures();
+        if failed > 0 {
+            missing.push(format!(
+                "{failed} connections to publishers could not be established (their messages never arrived)"
+            ));
+        }
+        if !sink.finished_seen {
+            missing.push("the run's last status is not in it (it ended before the run did)".into());
+        }
         let mut meta = BTreeMap::from([
+            ("complete".to_string(), missing.is_empty().to_string()),
             ("recorded".to_string(), recorded.to_string()),
             ("dropped_detected".to_string(), dropped.to_string()),
             (
@@ -241,6 +318,9 @@ impl Recorder {
         // replay's, which records in process).
         let cpu_s = crate::report::cpu_seconds(false).unwrap_or(f64::NAN);
         meta.insert("cpu_s".to_string(), format!("{cpu_s:.3}"));
+        if !missing.is_empty() {
+            meta.insert("incomplete".to_string(), missing.join("; "));
+        }
         for (topic, s) in &stats {
             meta.insert(format!("channel {topic}"), serde_json::to_string(s)?);
         }
@@ -322,20 +402,23 @@ pub fn run(
             let tapes = written.map_or(0, |(epoch, _)| recorder.tapes_read(epoch));
             progress.publish(written, tapes)?;
         }
-        // The simulator's last status ends the recording (what agents say
-        // while leaving is not recorded): the supervisor removes the run's
-        // shared memory soon after.
-        if recorder.finished_seen() {
+        let done = match (child, interrupted_at) {
+            // Started by hand: the simulator's last status or a signal ends
+            // it (the run's supervisor removes its shared memory soon after).
+            (false, at) => recorder.finished_seen() || at.is_some(),
+            // Started by `--record`, it leaves the run last: the supervisor
+            // asks it (SIGTERM) once every other process of the run is gone,
+            // so nobody leaves the run's services at the same moment as the
+            // recorder (iceoryx2 then warned that their storage was already
+            // removed), and it has what the agents said while leaving too. A
+            // Ctrl-C at the terminal reaches it with the supervisor, which
+            // stops the run cleanly: it records the end, unless that takes
+            // more than 2 s or the supervisor is gone.
+            (true, Some(at)) => recorder.finished_seen() || at.elapsed() > Duration::from_secs(2),
+            (true, None) => false,
+        };
+        if done || (child && !crate::nodes::lifeline::parent_alive(spec.supervisor_pid)) {
             break;
-        }
-        // A signal ends a recorder started by hand at once. Started by
-        // `--record`, it got the terminal's Ctrl-C with the supervisor, which
-        // now stops the run cleanly: record its end, unless the supervisor is gone.
-        if let Some(at) = interrupted_at {
-            let parent_gone = !crate::nodes::lifeline::parent_alive(spec.supervisor_pid);
-            if !child || parent_gone || at.elapsed() > Duration::from_secs(2) {
-                break;
-            }
         }
     }
     drop(progress);
@@ -354,6 +437,20 @@ fn idle_priority() {
             "cannot lower the recorder to idle priority; it competes with the run"
         );
     }
+}
+
+/// How long a recorder asked to stop may take to finish its file (its last
+/// drain and the MCAP summary: well under a second on a quiet machine, more
+/// for an idle-priority recorder on a busy one).
+const FINISH_WITHIN: Duration = Duration::from_secs(60);
+
+/// What `--record` asks for.
+#[derive(Debug, Clone, Copy)]
+pub struct RecordOptions {
+    /// The recorder's CPU priority.
+    pub priority: super::Priority,
+    /// An incomplete recording is a warning, not a failed run.
+    pub best_effort: bool,
 }
 
 /// A recorder child process started next to a run (`--record`).
@@ -403,44 +500,59 @@ impl RecorderChild {
         Ok(me)
     }
 
-    /// Waits briefly for the recorder to end by itself (it stops after the
-    /// simulator's last status), then asks it with SIGTERM, and reaps it.
-    pub fn stop(&mut self) {
-        let deadline = Instant::now() + Duration::from_secs(2);
-        loop {
+    /// The recorder's process id.
+    pub fn pid(&self) -> u32 {
+        self.child.id()
+    }
+
+    /// Asks the recorder to finish (SIGTERM; every other process of the run
+    /// has left) and reaps it; returns whether it exited successfully. One
+    /// that has not finished its file after [`FINISH_WITHIN`] is killed.
+    pub fn stop(&mut self) -> bool {
+        // SAFETY: signalling our own child, not yet reaped, by its pid.
+        unsafe {
+            libc::kill(self.child.id() as libc::pid_t, libc::SIGTERM);
+        }
+        let deadline = Instant::now() + FINISH_WITHIN;
+        let ok = loop {
             match self.child.try_wait() {
                 Ok(Some(status)) => {
                     if !status.success() {
                         warn!(%status, "the recorder failed");
                     }
-                    break;
+                    break status.success();
                 }
                 Ok(None) if Instant::now() < deadline => {
-                    std::thread::sleep(Duration::from_millis(10))
+                    std::thread::sleep(Duration::from_millis(5))
                 }
                 _ => {
-                    // SAFETY: signalling our own child by its pid.
-                    unsafe {
-                        libc::kill(self.child.id() as libc::pid_t, libc::SIGTERM);
-                    }
+                    warn!("the recorder did not finish its file within {FINISH_WITHIN:?}: killed");
+                    self.child.kill().ok();
                     self.child.wait().ok();
-                    break;
+                    break false;
                 }
             }
-        }
+        };
         std::fs::remove_file(ready_path(&self.dir)).ok();
+        ok
     }
 }
 
 /// Runs `execute(spec)` with a recorder next to it when `record` is set, and
-/// removes the run's shared memory again once the recorder is gone.
+/// removes the run's shared memory again once the recorder is gone. A
+/// recording that does not hold every message of the run fails the run
+/// (unless `best_effort`), saying what is missing.
 pub fn around(
     spec: RunSpec,
-    record: Option<super::Priority>,
+    record: Option<RecordOptions>,
     engine: &str,
     execute: impl FnOnce(RunSpec, &str) -> Result<()>,
 ) -> Result<()> {
-    let Some(priority) = record else {
+    let Some(RecordOptions {
+        priority,
+        best_effort,
+    }) = record
+    else {
         // A run directory holds one run: an earlier run's recording goes.
         std::fs::remove_file(recording_path(&spec.out)).ok();
         return execute(spec, engine);
@@ -460,8 +572,23 @@ pub fn around(
             return Err(e);
         }
     };
+    spec.ipc.recorder_pid = Some(recorder.pid());
+    let path = recording_path(&spec.out);
     let result = execute(spec, engine);
-    recorder.stop();
+    let finished = recorder.stop();
     crate::supervise::remove_run_resources(&ipc);
-    result
+    result?;
+    let verdict = match completeness(&path) {
+        Ok(Completeness::Complete) if finished => return Ok(()),
+        Ok(Completeness::Complete) => "its recorder failed".to_string(),
+        Ok(Completeness::Incomplete(why)) => why,
+        Err(e) => format!("{e:#}"),
+    };
+    let message = format!("the recording {} is incomplete: {verdict}", path.display());
+    if best_effort {
+        warn!("{message} (--record-best-effort)");
+        Ok(())
+    } else {
+        bail!("{message} (--record-best-effort accepts such a recording)")
+    }
 }

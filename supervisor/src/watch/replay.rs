@@ -4,7 +4,7 @@
 
 use super::channels::{self, Kind};
 use super::json::{self, Wire};
-use super::record::{Recorder, RUN_METADATA};
+use super::record::{completeness_of, Completeness, Recorder, RUN_METADATA};
 use super::tape::{TapePort, Taped};
 use crate::ipc::{self, RunIpc, Svc};
 use crate::spec::{write_json, RunSpec};
@@ -16,7 +16,7 @@ use mcap::records::Record;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
-use tracing::info;
+use tracing::{info, warn};
 
 /// What `imarl replay` does.
 #[derive(Debug, Clone)]
@@ -32,6 +32,8 @@ pub struct ReplayOptions {
     pub record: Option<PathBuf>,
     /// Wait this long after writing `run.json` before publishing (time to attach a viewer).
     pub wait_s: f64,
+    /// Replay an incomplete recording (with a warning) instead of refusing it.
+    pub allow_incomplete: bool,
 }
 
 /// What a replay published.
@@ -120,9 +122,23 @@ fn publisher(ipc: &RunIpc, node: &Node<Svc>, channel: &channels::Channel) -> Res
 /// Replays a recording (see [`ReplayOptions`]); cleans the replay's shared
 /// memory when done.
 pub fn run(opts: &ReplayOptions) -> Result<ReplayReport> {
+    // The recording is the replay's input: what is wrong with it is bad input.
+    let bad = |e: anyhow::Error| {
+        crate::errors::bad_input(e.context(format!("recording {}", opts.file.display())))
+    };
     let bytes = std::fs::read(&opts.file)
-        .with_context(|| format!("cannot read recording {}", opts.file.display()))?;
-    let recorded = recorded_spec(&bytes)?;
+        .with_context(|| format!("cannot read recording {}", opts.file.display()))
+        .map_err(crate::errors::bad_input)?;
+    let recorded = recorded_spec(&bytes).map_err(bad)?;
+    if let Completeness::Incomplete(why) = completeness_of(&bytes).map_err(bad)? {
+        let what = format!("the recording {} is incomplete: {why}", opts.file.display());
+        if !opts.allow_incomplete {
+            return Err(crate::errors::bad_input(anyhow!(
+                "{what} (--allow-incomplete replays what it holds)"
+            )));
+        }
+        warn!("{what}: replaying what it holds");
+    }
     std::fs::create_dir_all(&opts.run)
         .with_context(|| format!("cannot create {}", opts.run.display()))?;
     let run_dir = std::fs::canonicalize(&opts.run)?;
@@ -162,7 +178,15 @@ fn replay(spec: &RunSpec, bytes: &[u8], opts: &ReplayOptions) -> Result<ReplayRe
     let started = Instant::now();
     let mut first_log: Option<u64> = None;
     for message in mcap::MessageStream::new(bytes)? {
-        let message = message?;
+        let message = match message {
+            Ok(m) => m,
+            // An incomplete recording may end in a record cut short.
+            Err(e) if opts.allow_incomplete => {
+                warn!("the recording ends in an unreadable record ({e}): replay stops there");
+                break;
+            }
+            Err(e) => return Err(e.into()),
+        };
         let id = message.channel.id;
         if let std::collections::btree_map::Entry::Vacant(slot) = pubs.entry(id) {
             let topic = message.channel.topic.clone();

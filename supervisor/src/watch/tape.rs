@@ -309,6 +309,7 @@ impl TapePort {
         let service = ipc::pubsub::<Tape>(ipc, node, services::TAPE, qos::tape())?;
         let publisher = service
             .publisher_builder()
+            .set_degradation_handler(crate::ipc::on_degradation)
             .max_loaned_samples(2)
             .create()
             .map_err(|e| anyhow!("cannot create publisher on {}: {e:?}", services::TAPE))?;

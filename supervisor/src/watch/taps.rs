@@ -162,6 +162,7 @@ pub fn typed<T: Wire>(
     let buffer = ipc::max_buffer(&spec.ipc, &channel.topic, channel.qos);
     let subscriber = ipc::pubsub::<T>(&spec.ipc, node, &channel.topic, channel.qos)?
         .subscriber_builder()
+        .set_degradation_handler(crate::ipc::on_degradation)
         .buffer_size(buffer)
         .create()
         .map_err(|e| anyhow!("cannot subscribe to {}: {e:?}", channel.topic))?;

@@ -24,6 +24,7 @@ impl TruthPort {
         let service = ipc::pubsub::<Truth>(ipc, node, services::TRUTH, super::qos_truth(robots))?;
         let publisher = service
             .publisher_builder()
+            .set_degradation_handler(crate::ipc::on_degradation)
             .max_loaned_samples(2)
             .create()
             .map_err(|e| anyhow!("cannot create publisher on {}: {e:?}", services::TRUTH))?;
