@@ -403,7 +403,13 @@ fn build_spec(
             .to_string_lossy()
             .into_owned()
     };
-    Scene::load(&scene_arg).map_err(bad_input)?;
+    // A run that waits for entries or reward iterations on a scene that can
+    // have none would never end: refused up front.
+    match stop {
+        StopAt::Ticks(_) => Scene::load(&scene_arg),
+        StopAt::Iterations(_) | StopAt::Entries(_) => Scene::load_for_entries(&scene_arg),
+    }
+    .map_err(bad_input)?;
     let policy = policy_kind(c.policy);
     let mut base = match mode {
         Mode::Train => AgentConfig::training(policy),

@@ -125,6 +125,29 @@ impl Scene {
         }
     }
 
+    /// [`Scene::load`] for a run that ends on building entries or reward
+    /// iterations: a scene under which no human can ever enter a building is
+    /// refused too (see [`Scene::no_entry`]), since such a run would never end.
+    pub fn load_for_entries(name_or_path: &str) -> Result<Scene, SceneError> {
+        let scene = Self::load(name_or_path)?;
+        match scene.no_entry() {
+            None => Ok(scene),
+            Some(why) => Err(SceneError {
+                source_name: name_or_path.to_string(),
+                problem: format!(
+                    "{why}, so a run waiting for entries would never end (bound it with --ticks)"
+                ),
+            }),
+        }
+    }
+
+    /// Why no human can ever enter a building in this scene, naming the key;
+    /// `None` when entries can happen. A scene without entries is still valid
+    /// for a run bounded in ticks (the bridge of section IV-C has no humans).
+    pub fn no_entry(&self) -> Option<String> {
+        validate::no_entry(&self.humans)
+    }
+
     /// Loads and validates a TOML scene file.
     pub fn from_path(path: &Path) -> Result<Scene, SceneError> {
         let source_name = path.display().to_string();

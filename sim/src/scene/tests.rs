@@ -446,3 +446,205 @@ fn the_documented_example_scene_is_valid() {
     assert_eq!(s.buildings().count(), 2);
     assert_eq!(s.humans.building_weights, Some(vec![2.0, 1.0]));
 }
+
+/// `humans.spawn_probability = 0` and `humans.building_probability = 0` are
+/// valid scenes (a bridge without humans, a town of passers-by) but refused
+/// for a run that waits for entries, with the key named.
+#[test]
+fn a_scene_without_entries_is_refused_for_a_run_that_waits_for_them() {
+    for (key, value) in [("spawn_probability", "0"), ("building_probability", "0.0")] {
+        let path =
+            std::env::temp_dir().join(format!("imarl-no-entry-{key}-{}.toml", std::process::id()));
+        std::fs::write(&path, format!("{TINY}\n[humans]\n{key} = {value}\n")).unwrap();
+        let name = path.to_str().unwrap();
+        let scene = Scene::load(name).unwrap();
+        let why = scene.no_entry().expect("no entry can happen");
+        assert!(why.starts_with(&format!("humans.{key} is 0")), "{why}");
+        let e = Scene::load_for_entries(name).unwrap_err();
+        std::fs::remove_file(&path).ok();
+        assert_eq!(e.source_name, name);
+        assert!(e.problem.contains(&format!("humans.{key} is 0")), "{e}");
+        assert!(e.problem.contains("--ticks"), "{e}");
+    }
+    assert_eq!(Scene::builtin("training").unwrap().no_entry(), None);
+    assert!(Scene::load_for_entries("testing").is_ok());
+}
+
+#[test]
+fn a_spawn_gap_no_tick_count_can_pass_is_refused() {
+    refused(
+        &format!("{TINY}\n[humans]\nspawn_gap = {}\n", u64::MAX),
+        "humans.spawn_gap is 18446744073709551615",
+    );
+}
+
+#[test]
+fn walkers_too_slow_to_move_in_f32_are_refused() {
+    // 1e-6 m/tick rounds away at 100 m (an f32 ulp there is 7.6e-6 m).
+    refused(
+        &format!("{TINY}\n[humans]\nspeed = [1e-6, 1.0]\n"),
+        "humans.speed min 0.000001 m/tick is too slow to move on a 100 m map",
+    );
+    assert!(Scene::from_toml(
+        "ok.toml",
+        &format!("{TINY}\n[humans]\nspeed = [0.001, 0.001]\n")
+    )
+    .is_ok());
+}
+
+#[test]
+fn a_building_no_entrance_reaches_is_refused() {
+    // A building on a road of its own, with a crossroad, apart from the town.
+    let text = format!(
+        "{TINY}\n[[building]]\nname = \"far\"\npos = [90.0, 90.0]\n[[crossroad]]\nname = \"z\"\npos = [90.0, 10.0]\n[[road]]\nbetween = [\"far\", \"z\"]\n"
+    );
+    refused(&text, "`far`, `z` cannot be reached from `w`");
+}
+
+/// One scene per way a user could get one key or block of the training scene
+/// wrong: every numeric value set to 0, −1, NaN, ±inf, 1e-30, 1e30, ½×, 2×,
+/// 10×; every position moved to a corner, off the map, onto another target;
+/// every target or road dropped.
+fn mutations_of(text: &str) -> Vec<(String, String)> {
+    let lines: Vec<&str> = text.lines().collect();
+    let with_line = |i: usize, new: &str| {
+        let mut l = lines.clone();
+        l[i] = new;
+        l.join("\n")
+    };
+    let mut out = Vec::new();
+    let positions: Vec<&str> = lines
+        .iter()
+        .filter(|l| l.starts_with("pos = "))
+        .copied()
+        .collect();
+    for (i, line) in lines.iter().enumerate() {
+        let Some((key, value)) = line.split_once(" = ") else {
+            continue;
+        };
+        let value = value.split('#').next().unwrap().trim();
+        if let Ok(v) = value.parse::<f64>() {
+            let probability = key.ends_with("probability");
+            let mut values: Vec<String> = ["0", "-1", "nan", "inf", "-inf", "1e30"]
+                .map(String::from)
+                .into();
+            if !probability {
+                values.push("1e-30".into());
+            }
+            for f in [0.5, 2.0, 10.0] {
+                values.push(if value.contains('.') {
+                    format!("{:?}", v * f)
+                } else {
+                    format!("{}", (v * f) as u64)
+                });
+            }
+            if key == "spawn_gap" || key == "max_alive" {
+                values.push(u64::MAX.to_string());
+            }
+            for new in values {
+                out.push((
+                    format!("{key} = {new}"),
+                    with_line(i, &format!("{key} = {new}")),
+                ));
+            }
+        } else if key == "speed" && value.starts_with('[') {
+            for new in [
+                "[0.0, 0.0]",
+                "[1e-30, 1e-30]",
+                "[1.2, 0.8]",
+                "[5.0, 5.0]",
+                "[0.8, 1e30]",
+                "[nan, 1.0]",
+            ] {
+                out.push((
+                    format!("speed = {new}"),
+                    with_line(i, &format!("speed = {new}")),
+                ));
+            }
+        } else if key == "start" || key == "pos" {
+            let mut values: Vec<String> =
+                ["[0.0, 0.0]", "[-1.0, 5.0]", "[1e9, 1e9]", "[200.0, 200.0]"]
+                    .map(String::from)
+                    .into();
+            values.extend(
+                positions
+                    .iter()
+                    .map(|p| p.trim_start_matches("pos = ").to_string()),
+            );
+            if key == "start" {
+                values = vec![
+                    "[]".into(),
+                    "[[-1.0, -1.0]]".into(),
+                    "[[0.0, 0.0], [200.0, 200.0]]".into(),
+                ];
+            }
+            for new in values {
+                out.push((
+                    format!("line {} {key} = {new}", i + 1),
+                    with_line(i, &format!("{key} = {new}")),
+                ));
+            }
+        }
+    }
+    // Drop each block: a target or a road.
+    for (i, line) in lines.iter().enumerate() {
+        if line.starts_with("[[") {
+            let end = (i + 1..lines.len())
+                .find(|&j| lines[j].starts_with('['))
+                .unwrap_or(lines.len());
+            let mut l = lines.clone();
+            let dropped: Vec<&str> = l.drain(i..end).collect();
+            out.push((format!("without {}", dropped.join(" ")), l.join("\n")));
+        }
+    }
+    out
+}
+
+/// Every mutation of a valid scene is either refused with the file named, or
+/// accepted and then a human enters a building within 100 000 ticks (the
+/// shipped scene's first entry comes within a few hundred), or accepted as a
+/// scene without entries that `no_entry` names, and then none ever happens.
+#[test]
+fn every_mutation_of_a_valid_scene_is_refused_or_has_entries() {
+    let text = include_str!("../../scenes/training.toml");
+    let mutations = mutations_of(text);
+    assert!(mutations.len() > 150, "only {} mutations", mutations.len());
+    let (mut refused, mut ran, mut without) = (0, 0, 0);
+    for (what, mutated) in &mutations {
+        let scene = match Scene::from_toml("mutated.toml", mutated) {
+            Err(e) => {
+                assert!(
+                    e.to_string().starts_with("scene mutated.toml: "),
+                    "{what}: {e}"
+                );
+                assert!(!e.problem.is_empty(), "{what}");
+                refused += 1;
+                continue;
+            }
+            Ok(s) => std::sync::Arc::new(s),
+        };
+        let no_entry = scene.no_entry();
+        let mut world = crate::World::new(scene, 7, 3);
+        let limit = if no_entry.is_some() { 20_000 } else { 100_000 };
+        while world.entered() == 0 && world.tick() < limit {
+            world.step();
+        }
+        match no_entry {
+            None => {
+                assert!(
+                    world.entered() > 0,
+                    "{what}: accepted, but no entry in {limit} ticks"
+                );
+                ran += 1;
+            }
+            Some(why) => {
+                assert_eq!(world.entered(), 0, "{what}: {why}, yet a human entered");
+                without += 1;
+            }
+        }
+    }
+    assert!(
+        refused > 50 && ran > 50 && without >= 2,
+        "{refused} refused, {ran} ran, {without} without entries"
+    );
+}

@@ -56,11 +56,26 @@ pub(super) fn build(file: SceneFile, default_name: &str) -> Result<Scene, String
     }
     let spawn_probability = probability("humans.spawn_probability", h.spawn_probability)?;
     let building_probability = probability("humans.building_probability", h.building_probability)?;
+    if h.spawn_gap == u64::MAX {
+        return Err(format!(
+            "humans.spawn_gap is {}: a spawn needs more ticks than a run can count",
+            u64::MAX
+        ));
+    }
     let speed_min = positive("humans.speed min", h.speed[0])?;
     let speed_max = positive("humans.speed max", h.speed[1])?;
     if speed_min > speed_max {
         return Err(format!(
             "humans.speed: min {speed_min} is greater than max {speed_max}"
+        ));
+    }
+    // Positions are f32: a step shorter than a few ulps of the map's largest
+    // coordinate rounds away and the walker never reaches a door.
+    let slowest = 4.0 * f32::EPSILON * width.max(height);
+    if speed_min < slowest {
+        return Err(format!(
+            "humans.speed min {speed_min} m/tick is too slow to move on a {} m map (at least {slowest})",
+            width.max(height)
         ));
     }
 
@@ -105,6 +120,23 @@ pub(super) fn build(file: SceneFile, default_name: &str) -> Result<Scene, String
         targets,
         roads: graph,
     })
+}
+
+/// Why no human can ever enter a building under `humans`, naming the key, or
+/// `None`. Such a scene is valid for a run bounded in ticks (the bridge of
+/// section IV-C has no humans at all), never for one that waits for entries or
+/// reward iterations: those would never come.
+pub(super) fn no_entry(humans: &HumanParams) -> Option<String> {
+    if humans.spawn_probability == 0.0 {
+        Some("humans.spawn_probability is 0: no human ever appears".into())
+    } else if humans.building_probability == 0.0 {
+        Some(
+            "humans.building_probability is 0: every human leaves, none ever enters a building"
+                .into(),
+        )
+    } else {
+        None
+    }
 }
 
 /// A finite number that is still finite as `f32`.
