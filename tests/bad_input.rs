@@ -104,3 +104,41 @@ fn an_unwritable_output_directory_is_refused() {
         "output directory",
     );
 }
+
+#[test]
+fn a_scene_under_which_no_entry_can_happen_is_refused_naming_file_and_key() {
+    let dir = fresh_dir("no-entry-scene");
+    let training = include_str!("../sim/scenes/training.toml");
+    for (key, from, to) in [
+        (
+            "humans.spawn_probability",
+            "spawn_probability = 0.025",
+            "spawn_probability = 0",
+        ),
+        (
+            "humans.building_probability",
+            "building_probability = 0.9",
+            "building_probability = 0.0",
+        ),
+    ] {
+        let scene = dir.join(format!("{key}.toml"));
+        std::fs::write(&scene, training.replacen(from, to, 1)).unwrap();
+        let out = dir.join(format!("out-{key}"));
+        for command in ["train", "eval"] {
+            let mut args = vec![
+                command,
+                "--scene",
+                scene.to_str().unwrap(),
+                "--policy",
+                "random",
+                "--out",
+                out.to_str().unwrap(),
+            ];
+            expect_bad_input(&args, &format!("{key} is 0"));
+            expect_bad_input(&args, scene.to_str().unwrap());
+            // Bounded in ticks, the same scene is a valid experiment.
+            args.extend(["--ticks", "50", "--engine", "inproc"]);
+            run_ok(&args);
+        }
+    }
+}

@@ -530,3 +530,73 @@ fn the_equilibrium_re_forms_after_an_agent_restart() {
     );
     assert_ledger_whole(&out);
 }
+
+#[test]
+fn the_chaos_drill_performs_every_kill_it_is_asked_and_reports_each_restart() {
+    // A hand-made θ (buildings valued, sharing disliked) so the team settles
+    // whatever learning did; 8 kills (above the default restart limit of 5,
+    // so the drill raises it and says so), the simulator among them.
+    let dir = fresh_dir("chaos");
+    let theta = hand_theta(&dir.join("hand-theta.bin"), -1.0);
+    let out = dir.join("run");
+    let run = run_ok(&[
+        "chaos",
+        "--theta",
+        theta.to_str().unwrap(),
+        "--seconds",
+        "4",
+        "--kills",
+        "8",
+        "--sim",
+        "--seed",
+        "3",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let printed = String::from_utf8_lossy(&run.stdout);
+    assert!(
+        printed.contains("restart settings       --max-restarts 9"),
+        "{printed}"
+    );
+    let report = json(&out, "chaos.json");
+    let kills = report["kills"].as_array().unwrap();
+    assert_eq!(kills.len(), 8, "{report}");
+    assert!(
+        kills.iter().any(|k| k["role"] == "sim"),
+        "seed 3 kills the simulator too"
+    );
+    assert_eq!(report["restarts"], 8);
+    assert_eq!(report["lost_ledger_entries"], 0);
+    for k in kills {
+        let (respawn, down) = (
+            k["respawn_s"].as_f64().unwrap(),
+            k["downtime_s"].as_f64().unwrap(),
+        );
+        assert!(0.0 < respawn && respawn <= down, "{k}");
+    }
+    let p50 = report["downtime_p50_s"].as_f64().unwrap();
+    assert!(p50 > 0.0 && p50 <= report["downtime_max_s"].as_f64().unwrap());
+    assert!(
+        report["settled_after_s"].as_f64().is_some(),
+        "the team did not settle: {report}"
+    );
+    assert_eq!(report["equilibrium_reformed"], true);
+    assert_no_leftovers(&out);
+}
+
+#[test]
+fn a_chaos_drill_that_cannot_fit_its_kills_is_refused_up_front() {
+    let dir = fresh_dir("chaos-refused");
+    let out = imarl()
+        .args(["chaos", "--seconds", "2", "--kills", "100", "--out"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("--kills 100 in --seconds 2") && stderr.contains("--seconds 25"),
+        "{stderr}"
+    );
+    assert!(!dir.join("processes.json").exists(), "nothing may start");
+}

@@ -1,9 +1,13 @@
 //! `imarl chaos`: a bounded fault drill. It runs an evaluation in realtime,
-//! SIGKILLs random agents (and, with `--sim`, the simulator) at random times,
-//! then stops the run and reports restarts, downtime, lost ledger entries
-//! (must be 0) and whether the equilibrium re-formed after the last kill.
+//! SIGKILLs random agents (and, with `--sim`, the simulator) exactly `kills`
+//! times, each after the previous restart is back, then waits (bounded) for
+//! the team to settle on pairwise different buildings again and reports
+//! restart downtime, lost ledger entries (must be 0) and how long the team
+//! took to settle.
 
+use crate::errors::bad_input;
 use crate::report::{read_ledger, WorldEnd};
+use crate::spec::RestartPolicy;
 use anyhow::{bail, Context, Result};
 use imarl_sim::Rng;
 use serde::Serialize;
@@ -11,14 +15,24 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
+/// Kills closer together than this would kill processes still starting up
+/// (a restart takes about 0.1 s here): the drill refuses such a schedule.
+pub const MIN_KILL_GAP_S: f64 = 0.25;
+
+/// How long a killed process may take to be back before the drill fails.
+const RESTART_LIMIT: Duration = Duration::from_secs(20);
+
+/// How long the drill waits after its last kill for the team to settle.
+pub const SETTLE_LIMIT_S: f64 = 30.0;
+
 /// What the drill does.
 #[derive(Debug, Clone)]
 pub struct Drill {
     /// θ to evaluate (`None`: random policy).
     pub theta: Option<PathBuf>,
-    /// Length of the drill.
+    /// The kill phase: `kills` kills spread over this many seconds.
     pub seconds: f64,
-    /// Number of kills.
+    /// Number of kills, all performed.
     pub kills: u32,
     /// Also kill the simulator now and then.
     pub sim: bool,
@@ -30,21 +44,80 @@ pub struct Drill {
     pub out: PathBuf,
 }
 
+/// One kill and what it took to be back.
+#[derive(Debug, Clone, Serialize)]
+pub struct Kill {
+    /// `agent` or `sim`.
+    pub role: String,
+    /// The agent's robot.
+    pub robot: Option<usize>,
+    /// Seconds into the drill.
+    pub at_s: f64,
+    /// Kill → the supervisor started a new process (detection + restart delay).
+    pub respawn_s: f64,
+    /// Kill → the new process is back: an agent joined with the team's
+    /// policy (`joins.jsonl`), a simulator resumed from its snapshot.
+    pub downtime_s: f64,
+}
+
 /// The drill's report (`DIR/chaos.json`).
 #[derive(Debug, Clone, Serialize)]
 pub struct ChaosReport {
-    /// Kills sent: (role, robot, seconds into the drill).
-    pub kills: Vec<(String, Option<usize>, f64)>,
+    /// Every kill, in order.
+    pub kills: Vec<Kill>,
     /// Restarts the supervisor counted.
     pub restarts: u64,
-    /// Seconds from each kill until the new process was up.
-    pub downtime_s: Vec<f64>,
+    /// Median of the kills' downtime, seconds.
+    pub downtime_p50_s: f64,
+    /// Largest downtime, seconds.
+    pub downtime_max_s: f64,
+    /// Median of kill → respawn, seconds (the rest of the downtime is start-up).
+    pub respawn_p50_s: f64,
+    /// The restart settings the drill gave the run, when it changed the
+    /// defaults (which would have stopped restarting before the last kill).
+    pub restart_settings: Option<String>,
     /// Entries the world counted that the ledger lacks (must be 0).
     pub lost_ledger_entries: i64,
-    /// Whether the robots held pairwise different buildings for a window after the last kill.
+    /// Whether the robots held pairwise different buildings for an
+    /// equilibrium window after the last kill.
     pub equilibrium_reformed: bool,
+    /// Seconds from the last kill until the team held pairwise different
+    /// buildings (then kept for a window); `None`: not within the bound.
+    pub settled_after_s: Option<f64>,
     /// Capture rate over the drill.
     pub capture_rate: f64,
+}
+
+/// Refuses, before anything starts, a drill that cannot do what it is asked.
+pub fn check(drill: &Drill) -> Result<()> {
+    if drill.kills == 0 {
+        return Err(bad_input(anyhow::anyhow!(
+            "--kills 0: a drill needs a kill"
+        )));
+    }
+    if !(drill.seconds.is_finite() && drill.seconds > 0.0) {
+        return Err(bad_input(anyhow::anyhow!(
+            "--seconds {}: must be a positive number",
+            drill.seconds
+        )));
+    }
+    let gap = drill.seconds / drill.kills as f64;
+    if gap < MIN_KILL_GAP_S {
+        return Err(bad_input(anyhow::anyhow!(
+            "--kills {} in --seconds {}: {gap:.3} s apart, but each kill waits for the previous restart \
+             (at least {MIN_KILL_GAP_S} s apart); give --seconds {} or more",
+            drill.kills,
+            drill.seconds,
+            (drill.kills as f64 * MIN_KILL_GAP_S).ceil()
+        )));
+    }
+    if !(drill.tick_hz.is_finite() && drill.tick_hz > 0.0 && drill.tick_hz <= 100_000.0) {
+        return Err(bad_input(anyhow::anyhow!(
+            "--tick-hz {}: must be in (0, 100000]",
+            drill.tick_hz
+        )));
+    }
+    Ok(())
 }
 
 fn children(dir: &Path) -> Vec<(String, Option<usize>, u32)> {
@@ -70,8 +143,34 @@ fn children(dir: &Path) -> Vec<(String, Option<usize>, u32)> {
         .unwrap_or_default()
 }
 
-/// Runs the drill and prints its report.
+/// The pids that joined as agents (`joins.jsonl`).
+fn joined(dir: &Path) -> Vec<u32> {
+    std::fs::read_to_string(dir.join("joins.jsonl"))
+        .unwrap_or_default()
+        .lines()
+        .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
+        .filter_map(|v| v["pid"].as_u64().map(|p| p as u32))
+        .collect()
+}
+
+/// The epoch of the simulator's latest snapshot (a resumed one writes its
+/// own before its first tick).
+fn sim_epoch(dir: &Path) -> Option<u32> {
+    let text = std::fs::read_to_string(crate::nodes::sim::snapshot_path(dir)).ok()?;
+    let snap: crate::nodes::sim::SimSnapshot = serde_json::from_str(&text).ok()?;
+    Some(snap.epoch)
+}
+
+/// The restart settings the drill needs: the defaults, unless their limit
+/// would stop restarts before `kills` kills (any one process may be picked
+/// every time).
+fn restart_settings(kills: u32) -> Option<u32> {
+    (kills > RestartPolicy::default().max_restarts).then_some(kills + 1)
+}
+
+/// Runs the drill.
 pub fn run(drill: &Drill) -> Result<ChaosReport> {
+    check(drill)?;
     let exe = std::env::current_exe()?;
     let mut cmd = Command::new(exe);
     cmd.arg("eval")
@@ -82,93 +181,211 @@ pub fn run(drill: &Drill) -> Result<ChaosReport> {
             &drill.tick_hz.to_string(),
         ])
         .args(["--entries", "100000000", "--seed", &drill.seed.to_string()])
-        .arg("--max-restarts")
-        .arg((drill.kills + 1).to_string())
         .arg("--out")
         .arg(&drill.out)
         .stdout(Stdio::null());
+    let max_restarts = restart_settings(drill.kills);
+    if let Some(m) = max_restarts {
+        cmd.arg("--max-restarts").arg(m.to_string());
+    }
     match &drill.theta {
         Some(theta) => cmd.arg("--theta").arg(theta),
         None => cmd.args(["--policy", "random"]),
     };
+    // A drill's run directory holds one drill.
+    std::fs::remove_file(drill.out.join("processes.json")).ok();
+    std::fs::remove_file(drill.out.join("joins.jsonl")).ok();
     let mut supervisor = cmd.spawn().context("cannot start the run")?;
-    let started = Instant::now();
-    let mut rng = Rng::new(drill.seed ^ 0xC4A05);
-    let mut report = ChaosReport {
-        kills: Vec::new(),
-        restarts: 0,
-        downtime_s: Vec::new(),
-        lost_ledger_entries: 0,
-        equilibrium_reformed: false,
-        capture_rate: 0.0,
-    };
-    let deadline = Duration::from_secs_f64(drill.seconds);
-    let gap = drill.seconds / (drill.kills as f64 + 2.0);
-    while children(&drill.out).len() < 2 {
-        if started.elapsed() > Duration::from_secs(30) {
-            bail!("the run did not start");
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    let mut last_kill_tick = 0;
-    for _ in 0..drill.kills {
-        std::thread::sleep(Duration::from_secs_f64(gap * (0.5 + rng.next_f64())));
-        if started.elapsed() > deadline {
-            break;
-        }
-        let procs = children(&drill.out);
-        let pick_sim = drill.sim && rng.chance(0.25);
-        let candidates: Vec<_> = procs
-            .iter()
-            .filter(|(role, _, _)| {
-                if pick_sim {
-                    role == "sim"
-                } else {
-                    role == "agent"
-                }
-            })
-            .collect();
-        if candidates.is_empty() {
-            continue;
-        }
-        let (role, robot, pid) = candidates[rng.below(candidates.len() as u64) as usize].clone();
-        last_kill_tick = read_ledger(&drill.out)?.last().map(|l| l.tick).unwrap_or(0);
-        let at = started.elapsed().as_secs_f64();
-        // SAFETY: sending a signal to a child pid read from processes.json.
-        unsafe { libc::kill(pid as libc::pid_t, libc::SIGKILL) };
-        report.kills.push((role.clone(), robot, at));
-        let killed = Instant::now();
-        while children(&drill.out)
-            .iter()
-            .any(|(r, rb, p)| *r == role && *rb == robot && *p == pid)
-        {
-            if killed.elapsed() > Duration::from_secs(20) {
-                break;
-            }
-            std::thread::sleep(Duration::from_millis(2));
-        }
-        report.downtime_s.push(killed.elapsed().as_secs_f64());
-    }
-    let left = deadline.saturating_sub(started.elapsed());
-    std::thread::sleep(left);
+    let result = kill_and_watch(drill, max_restarts);
     // SAFETY: our own child.
     unsafe { libc::kill(supervisor.id() as libc::pid_t, libc::SIGTERM) };
     supervisor.wait()?;
+    let (kills, settled_after_s) = result?;
     let summary: serde_json::Value = serde_json::from_str(
         &std::fs::read_to_string(drill.out.join("summary.json")).context("no summary.json")?,
     )?;
     let world: WorldEnd =
         serde_json::from_str(&std::fs::read_to_string(WorldEnd::path(&drill.out))?)?;
     let ledger = read_ledger(&drill.out)?;
-    report.restarts = summary["restarts"].as_u64().unwrap_or(0);
-    report.lost_ledger_entries = world.entered as i64 - ledger.len() as i64;
-    report.capture_rate = summary["capture_rate"].as_f64().unwrap_or(0.0);
-    report.equilibrium_reformed = summary["equilibrium_tick"]
-        .as_u64()
-        .is_some_and(|t| t >= last_kill_tick)
-        || reformed_after(&drill.out, last_kill_tick)?;
+    let last_kill_tick = kills.last().map_or(0, |k| k.1);
+    let kills: Vec<Kill> = kills.into_iter().map(|k| k.0).collect();
+    let downtimes: Vec<f64> = kills.iter().map(|k| k.downtime_s).collect();
+    let respawns: Vec<f64> = kills.iter().map(|k| k.respawn_s).collect();
+    let report = ChaosReport {
+        restarts: summary["restarts"].as_u64().unwrap_or(0),
+        downtime_p50_s: median(&downtimes),
+        downtime_max_s: downtimes.iter().cloned().fold(0.0, f64::max),
+        respawn_p50_s: median(&respawns),
+        restart_settings: max_restarts.map(|m| {
+            format!(
+                "--max-restarts {m} (the default {} per {:.0} s would stop restarting before kill {})",
+                RestartPolicy::default().max_restarts,
+                RestartPolicy::default().window_s,
+                drill.kills
+            )
+        }),
+        lost_ledger_entries: world.entered as i64 - ledger.len() as i64,
+        equilibrium_reformed: summary["equilibrium_tick"]
+            .as_u64()
+            .is_some_and(|t| t >= last_kill_tick)
+            || reformed_after(&drill.out, last_kill_tick)?,
+        settled_after_s,
+        capture_rate: summary["capture_rate"].as_f64().unwrap_or(0.0),
+        kills,
+    };
     crate::spec::write_json(&drill.out.join("chaos.json"), &report)?;
     Ok(report)
+}
+
+/// The kills (each with the last ledger tick before it) and the seconds the
+/// team took to settle after the last one.
+fn kill_and_watch(
+    drill: &Drill,
+    max_restarts: Option<u32>,
+) -> Result<(Vec<(Kill, u64)>, Option<f64>)> {
+    let started = Instant::now();
+    let mut rng = Rng::new(drill.seed ^ 0xC4A05);
+    while children(&drill.out).len() < 2 || joined(&drill.out).is_empty() {
+        if started.elapsed() > Duration::from_secs(30) {
+            bail!("the run did not start within 30 s");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let gap = drill.seconds / drill.kills as f64;
+    let mut kills = Vec::with_capacity(drill.kills as usize);
+    let mut next_at = started.elapsed().as_secs_f64();
+    for k in 0..drill.kills {
+        // Kill k at a random point of its slot, never before the previous
+        // restart is back (the loop below waited for it).
+        next_at += gap * (0.5 + rng.next_f64());
+        let wait = next_at - started.elapsed().as_secs_f64();
+        if wait > 0.0 {
+            std::thread::sleep(Duration::from_secs_f64(wait));
+        }
+        let procs = children(&drill.out);
+        let pick_sim = drill.sim && rng.chance(0.25);
+        let role = if pick_sim { "sim" } else { "agent" };
+        let candidates: Vec<_> = procs.iter().filter(|(r, _, _)| r == role).collect();
+        let pick = rng.below(candidates.len().max(1) as u64) as usize;
+        let Some((role, robot, pid)) = candidates.get(pick).map(|&c| c.clone()) else {
+            bail!("kill {}: no {role} process to kill", k + 1);
+        };
+        let tick = read_ledger(&drill.out)?.last().map_or(0, |l| l.tick);
+        let epoch = sim_epoch(&drill.out);
+        let at_s = started.elapsed().as_secs_f64();
+        // SAFETY: sending a signal to a child pid read from processes.json.
+        unsafe { libc::kill(pid as libc::pid_t, libc::SIGKILL) };
+        let killed = Instant::now();
+        let mut respawn_s = None;
+        let downtime_s = loop {
+            if killed.elapsed() > RESTART_LIMIT {
+                bail!(
+                    "kill {} ({role} {robot:?}): not back within {} s{}",
+                    k + 1,
+                    RESTART_LIMIT.as_secs(),
+                    if max_restarts.is_none() {
+                        ""
+                    } else {
+                        " (restart limit raised)"
+                    }
+                );
+            }
+            let new_pid = children(&drill.out)
+                .iter()
+                .find(|(r, rb, p)| *r == role && *rb == robot && *p != pid)
+                .map(|c| c.2);
+            if let Some(new_pid) = new_pid {
+                respawn_s.get_or_insert(killed.elapsed().as_secs_f64());
+                let back = match role.as_str() {
+                    "sim" => sim_epoch(&drill.out) > epoch,
+                    _ => joined(&drill.out).contains(&new_pid),
+                };
+                if back {
+                    break killed.elapsed().as_secs_f64();
+                }
+            }
+            std::thread::sleep(Duration::from_millis(2));
+        };
+        kills.push((
+            Kill {
+                role: role.clone(),
+                robot,
+                at_s,
+                respawn_s: respawn_s.unwrap_or(downtime_s),
+                downtime_s,
+            },
+            tick,
+        ));
+    }
+    Ok((kills, settle(drill)))
+}
+
+/// Waits (at most [`SETTLE_LIMIT_S`]) until the team has held pairwise
+/// different buildings for an equilibrium window, as `goals.jsonl` shows;
+/// returns the seconds from the last kill until that assignment was first
+/// seen (polled every 50 ms: an upper bound by up to that).
+fn settle(drill: &Drill) -> Option<f64> {
+    let last_kill = Instant::now();
+    let agents = children(&drill.out)
+        .iter()
+        .filter(|c| c.0 == "agent")
+        .count();
+    let hold = Duration::from_secs_f64(crate::town::EQUILIBRIUM_WINDOW as f64 / drill.tick_hz);
+    let mut seen: Option<(Vec<String>, Instant)> = None;
+    while last_kill.elapsed().as_secs_f64() < SETTLE_LIMIT_S {
+        let goals = current_goals(&drill.out, agents);
+        if distinct_buildings(&goals) {
+            match &seen {
+                Some((g, at)) if *g == goals => {
+                    if at.elapsed() >= hold {
+                        return Some(at.duration_since(last_kill).as_secs_f64());
+                    }
+                }
+                _ => seen = Some((goals, Instant::now())),
+            }
+        } else {
+            seen = None;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    None
+}
+
+/// Each robot's latest goal in the timeline.
+fn current_goals(dir: &Path, agents: usize) -> Vec<String> {
+    let text = std::fs::read_to_string(dir.join("goals.jsonl")).unwrap_or_default();
+    let mut goals = vec![String::new(); agents];
+    for v in text
+        .lines()
+        .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
+    {
+        let r = v["robot"].as_u64().unwrap_or(u64::MAX) as usize;
+        if r < goals.len() {
+            goals[r] = v["goal"].as_str().unwrap_or("").to_string();
+        }
+    }
+    goals
+}
+
+fn distinct_buildings(goals: &[String]) -> bool {
+    let mut distinct = goals.to_vec();
+    distinct.sort();
+    distinct.dedup();
+    goals.iter().all(|g| g.starts_with("building:")) && distinct.len() == goals.len()
+}
+
+fn median(xs: &[f64]) -> f64 {
+    if xs.is_empty() {
+        return 0.0;
+    }
+    let mut v = xs.to_vec();
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        (v[n / 2 - 1] + v[n / 2]) / 2.0
+    }
 }
 
 /// Whether the goal timeline shows every robot on its own building for a
@@ -191,11 +408,11 @@ pub fn reformed_after(dir: &Path, tick: u64) -> Result<bool> {
         if r < goals.len() {
             goals[r] = v["goal"].as_str().unwrap_or("").to_string();
         }
-        let mut distinct = goals.clone();
-        distinct.sort();
-        distinct.dedup();
-        let ok = goals.iter().all(|g| g.starts_with("building:")) && distinct.len() == goals.len();
-        since = if ok { since.or(Some(t)) } else { None };
+        since = if distinct_buildings(&goals) {
+            since.or(Some(t))
+        } else {
+            None
+        };
     }
     // The last assignment lasts until the end of the run.
     let end = std::fs::read_to_string(WorldEnd::path(dir))
@@ -205,18 +422,36 @@ pub fn reformed_after(dir: &Path, tick: u64) -> Result<bool> {
     Ok(since.is_some_and(|s| end.saturating_sub(s.max(tick)) >= window))
 }
 
-/// Prints a report as a short table.
-pub fn print(report: &ChaosReport) {
-    println!("chaos drill");
-    println!("  kills                 {}", report.kills.len());
-    println!("  restarts              {}", report.restarts);
-    let mean = report.downtime_s.iter().sum::<f64>() / report.downtime_s.len().max(1) as f64;
-    let max = report.downtime_s.iter().cloned().fold(0.0, f64::max);
-    println!("  downtime mean / max   {:.3} s / {:.3} s", mean, max);
-    println!("  lost ledger entries   {}", report.lost_ledger_entries);
-    println!("  equilibrium re-formed {}", report.equilibrium_reformed);
-    println!(
-        "  capture rate          {:.1} %",
+/// The report as a short table (the command's output).
+pub fn table(report: &ChaosReport) -> String {
+    use std::fmt::Write;
+    let mut t = String::new();
+    let _ = writeln!(t, "chaos drill");
+    let _ = writeln!(t, "  kills                  {}", report.kills.len());
+    let _ = writeln!(t, "  restarts               {}", report.restarts);
+    if let Some(s) = &report.restart_settings {
+        let _ = writeln!(t, "  restart settings       {s}");
+    }
+    let _ = writeln!(
+        t,
+        "  downtime p50 / max     {:.3} s / {:.3} s (respawn p50 {:.3} s, the rest is start-up)",
+        report.downtime_p50_s, report.downtime_max_s, report.respawn_p50_s
+    );
+    let _ = writeln!(t, "  lost ledger entries    {}", report.lost_ledger_entries);
+    let _ = writeln!(
+        t,
+        "  equilibrium re-formed  {}",
+        report.equilibrium_reformed
+    );
+    let settled = report.settled_after_s.map_or_else(
+        || format!("not within {SETTLE_LIMIT_S:.0} s"),
+        |s| format!("{s:.2} s after the last kill"),
+    );
+    let _ = writeln!(t, "  team settled again     {settled}");
+    let _ = writeln!(
+        t,
+        "  capture rate           {:.1} %",
         100.0 * report.capture_rate
     );
+    t
 }

@@ -8,9 +8,10 @@ use crate::spec::{write_json, Clock, Mode, Restart, RestartPolicy, RunSpec};
 use crate::town::StopAt;
 use anyhow::{bail, Context, Result};
 use clap::{Args, Parser, Subcommand, ValueEnum};
-use imarl_agent::{AgentConfig, Policy, PolicyKind};
+use imarl_agent::{AgentConfig, PolicyKind};
 use imarl_sim::Scene;
 use indicatif::{ProgressBar, ProgressStyle};
+use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::Arc;
@@ -129,7 +130,8 @@ struct CommonArgs {
     /// The restart window, seconds.
     #[arg(long, default_value_t = 60.0)]
     restart_window: f64,
-    /// Delay before a restart, seconds (doubles with each restart in the window).
+    /// Delay before a restart, seconds (doubles with each restart in a row of a
+    /// process that died within 1 s of starting, up to 2 s).
     #[arg(long, default_value_t = 0.05)]
     restart_delay: f64,
     /// The simulator snapshots its state every this many ticks (a restarted
@@ -139,6 +141,12 @@ struct CommonArgs {
     /// Stop after this many ticks instead (for scenes without humans, drills).
     #[arg(long)]
     ticks: Option<u64>,
+    /// The stall guard: a run that waits for reward iterations (train) or
+    /// entries (eval) and sees none for this many ticks ends with exit code 1
+    /// (its summary written, `stalled: true`). Not used with `--ticks`.
+    #[arg(long, default_value_t = crate::town::DEFAULT_STALL_TICKS,
+          value_parser = clap::value_parser!(u64).range(1..))]
+    stall_ticks: u64,
     /// Record every message of the run into DIR/run.mcap.
     #[arg(long)]
     record: bool,
@@ -236,6 +244,9 @@ pub fn main() -> ExitCode {
     let cli = Cli::parse();
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
+        // A reader that closed its end (`imarl eval … | head -c1`) wanted no
+        // more: a quiet success, as ripgrep does.
+        Err(e) if crate::errors::is_broken_pipe(&e) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("imarl: error: {e:#}");
             ExitCode::from(exit_code(&e))
@@ -351,7 +362,9 @@ fn run(cli: Cli) -> Result<()> {
                 tick_hz: a.tick_hz,
                 out: a.out,
             })?;
-            crate::chaos::print(&report);
+            let mut out = std::io::stdout().lock();
+            out.write_all(crate::chaos::table(&report).as_bytes())?;
+            out.flush()?;
             if report.lost_ledger_entries != 0 {
                 bail!("the ledger lost {} entries", report.lost_ledger_entries);
             }
@@ -360,9 +373,9 @@ fn run(cli: Cli) -> Result<()> {
         Command::Explain { theta } => {
             let policy = imarl_agent::checkpoint::load_policy(&theta).map_err(bad_input)?;
             let text = imarl_agent::explain::markdown(&policy.theta, 0.01);
-            // A closed pipe (`imarl explain … | head`) is not an error.
-            use std::io::Write;
-            std::io::stdout().write_all(text.as_bytes()).ok();
+            let mut out = std::io::stdout().lock();
+            out.write_all(text.as_bytes())?;
+            out.flush()?;
             Ok(())
         }
     }
@@ -495,6 +508,7 @@ fn build_spec(
         seed: c.seed,
         policy,
         stop,
+        stall_ticks: c.stall_ticks,
         clock,
         agent_configs,
         theta_in: theta_in.map(|p| std::fs::canonicalize(&p).unwrap_or(p)),
@@ -567,6 +581,7 @@ fn execute(spec: RunSpec, engine: &str) -> Result<()> {
     };
     let (summary, policy) = if engine == "inproc" {
         let started = Instant::now();
+        let cpu = crate::report::CpuSince::now(false);
         let scene = Arc::new(Scene::load(&spec.scene).map_err(bad_input)?);
         let mut e = Engine::new(&spec, scene, initial, true)?;
         e.run(|town| {
@@ -586,7 +601,7 @@ fn execute(spec: RunSpec, engine: &str) -> Result<()> {
             average_reward: Some(e.policy().average_reward),
             rejected: 0,
             wall_s: started.elapsed().as_secs_f64(),
-            run_cpu_s: crate::report::cpu_seconds(false),
+            run_cpu_s: cpu.seconds(),
         };
         (Summary::of(&spec, "inproc", &end)?, e.policy().clone())
     } else {
@@ -600,8 +615,22 @@ fn execute(spec: RunSpec, engine: &str) -> Result<()> {
             .context("cannot write theta.bin")?;
     }
     summary.write(&spec.out)?;
-    println!("{}", summary.human());
-    println!("run directory: {}", spec.out.display());
-    let _: Option<Policy> = None;
+    if summary.stalled {
+        let waited = match spec.stop {
+            StopAt::Iterations(_) => "reward iteration",
+            StopAt::Entries(_) | StopAt::Ticks(_) => "building entry",
+        };
+        bail!(
+            "the run stalled: no {waited} for {} ticks (--stall-ticks), stopped at tick {} short of its goal; {}; summary in {}",
+            spec.stall_ticks,
+            summary.ticks,
+            summary.human(),
+            spec.out.join("summary.json").display()
+        );
+    }
+    let mut out = std::io::stdout().lock();
+    writeln!(out, "{}", summary.human())?;
+    writeln!(out, "run directory: {}", spec.out.display())?;
+    out.flush()?;
     Ok(())
 }

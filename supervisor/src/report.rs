@@ -224,6 +224,13 @@ pub struct Summary {
     pub rejected_samples: u64,
     /// Wall time of the run, seconds.
     pub wall_s: f64,
+    /// Whether the run ended on its stall guard, short of its goal: no
+    /// reward iteration (train) or entry (eval) for `stall_ticks` ticks.
+    #[serde(default)]
+    pub stalled: bool,
+    /// The stall guard's bound, ticks.
+    #[serde(default)]
+    pub stall_ticks: u64,
     /// CPU seconds of the run's simulator and agents, every incarnation (a
     /// recorder or viewer is not counted); inproc: of the one process.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -250,6 +257,9 @@ pub struct WorldEnd {
     pub rejected: u64,
     /// The world's own count of building entries (equals the ledger's).
     pub entered: u64,
+    /// Whether the stall guard ended the run (see [`crate::town::EndRule`]).
+    #[serde(default)]
+    pub stalled: bool,
     /// The world's own count of captured entries.
     pub captured: u64,
     /// Recorded runs: times the simulator waited for the recorder
@@ -283,6 +293,7 @@ impl WorldEnd {
                 .collect(),
             rejected,
             entered: world.entered(),
+            stalled: town.stalled(),
             captured: world.captured(),
             recorder_holds: None,
             recorder_held_s: None,
@@ -329,6 +340,31 @@ pub fn cpu_seconds(children: bool) -> Option<f64> {
     Some(secs(usage.ru_utime) + secs(usage.ru_stime))
 }
 
+/// CPU seconds spent from a starting point on: of this process, or of its
+/// waited-for children. Both counters survive `exec`, so without the baseline
+/// a run under `cargo run` (which execs the binary in its own place) would
+/// count cargo's own time and, in its children's, the whole compile.
+#[derive(Debug, Clone, Copy)]
+pub struct CpuSince {
+    children: bool,
+    base: Option<f64>,
+}
+
+impl CpuSince {
+    /// Starts counting now.
+    pub fn now(children: bool) -> Self {
+        CpuSince {
+            children,
+            base: cpu_seconds(children),
+        }
+    }
+
+    /// CPU seconds since [`CpuSince::now`].
+    pub fn seconds(&self) -> Option<f64> {
+        Some((cpu_seconds(self.children)? - self.base?).max(0.0))
+    }
+}
+
 impl Summary {
     /// The summary of a finished run; counts come from the ledger file, so the
     /// summary and the ledger always agree.
@@ -370,6 +406,8 @@ impl Summary {
             average_reward: end.average_reward,
             rejected_samples: end.rejected + world.rejected,
             wall_s: end.wall_s,
+            stalled: world.stalled,
+            stall_ticks: spec.stall_ticks,
             run_cpu_s: end.run_cpu_s,
         })
     }

@@ -2,7 +2,7 @@
 //! supervisor and read by every child process, so all of them agree on it.
 
 use crate::ipc::RunIpc;
-use crate::town::StopAt;
+use crate::town::{EndRule, StopAt};
 use anyhow::{Context, Result};
 use imarl_agent::{AgentConfig, PolicyKind};
 use serde::{Deserialize, Serialize};
@@ -42,7 +42,8 @@ pub struct RestartPolicy {
     pub max_restarts: u32,
     /// The window of `max_restarts`, seconds.
     pub window_s: f64,
-    /// Delay before the first restart, seconds; doubles with each restart in the window.
+    /// Delay before a restart, seconds; doubles with each restart in a row of
+    /// a process that died within a second of starting (a crash loop).
     pub delay_s: f64,
     /// Upper bound of the delay, seconds.
     pub max_delay_s: f64,
@@ -85,6 +86,10 @@ pub struct RunSpec {
     pub policy: PolicyKind,
     /// End condition.
     pub stop: StopAt,
+    /// The stall guard: ticks without progress toward `stop` that end the run
+    /// (see [`crate::town::EndRule`]).
+    #[serde(default = "default_stall_ticks")]
+    pub stall_ticks: u64,
     /// The clock.
     pub clock: Clock,
     /// Each agent's configuration (keep-goal probability may differ per agent).
@@ -118,10 +123,22 @@ impl RunSpec {
             .with_context(|| format!("malformed run spec {}", path.display()))
     }
 
+    /// How the run ends: the stop rule and the stall guard.
+    pub fn end_rule(&self) -> EndRule {
+        EndRule {
+            stop: self.stop,
+            stall_ticks: self.stall_ticks,
+        }
+    }
+
     /// The belief window of the agents (all agents of a run share it).
     pub fn window(&self) -> u64 {
         self.agent_configs.first().map(|c| c.window).unwrap_or(16)
     }
+}
+
+fn default_stall_ticks() -> u64 {
+    crate::town::DEFAULT_STALL_TICKS
 }
 
 /// Writes `bytes` to `path` atomically: a temp file in the same directory, then rename.

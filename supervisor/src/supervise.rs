@@ -30,8 +30,17 @@ struct Supervised {
     restarts: u32,
     recent: Vec<Instant>,
     restart_at: Option<Instant>,
+    /// When the current incarnation started.
+    started: Option<Instant>,
+    /// Restarts in a row of incarnations that died young (the delay's exponent).
+    backoff: u32,
     done: bool,
 }
+
+/// An incarnation that lived this long was not crash-looping: its restart
+/// waits the base delay again. (Doubling on every restart in the window made
+/// a drill's restarts wait up to 2 s each although every process was sound.)
+const HEALTHY_AFTER: Duration = Duration::from_secs(1);
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Role {
@@ -54,6 +63,7 @@ pub fn run(
     progress: &dyn Fn(&Status),
 ) -> Result<(Summary, Policy)> {
     let started = Instant::now();
+    let cpu = crate::report::CpuSince::now(true);
     clean_stale_runs();
     std::fs::create_dir_all(&spec.ipc.root)?;
     std::fs::write(
@@ -61,7 +71,7 @@ pub fn run(
         std::process::id().to_string(),
     )?;
     let janitor = crate::janitor::Janitor::start(&spec.ipc);
-    let result = supervise(spec, initial, progress, started);
+    let result = supervise(spec, initial, progress, started, cpu);
     if janitor.removed() > 0 {
         warn!(
             files = janitor.removed(),
@@ -83,6 +93,7 @@ fn supervise(
     initial: Policy,
     progress: &dyn Fn(&Status),
     started: Instant,
+    cpu: crate::report::CpuSince,
 ) -> Result<(Summary, Policy)> {
     let ipc = &spec.ipc;
     let node = ipc.node("supervisor")?;
@@ -227,9 +238,10 @@ fn supervise(
         average_reward: Some(replica.policy().average_reward),
         rejected: rejects.total(),
         wall_s: started.elapsed().as_secs_f64(),
-        // Every child of this process so far: the simulator and the agents
-        // (a `--record` recorder belongs to the caller and ends later).
-        run_cpu_s: crate::report::cpu_seconds(true),
+        // Every child of this process waited for since the run began: the
+        // simulator and the agents (a `--record` recorder belongs to the
+        // caller and ends later).
+        run_cpu_s: cpu.seconds(),
     };
     let summary = Summary::of(spec, "processes", &end)?;
     Ok((summary, replica.policy().clone()))
@@ -342,6 +354,8 @@ impl Supervised {
             restarts: 0,
             recent: Vec::new(),
             restart_at: None,
+            started: None,
+            backoff: 0,
             done: false,
         }
     }
@@ -371,6 +385,7 @@ impl Supervised {
             .with_context(|| format!("cannot start the {:?} process", self.role))?;
         self.pid = child.id();
         self.child = Some(child);
+        self.started = Some(Instant::now());
         self.done = false;
         Ok(())
     }
@@ -406,7 +421,15 @@ impl Supervised {
             warn!(role = ?self.role, "restart limit reached ({} in {:.0} s)", policy.max_restarts, policy.window_s);
             return false;
         }
-        let delay = (policy.delay_s * 2f64.powi(self.recent.len() as i32)).min(policy.max_delay_s);
+        if self
+            .started
+            .is_some_and(|s| now.duration_since(s) >= HEALTHY_AFTER)
+        {
+            self.backoff = 0;
+        }
+        let delay =
+            (policy.delay_s * 2f64.powi(self.backoff.min(30) as i32)).min(policy.max_delay_s);
+        self.backoff += 1;
         self.recent.push(now);
         self.restarts += 1;
         self.restart_at = Some(now + Duration::from_secs_f64(delay));

@@ -87,7 +87,13 @@ impl Engine {
     /// the ledger and the goal timeline are written into the run directory.
     pub fn new(spec: &RunSpec, scene: Arc<Scene>, policy: Policy, files: bool) -> Result<Self> {
         let window = spec.window();
-        let mut town = Town::new(scene.clone(), spec.seed, spec.agents, window, spec.stop);
+        let mut town = Town::new(
+            scene.clone(),
+            spec.seed,
+            spec.agents,
+            window,
+            spec.end_rule(),
+        );
         let mut agents = Vec::with_capacity(spec.agents);
         if spec
             .agent_configs

@@ -117,7 +117,7 @@ pub fn run(dir: &Path, resume: bool, child: bool) -> Result<()> {
         let snap: SimSnapshot = serde_json::from_str(&text)
             .with_context(|| format!("malformed simulator snapshot {}", path.display()))?;
         let ledger = LedgerWriter::resume(dir, snap.town.ledger_len)?;
-        let mut town = Town::restore(scene.clone(), snap.town, window, spec.stop)?;
+        let mut town = Town::restore(scene.clone(), snap.town, window, spec.end_rule())?;
         // Agents that live on keep their robots; they decide at the next tick.
         for r in 0..n {
             town.join(RobotId(r as u16));
@@ -132,7 +132,7 @@ pub fn run(dir: &Path, resume: bool, child: bool) -> Result<()> {
         // A simulator that died before its first snapshot starts over, in a
         // new epoch if agents already knew the old one.
         let epoch = u32::from(snapshot_path(dir).exists() || dir.join("world.json").exists());
-        let town = Town::new(scene.clone(), spec.seed, n, window, spec.stop);
+        let town = Town::new(scene.clone(), spec.seed, n, window, spec.end_rule());
         (
             town,
             epoch,

@@ -23,6 +23,21 @@ pub enum StopAt {
     Ticks(u64),
 }
 
+/// The stall guard's default: ticks without the progress a run waits for.
+/// The shipped scenes have an entry every ~100 ticks on average; 50 000
+/// without one would take hundreds of spawns in a row that all leave.
+pub const DEFAULT_STALL_TICKS: u64 = 50_000;
+
+/// How a run ends: its stop rule and its stall guard.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct EndRule {
+    /// The goal of the run.
+    pub stop: StopAt,
+    /// A run that waits for iterations (or entries) ends, stalled, after this
+    /// many ticks without one (a run bounded in ticks ends anyway).
+    pub stall_ticks: u64,
+}
+
 /// The run's counters, all derivable from the ledger and the goal timeline.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct TownStats {
@@ -30,6 +45,10 @@ pub struct TownStats {
     pub iterations: u64,
     /// Equilibrium tracking.
     pub equilibrium: EquilibriumTracker,
+    /// The last tick that made the progress the stop rule counts (a reward
+    /// iteration, or an entry), 0 before any: the stall guard's clock.
+    #[serde(default)]
+    pub progress_tick: u64,
 }
 
 /// A goal change, for the timeline (Fig. 8).
@@ -49,7 +68,7 @@ pub struct Town {
     world: World,
     schedule: Schedule,
     stats: TownStats,
-    stop: StopAt,
+    end: EndRule,
     new_entries: Vec<EntryEvent>,
     new_goals: Vec<GoalChange>,
     last_rewards: Vec<f32>,
@@ -70,17 +89,17 @@ pub struct TownSnapshot {
 
 impl Town {
     /// A town at tick 0 with `robots` robots and no live agent yet.
-    pub fn new(scene: Arc<Scene>, seed: u64, robots: usize, window: u64, stop: StopAt) -> Self {
+    pub fn new(scene: Arc<Scene>, seed: u64, robots: usize, window: u64, end: EndRule) -> Self {
         let world = World::new(scene, seed, robots);
-        Town::from_world(world, TownStats::default(), window, stop)
+        Town::from_world(world, TownStats::default(), window, end)
     }
 
-    fn from_world(world: World, stats: TownStats, window: u64, stop: StopAt) -> Self {
+    fn from_world(world: World, stats: TownStats, window: u64, end: EndRule) -> Self {
         Town {
             world,
             schedule: Schedule::new(window, CATCH_UP_AFTER),
             stats,
-            stop,
+            end,
             new_entries: Vec::new(),
             new_goals: Vec::new(),
             last_rewards: vec![0.0; imarl_sim::MAX_ROBOTS],
@@ -94,10 +113,10 @@ impl Town {
         scene: Arc<Scene>,
         snapshot: TownSnapshot,
         window: u64,
-        stop: StopAt,
+        end: EndRule,
     ) -> Result<Self, imarl_sim::RestoreError> {
         let world = World::restore(scene, snapshot.world)?;
-        Ok(Town::from_world(world, snapshot.stats, window, stop))
+        Ok(Town::from_world(world, snapshot.stats, window, end))
     }
 
     /// The snapshot of now; `ledger_len` is how many entries the ledger holds.
@@ -152,6 +171,13 @@ impl Town {
         self.goal_ended = outcome.goal_ended;
         if !outcome.rewarded.is_empty() {
             self.stats.iterations += 1;
+        }
+        let progressed = match self.end.stop {
+            StopAt::Iterations(_) => !outcome.rewarded.is_empty(),
+            StopAt::Entries(_) | StopAt::Ticks(_) => !outcome.entries.is_empty(),
+        };
+        if progressed {
+            self.stats.progress_tick = tick;
         }
         let distinct = distinct_buildings(&self.world);
         self.stats.equilibrium.record(tick, distinct);
@@ -216,16 +242,98 @@ impl Town {
         self.new_goals.drain(..)
     }
 
-    /// Whether the run's end condition is met.
+    /// Whether the run is over: its stop rule is met, or it stalled.
     pub fn finished(&self) -> bool {
-        match self.stop {
+        self.reached() || self.stalled()
+    }
+
+    /// Whether the stop rule is met.
+    pub fn reached(&self) -> bool {
+        match self.end.stop {
             StopAt::Iterations(k) => self.stats.iterations >= k,
             StopAt::Entries(e) => self.world.entered() >= e,
             StopAt::Ticks(t) => self.world.tick() >= t,
         }
+    }
+
+    /// Whether the stall guard ended the run: `stall_ticks` ticks passed
+    /// without what the stop rule waits for, short of the goal.
+    pub fn stalled(&self) -> bool {
+        !matches!(self.end.stop, StopAt::Ticks(_))
+            && !self.reached()
+            && self.world.tick().saturating_sub(self.stats.progress_tick) >= self.end.stall_ticks
+    }
+
+    /// The end rule.
+    pub fn end_rule(&self) -> EndRule {
+        self.end
     }
 }
 
 /// Unread policy updates that trigger a catch-up call: half the agents'
 /// update buffer ([`crate::ipc::UPDATE_BUFFER`]).
 pub const CATCH_UP_AFTER: usize = crate::ipc::UPDATE_BUFFER / 2;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn town(stop: StopAt, stall_ticks: u64) -> Town {
+        let scene = Arc::new(Scene::builtin("training").unwrap());
+        Town::new(scene, 1, 3, 16, EndRule { stop, stall_ticks })
+    }
+
+    fn run_out(town: &mut Town) {
+        while !town.finished() {
+            town.advance();
+        }
+    }
+
+    #[test]
+    fn a_run_without_progress_ends_stalled_at_the_guard() {
+        // No entry can come before tick 138 on the training scene.
+        for stop in [StopAt::Iterations(5), StopAt::Entries(5)] {
+            let mut t = town(stop, 100);
+            run_out(&mut t);
+            assert!(t.stalled() && !t.reached(), "{stop:?}");
+            assert_eq!(t.world().tick(), 100);
+        }
+    }
+
+    #[test]
+    fn progress_restarts_the_guard_and_a_run_in_ticks_never_stalls() {
+        let mut t = town(StopAt::Entries(20), 5_000);
+        run_out(&mut t);
+        assert!(t.reached() && !t.stalled());
+        assert!(t.stats().progress_tick > 0);
+        let mut t = town(StopAt::Ticks(300), 100);
+        run_out(&mut t);
+        assert!(t.reached() && !t.stalled());
+        assert_eq!(t.world().tick(), 300);
+    }
+
+    #[test]
+    fn the_guard_survives_a_snapshot() {
+        let mut t = town(StopAt::Entries(1_000), 400);
+        while t.world().entered() == 0 {
+            t.advance();
+        }
+        let at = t.world().tick();
+        let snap = t.snapshot(0);
+        assert_eq!(snap.stats.progress_tick, at);
+        let json = serde_json::to_string(&snap).unwrap();
+        let scene = t.world().scene().clone();
+        let r = Town::restore(
+            scene,
+            serde_json::from_str(&json).unwrap(),
+            16,
+            t.end_rule(),
+        )
+        .unwrap();
+        assert_eq!(
+            r.stats().progress_tick,
+            at,
+            "a resumed simulator keeps the guard's clock"
+        );
+    }
+}
