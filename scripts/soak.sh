@@ -5,17 +5,22 @@
 # each one's least-squares slope (KiB per minute), the drill's report, and
 # checks that nothing was lost and /dev/shm holds nothing of the run after it.
 # Usage: scripts/soak.sh [SECONDS] [OUT]       (nice it on a shared machine)
+#        IMARL=path/to/imarl scripts/soak.sh …  (use that build, skip cargo build)
+#        KILL_EVERY=S                           (seconds between kills, default 4)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 seconds=${1:-600}
 out=${2:-runs/soak}
 every=${KILL_EVERY:-4}
-cargo build --release --quiet
-[ -f runs/train/theta.bin ] || target/release/imarl train
+if [ -z "${IMARL:-}" ]; then
+  cargo build --release --quiet
+  IMARL=target/release/imarl
+fi
+[ -f runs/train/theta.bin ] || "$IMARL" train
 mkdir -p "$out"
 rm -f "$out/rss.tsv" "$out/processes.json"
 kills=$(( seconds / every ))
-target/release/imarl chaos --seconds "$seconds" --kills "$kills" --tick-hz 200 \
+"$IMARL" chaos --seconds "$seconds" --kills "$kills" --tick-hz 200 \
   --out "$out" > "$out/chaos.txt" &
 drill=$!
 
