@@ -237,12 +237,12 @@ pub fn run(drill: &Drill) -> Result<ChaosReport> {
     Ok(report)
 }
 
-/// The kills (each with the last ledger tick before it) and the seconds the
+/// The kills, each with the last ledger tick before it, and the seconds the
 /// team took to settle after the last one.
-fn kill_and_watch(
-    drill: &Drill,
-    max_restarts: Option<u32>,
-) -> Result<(Vec<(Kill, u64)>, Option<f64>)> {
+type Watched = (Vec<(Kill, u64)>, Option<f64>);
+
+/// Performs the kills and waits for the team to settle (see [`Watched`]).
+fn kill_and_watch(drill: &Drill, max_restarts: Option<u32>) -> Result<Watched> {
     let started = Instant::now();
     let mut rng = Rng::new(drill.seed ^ 0xC4A05);
     while children(&drill.out).len() < 2 || joined(&drill.out).is_empty() {
