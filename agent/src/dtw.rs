@@ -71,6 +71,95 @@ pub fn dtw(a: &[Pos], b: &[Pos], band: usize, scratch: &mut DtwScratch) -> f32 {
     prev[m - 1]
 }
 
+/// How many sequences [`dtw_lanes`] compares at once: one candidate goal
+/// per lane, a block the compiler keeps in vector registers.
+pub const LANES: usize = 8;
+
+/// One `f32` per lane.
+pub type Lanes = [f32; LANES];
+
+const INFINITE: Lanes = [f32::INFINITY; LANES];
+
+/// Reusable buffers for [`dtw_lanes`]: no allocation once sized.
+#[derive(Debug, Clone, Default)]
+pub struct LaneScratch {
+    prev: Vec<Lanes>,
+    cur: Vec<Lanes>,
+}
+
+/// [`dtw`] of `a` against [`LANES`] sequences at once: point `j` of sequence
+/// `k` is `(bx[j][k], by[j][k])`. Lane `k` is bit for bit
+/// `dtw(a, b_k, band, _)`: the same costs (`√(dx² + dy²)`, as nalgebra's
+/// `norm`), summed along the same recurrence; the minimum of three cells is
+/// exact whatever its order, and the band's infinite borders stand for the
+/// cells the scalar version leaves out. The lanes share the shape, so the
+/// band's bookkeeping is paid once for all of them and the arithmetic runs
+/// in SIMD (a belief update values every candidate goal of one agent against
+/// the same observed track).
+pub fn dtw_lanes(
+    a: &[Pos],
+    bx: &[Lanes],
+    by: &[Lanes],
+    band: usize,
+    scratch: &mut LaneScratch,
+) -> Lanes {
+    assert_eq!(bx.len(), by.len(), "x and y of the same points");
+    let (n, m) = (a.len(), bx.len());
+    if n == 0 || m == 0 {
+        return [0.0; LANES];
+    }
+    let band = band.max(n.abs_diff(m));
+    let LaneScratch { prev, cur } = scratch;
+    prev.clear();
+    prev.resize(m, INFINITE);
+    cur.clear();
+    cur.resize(m, INFINITE);
+    for (i, &ai) in a.iter().enumerate() {
+        let lo = i.saturating_sub(band);
+        let hi = (i + band).min(m - 1);
+        if lo > 0 {
+            cur[lo - 1] = INFINITE;
+        }
+        for j in lo..=hi {
+            let cost = lane_distance(ai, &bx[j], &by[j]);
+            // Outside the band every cell reads infinite, so min(up, left,
+            // diag) over the cells that exist is the plain minimum of three.
+            let best = if i == 0 {
+                if j == 0 {
+                    [0.0; LANES]
+                } else {
+                    cur[j - 1]
+                }
+            } else if j == 0 {
+                prev[0]
+            } else {
+                min3(&prev[j], &cur[j - 1], &prev[j - 1])
+            };
+            cur[j] = std::array::from_fn(|k| cost[k] + best[k]);
+        }
+        if hi + 1 < m {
+            cur[hi + 1] = INFINITE;
+        }
+        std::mem::swap(prev, cur);
+    }
+    prev[m - 1]
+}
+
+/// `|a − b_k|` per lane, as `(a − b).norm()` computes it.
+#[inline(always)]
+fn lane_distance(a: Pos, bx: &Lanes, by: &Lanes) -> Lanes {
+    std::array::from_fn(|k| {
+        let dx = a.x - bx[k];
+        let dy = a.y - by[k];
+        (dx * dx + dy * dy).sqrt()
+    })
+}
+
+#[inline(always)]
+fn min3(up: &Lanes, left: &Lanes, diag: &Lanes) -> Lanes {
+    std::array::from_fn(|k| up[k].min(left[k]).min(diag[k]))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -111,6 +200,30 @@ mod tests {
         assert_eq!(d(&a, &b, 2), 3.0);
         // A wider band cannot do worse.
         assert!(d(&a, &b, 5) <= 3.0);
+    }
+
+    proptest::proptest! {
+        /// Every lane of the batched DTW is bit for bit the scalar one,
+        /// for any lengths and band (the belief update relies on it).
+        #[test]
+        fn each_lane_equals_the_scalar_dtw(
+            a in proptest::collection::vec((-50.0f32..50.0, -50.0f32..50.0), 0..24),
+            m in 0usize..24,
+            seeds in proptest::collection::vec((-50.0f32..50.0, -50.0f32..50.0), 24 * LANES),
+            band in 0usize..6,
+        ) {
+            let a: Vec<Pos> = a.into_iter().map(|(x, y)| Pos::new(x, y)).collect();
+            let b: Vec<Vec<Pos>> = (0..LANES)
+                .map(|k| (0..m).map(|j| Pos::new(seeds[j * LANES + k].0, seeds[j * LANES + k].1)).collect())
+                .collect();
+            let bx: Vec<Lanes> = (0..m).map(|j| std::array::from_fn(|k| b[k][j].x)).collect();
+            let by: Vec<Lanes> = (0..m).map(|j| std::array::from_fn(|k| b[k][j].y)).collect();
+            let got = dtw_lanes(&a, &bx, &by, band, &mut LaneScratch::default());
+            for (k, bk) in b.iter().enumerate() {
+                let want = dtw(&a, bk, band, &mut DtwScratch::default());
+                proptest::prop_assert_eq!(got[k].to_bits(), want.to_bits(), "lane {}", k);
+            }
+        }
     }
 
     #[test]

@@ -41,7 +41,7 @@
 //! transferred as well to the testing scene. A hovering robot, the belief the
 //! equilibrium rests on, is still read at 0.99. Hence the default 0.5.
 
-use crate::dtw::{dtw, DtwScratch};
+use crate::dtw::{dtw_lanes, LaneScratch, Lanes, LANES};
 use crate::history::{History, HumanSlot, Observation};
 use crate::policy::Theta;
 use crate::Prior;
@@ -81,14 +81,24 @@ pub struct Beliefs {
     scratch: Scratch,
 }
 
+/// Every buffer of an update, kept between updates so that steady state
+/// allocates nothing.
 #[derive(Debug, Clone, Default)]
 struct Scratch {
     track: Vec<Observation>,
     observed: Vec<Pos>,
-    predicted: Vec<Pos>,
+    /// Where each of [`Beliefs::robot_goals`] is (a `Track` goal: the human's
+    /// latest position), the same for every robot, so found once per update.
+    goal_pos: Vec<Pos>,
+    /// `log p(g)` of each of [`Beliefs::robot_goals`], once per update.
+    goal_prior: Vec<f64>,
+    /// `Γ_p` of [`LANES`] goals, point by point (x and y apart).
+    predicted_x: Vec<Lanes>,
+    predicted_y: Vec<Lanes>,
     walk: Vec<Pos>,
     log_weight: Vec<f64>,
-    dtw: DtwScratch,
+    weight: Vec<f64>,
+    dtw: LaneScratch,
 }
 
 impl Beliefs {
@@ -184,10 +194,14 @@ impl Beliefs {
         self.n_targets = scene.targets.len();
         self.humans.clear();
         self.human_slots.clear();
+        let s = &mut self.scratch;
+        s.goal_pos.clear();
+        s.goal_pos.extend(scene.targets.iter().map(|t| t.pos));
         for &(id, slot) in history.humans() {
-            if history.latest_human(slot).is_some() {
+            if let Some(latest) = history.latest_human(slot) {
                 self.humans.push(id);
                 self.human_slots.push(slot);
+                s.goal_pos.push(latest.pos);
             }
         }
         self.robot_goals.clear();
@@ -204,6 +218,14 @@ impl Beliefs {
                 .map(|t| t.id),
         );
 
+        let s = &mut self.scratch;
+        s.goal_prior.clear();
+        s.goal_prior
+            .extend(self.robot_goals.iter().map(|&goal| match params.prior {
+                Prior::Uniform => 0.0,
+                Prior::OwnValue => theta.own_value(goal_type(scene, goal)) as f64,
+            }));
+
         self.robots.clear();
         self.robot_belief.clear();
         for robot in history.robots() {
@@ -212,7 +234,7 @@ impl Beliefs {
             }
             history.robot_track(robot, &mut self.scratch.track);
             self.robots.push(robot);
-            self.infer_robot(history, scene, theta, params);
+            self.infer_robot(scene, params);
         }
 
         self.human_belief.clear();
@@ -222,55 +244,48 @@ impl Beliefs {
         }
     }
 
-    fn infer_robot(
-        &mut self,
-        history: &History,
-        scene: &Scene,
-        theta: &Theta,
-        params: &InferenceParams,
-    ) {
+    /// Eq. 11–12 for the robot whose track is in the scratch, [`LANES`]
+    /// goals at a time.
+    fn infer_robot(&mut self, scene: &Scene, params: &InferenceParams) {
         let s = &mut self.scratch;
         load_observed(s);
         s.log_weight.clear();
-        let start = s.track[0];
-        for &goal in &self.robot_goals {
-            let target = match goal {
-                Goal::Monitor(t) => scene.targets[t.index()].pos,
-                Goal::Track(h) => {
-                    let i = self.humans.binary_search(&h).expect("known human");
-                    history
-                        .latest_human(self.human_slots[i])
-                        .map_or(start.pos, |o| o.pos)
-                }
+        let n = s.track.len();
+        for (goals, priors) in s.goal_pos.chunks(LANES).zip(s.goal_prior.chunks(LANES)) {
+            let cost = if n < 2 {
+                [0.0; LANES]
+            } else {
+                predict_flights(
+                    &s.track,
+                    goals,
+                    scene.robot_speed,
+                    &mut s.predicted_x,
+                    &mut s.predicted_y,
+                );
+                dtw_lanes(
+                    &s.observed,
+                    &s.predicted_x,
+                    &s.predicted_y,
+                    params.dtw_band,
+                    &mut s.dtw,
+                )
             };
-            let offset = target - start.pos;
-            let dist = offset.norm();
-            s.predicted.clear();
-            for o in &s.track {
-                let travel = (scene.robot_speed * (o.tick - start.tick) as f32).min(dist);
-                let p = if dist > 1e-6 {
-                    start.pos + offset * (travel / dist)
-                } else {
-                    start.pos
-                };
-                s.predicted.push(p);
+            for (&prior, &cost) in priors.iter().zip(&cost) {
+                let d = mean_cost(cost, n);
+                s.log_weight.push(prior - params.inverse_temperature * d);
             }
-            let prior = match params.prior {
-                Prior::Uniform => 0.0,
-                Prior::OwnValue => theta.own_value(goal_type(scene, goal)) as f64,
-            };
-            let d = mean_dtw(s, params.dtw_band);
-            s.log_weight.push(prior - params.inverse_temperature * d);
         }
-        normalise(&s.log_weight, &mut self.robot_belief);
+        normalise(&s.log_weight, &mut s.weight, &mut self.robot_belief);
     }
 
+    /// Eq. 11–12 for the human whose track is in the scratch.
     fn infer_human(&mut self, scene: &Scene, params: &InferenceParams) {
         let s = &mut self.scratch;
         load_observed(s);
         s.log_weight.clear();
+        let n = s.track.len();
         let first = s.track[0];
-        let last = s.track[s.track.len() - 1];
+        let last = s.track[n - 1];
         let (lo, hi) = (
             scene.humans.speed_min,
             scene.humans.speed_max.max(scene.humans.speed_min),
@@ -284,18 +299,38 @@ impl Beliefs {
         let span = (last.tick - first.tick) as usize + 1;
         s.walk.clear();
         s.walk.resize(span, first.pos);
-        for &goal in &self.human_goals {
-            scene
-                .roads
-                .predict_walk(first.pos, goal, speed, &mut s.walk);
-            s.predicted.clear();
-            for o in &s.track {
-                s.predicted.push(s.walk[(o.tick - first.tick) as usize]);
+        for goals in self.human_goals.chunks(LANES) {
+            let cost = if n < 2 {
+                [0.0; LANES]
+            } else {
+                s.predicted_x.clear();
+                s.predicted_x.resize(n, [first.pos.x; LANES]);
+                s.predicted_y.clear();
+                s.predicted_y.resize(n, [first.pos.y; LANES]);
+                for (k, &goal) in goals.iter().enumerate() {
+                    scene
+                        .roads
+                        .predict_walk(first.pos, goal, speed, &mut s.walk);
+                    for (j, o) in s.track.iter().enumerate() {
+                        let p = s.walk[(o.tick - first.tick) as usize];
+                        s.predicted_x[j][k] = p.x;
+                        s.predicted_y[j][k] = p.y;
+                    }
+                }
+                dtw_lanes(
+                    &s.observed,
+                    &s.predicted_x,
+                    &s.predicted_y,
+                    params.dtw_band,
+                    &mut s.dtw,
+                )
+            };
+            for &cost in &cost[..goals.len()] {
+                let d = mean_cost(cost, n);
+                s.log_weight.push(-params.inverse_temperature * d);
             }
-            let d = mean_dtw(s, params.dtw_band);
-            s.log_weight.push(-params.inverse_temperature * d);
         }
-        normalise(&s.log_weight, &mut self.human_belief);
+        normalise(&s.log_weight, &mut s.weight, &mut self.human_belief);
     }
 }
 
@@ -304,19 +339,65 @@ fn load_observed(s: &mut Scratch) {
     s.observed.extend(s.track.iter().map(|o| o.pos));
 }
 
-/// `d(Γ_o, Γ_p)`: the banded DTW cost over `len(Γ_o)`, metres.
-fn mean_dtw(s: &mut Scratch, band: usize) -> f64 {
-    if s.observed.len() < 2 {
-        return 0.0;
+/// `Γ_p` of a robot flying straight from `track[0]` at `speed` toward each
+/// of `goals` (at most [`LANES`]; the lanes past them stay at the start) and
+/// stopping there, at the ticks of `track`: lane `k` of point `j` is
+/// `start + offset_k · (min(speed · Δt_j, |offset_k|) / |offset_k|)`.
+fn predict_flights(
+    track: &[Observation],
+    goals: &[Pos],
+    speed: f32,
+    x: &mut Vec<Lanes>,
+    y: &mut Vec<Lanes>,
+) {
+    let start = track[0];
+    let (mut dx, mut dy, mut dist) = ([0.0f32; LANES], [0.0f32; LANES], [0.0f32; LANES]);
+    for (k, &goal) in goals.iter().enumerate() {
+        let offset = goal - start.pos;
+        (dx[k], dy[k], dist[k]) = (offset.x, offset.y, offset.norm());
     }
-    dtw(&s.observed, &s.predicted, band, &mut s.dtw) as f64 / s.observed.len() as f64
+    x.clear();
+    y.clear();
+    for o in track {
+        let reach = speed * (o.tick - start.tick) as f32;
+        // `dist ≤ 1e-6`: the goal is where the robot started, it stays.
+        let along = |k: usize| reach.min(dist[k]) / dist[k];
+        let px: Lanes = std::array::from_fn(|k| {
+            if dist[k] > 1e-6 {
+                start.pos.x + dx[k] * along(k)
+            } else {
+                start.pos.x
+            }
+        });
+        let py: Lanes = std::array::from_fn(|k| {
+            if dist[k] > 1e-6 {
+                start.pos.y + dy[k] * along(k)
+            } else {
+                start.pos.y
+            }
+        });
+        x.push(px);
+        y.push(py);
+    }
 }
 
-/// Appends `softmax(log_weight)` to `out` (as f32).
-fn normalise(log_weight: &[f64], out: &mut Vec<f32>) {
+/// `d(Γ_o, Γ_p)` from the banded DTW cost of `n` observations: over `n`,
+/// metres (0 with fewer than two, when every prediction equals the track).
+fn mean_cost(cost: f32, n: usize) -> f64 {
+    if n < 2 {
+        return 0.0;
+    }
+    cost as f64 / n as f64
+}
+
+/// Appends `softmax(log_weight)` to `out` (as f32); `weight` holds the
+/// unnormalised terms so each exponential is taken once.
+fn normalise(log_weight: &[f64], weight: &mut Vec<f64>, out: &mut Vec<f32>) {
     let max = log_weight.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    let z: f64 = log_weight.iter().map(|w| (w - max).exp()).sum();
-    out.extend(log_weight.iter().map(|w| ((w - max).exp() / z) as f32));
+    weight.clear();
+    weight.extend(log_weight.iter().map(|w| (w - max).exp()));
+    let z: f64 = weight.iter().sum();
+    out.extend(weight.iter().map(|e| (e / z) as f32));
 }
 
 #[cfg(test)]
@@ -326,7 +407,7 @@ mod tests {
     #[test]
     fn normalise_is_a_softmax() {
         let mut out = Vec::new();
-        normalise(&[0.0, 0.0, (2.0f64).ln()], &mut out);
+        normalise(&[0.0, 0.0, (2.0f64).ln()], &mut Vec::new(), &mut out);
         assert!((out[0] - 0.25).abs() < 1e-7 && (out[2] - 0.5).abs() < 1e-7);
     }
 }
