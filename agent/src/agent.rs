@@ -12,6 +12,28 @@ use crate::{AgentConfig, Decision, PolicyKind, Sighting, Source};
 use imarl_sim::{Goal, HumanId, Pos, Rng, RobotId, Scene};
 use std::sync::Arc;
 
+/// Why an agent could not be made ([`Agent::try_new`]).
+#[derive(Debug, thiserror::Error)]
+pub enum AgentCreateError {
+    /// The config fails [`AgentConfig::validate`] (the message names the key).
+    #[error("invalid agent config: {0}")]
+    Config(String),
+    /// The scene has no target to monitor.
+    #[error("scene {0} has no target")]
+    NoTarget(String),
+    /// `rnn.weights` cannot be read or is not an RNN checkpoint.
+    #[error("cannot load the RNN's W")]
+    RnnLoad(#[from] crate::CheckpointLoadError),
+    /// `rnn.weights` holds tensors that do not fit the network.
+    #[error("the RNN's W in {path} does not fit the network: {problem}")]
+    RnnWeights {
+        /// The weights file.
+        path: std::path::PathBuf,
+        /// What does not fit.
+        problem: String,
+    },
+}
+
 /// One robot's mind.
 ///
 /// The runtime feeds it observations ([`Agent::observe_robot`],
@@ -53,27 +75,42 @@ impl Agent {
     /// independently.
     ///
     /// # Panics
-    /// If `config` fails [`AgentConfig::validate`], the scene has no target,
-    /// or (`rnn`) `config.rnn.weights` cannot be loaded (the CLI checks it first).
+    /// Where [`Agent::try_new`] fails: for callers whose config is their own
+    /// (tests, examples); a process reading a config from a file uses `try_new`.
     pub fn new(robot: RobotId, scene: Arc<Scene>, config: AgentConfig, seed: u64) -> Agent {
-        if let Err(problem) = config.validate() {
-            panic!("invalid agent config: {problem}");
+        Agent::try_new(robot, scene, config, seed).unwrap_or_else(|e| panic!("{e}"))
+    }
+
+    /// [`Agent::new`], refusing what it cannot run: a config that fails
+    /// [`AgentConfig::validate`], a scene without a target, or (`rnn`) a
+    /// `config.rnn.weights` file that cannot be loaded.
+    pub fn try_new(
+        robot: RobotId,
+        scene: Arc<Scene>,
+        config: AgentConfig,
+        seed: u64,
+    ) -> Result<Agent, AgentCreateError> {
+        config.validate().map_err(AgentCreateError::Config)?;
+        if scene.targets.is_empty() {
+            return Err(AgentCreateError::NoTarget(scene.name.clone()));
         }
-        assert!(
-            !scene.targets.is_empty(),
-            "scene {} has no target",
-            scene.name
-        );
-        let rnn = (config.policy == PolicyKind::Rnn).then(|| {
-            Box::new(match &config.rnn.weights {
-                None => crate::rnn::RnnPolicy::seeded(config.rnn.init_seed),
-                Some(path) => crate::rnn::load(path)
-                    .map_err(|e| e.to_string())
-                    .and_then(|c| crate::rnn::RnnPolicy::new(c).map_err(|e| e.to_string()))
-                    .unwrap_or_else(|e| panic!("cannot load the RNN's W: {e}")),
-            })
-        });
-        Agent {
+        let rnn = match (config.policy, &config.rnn.weights) {
+            (PolicyKind::Rnn, None) => Some(Box::new(crate::rnn::RnnPolicy::seeded(
+                config.rnn.init_seed,
+            ))),
+            (PolicyKind::Rnn, Some(path)) => {
+                let weights = crate::rnn::load(path)?;
+                let rnn = crate::rnn::RnnPolicy::new(weights).map_err(|e| {
+                    AgentCreateError::RnnWeights {
+                        path: path.clone(),
+                        problem: e.to_string(),
+                    }
+                })?;
+                Some(Box::new(rnn))
+            }
+            _ => None,
+        };
+        Ok(Agent {
             robot,
             rnn,
             rnn_checkpoints_saved: 0,
@@ -95,7 +132,7 @@ impl Agent {
             utilities: Vec::new(),
             goals: Vec::new(),
             chosen: None,
-        }
+        })
     }
 
     /// The robot this agent drives.

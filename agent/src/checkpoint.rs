@@ -140,6 +140,15 @@ pub enum CheckpointLoadError {
         #[source]
         source: bincode::error::DecodeError,
     },
+    /// θ or r̄ holds a NaN or an infinity: no learning step makes one, and
+    /// every decision made from it would be meaningless.
+    #[error("checkpoint {path} holds a non-finite {what}")]
+    NonFinite {
+        /// The checkpoint path.
+        path: PathBuf,
+        /// Which value (`theta[i]`, `average_reward`).
+        what: String,
+    },
 }
 
 /// Writes `value` to `path` as a checkpoint of `kind` and `layout`, atomically.
@@ -294,9 +303,21 @@ pub fn save_policy(path: &Path, policy: &Policy) -> Result<(), CheckpointSaveErr
     save(path, THETA_KIND, THETA_LAYOUT_ID, policy)
 }
 
-/// Reads an `intent-theta` checkpoint; refuses another kind or θ layout.
+/// Reads an `intent-theta` checkpoint; refuses another kind or θ layout,
+/// and a θ or r̄ that is not finite.
 pub fn load_policy(path: &Path) -> Result<Policy, CheckpointLoadError> {
-    load(path, THETA_KIND, THETA_LAYOUT_ID)
+    let policy: Policy = load(path, THETA_KIND, THETA_LAYOUT_ID)?;
+    let bad = |what: String| CheckpointLoadError::NonFinite {
+        path: path.to_owned(),
+        what,
+    };
+    if let Some(i) = policy.theta.0.iter().position(|v| !v.is_finite()) {
+        return Err(bad(format!("theta[{i}]")));
+    }
+    if !policy.average_reward.is_finite() {
+        return Err(bad("average_reward".into()));
+    }
+    Ok(policy)
 }
 
 #[cfg(test)]
@@ -402,6 +423,24 @@ mod tests {
             matches!(err, CheckpointLoadError::WrongLayout { .. }),
             "{err}"
         );
+    }
+
+    #[test]
+    fn a_theta_with_a_nan_or_an_infinity_is_refused_naming_the_entry() {
+        let path = dir("non-finite").join("theta.ckpt");
+        let mut policy = sample();
+        policy.theta.0[17] = f32::NAN;
+        save_policy(&path, &policy).unwrap();
+        let err = load_policy(&path).unwrap_err();
+        assert!(
+            matches!(&err, CheckpointLoadError::NonFinite { what, .. } if what == "theta[17]"),
+            "{err}"
+        );
+        let mut policy = sample();
+        policy.average_reward = f32::NEG_INFINITY;
+        save_policy(&path, &policy).unwrap();
+        let err = load_policy(&path).unwrap_err();
+        assert!(err.to_string().contains("average_reward"), "{err}");
     }
 
     #[test]

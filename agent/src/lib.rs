@@ -34,7 +34,7 @@ pub mod policy;
 pub mod rnn;
 pub mod synthetic;
 
-pub use agent::Agent;
+pub use agent::{Agent, AgentCreateError};
 pub use checkpoint::{CheckpointLoadError, CheckpointSaveError};
 pub use config::{AgentConfig, PolicyKind, Prior, RnnConfig, EVAL_MOVEMENT_COST};
 pub use inference::Beliefs;

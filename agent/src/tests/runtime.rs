@@ -146,3 +146,19 @@ fn reset_history_accepts_ticks_going_back() {
     assert_eq!(a.history().now(), Some(40));
     assert!(a.values().iter().any(|v| v.0 == Goal::Track(HumanId(1))));
 }
+
+#[test]
+fn an_agent_is_refused_not_panicked_for_a_bad_config_or_rnn_file() {
+    let scene = training();
+    let mut config = eval();
+    config.epsilon = f64::NAN;
+    let err = Agent::try_new(ME, scene.clone(), config, 1).unwrap_err();
+    assert!(matches!(err, crate::AgentCreateError::Config(_)), "{err}");
+    assert!(err.to_string().contains("epsilon"), "{err}");
+
+    let mut config = AgentConfig::evaluation(PolicyKind::Rnn);
+    let missing = std::env::temp_dir().join(format!("imarl-no-such-w-{}", std::process::id()));
+    config.rnn.weights = Some(missing);
+    let err = Agent::try_new(ME, scene, config, 1).unwrap_err();
+    assert!(matches!(err, crate::AgentCreateError::RnnLoad(_)), "{err}");
+}
