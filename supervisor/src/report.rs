@@ -1,6 +1,7 @@
 //! The files a run writes: the reward ledger, the goal timeline, `summary.json`
 //! and `processes.json`.
 
+use crate::errors::bad_input;
 use crate::spec::{write_json, Clock, Mode, RunSpec};
 use crate::town::{GoalChange, Town};
 use anyhow::{Context, Result};
@@ -71,25 +72,49 @@ impl LedgerWriter {
     }
 
     /// Reopens a ledger keeping its first `keep` lines (a simulator resuming
-    /// from a snapshot drops the entries of the ticks it will replay).
+    /// from a snapshot drops the entries of the ticks it will replay). The
+    /// kept lines must all be there and parse: a ledger cut or corrupted
+    /// before them is bad input (exit 2) naming the file and the line; what
+    /// follows them is dropped unread (a line cut by the kill included).
     pub fn resume(dir: &Path, keep: u64) -> Result<Self> {
         let path = ledger_path(dir);
-        let lines = read_ledger(dir)?;
-        let kept: Vec<&LedgerLine> = lines.iter().take(keep as usize).collect();
-        let mut text = String::new();
-        for line in &kept {
-            text.push_str(&serde_json::to_string(line)?);
-            text.push('\n');
+        let text = match std::fs::read_to_string(&path) {
+            Ok(t) => t,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound && keep == 0 => String::new(),
+            Err(e) => {
+                return Err(bad_input(
+                    anyhow::Error::new(e).context(format!("cannot read {}", path.display())),
+                ))
+            }
+        };
+        let mut kept = String::new();
+        let mut len = 0u64;
+        for (i, line) in text.lines().enumerate() {
+            if len == keep {
+                break;
+            }
+            if line.trim().is_empty() {
+                continue;
+            }
+            let parsed: LedgerLine = serde_json::from_str(line)
+                .with_context(|| format!("{}:{}: malformed ledger line", path.display(), i + 1))
+                .map_err(bad_input)?;
+            kept.push_str(&serde_json::to_string(&parsed)?);
+            kept.push('\n');
+            len += 1;
         }
-        crate::spec::write_atomic(&path, text.as_bytes())?;
+        if len < keep {
+            return Err(bad_input(anyhow::anyhow!(
+                "{}: {len} entries, the simulator snapshot's ledger_len is {keep} (the ledger was cut)",
+                path.display()
+            )));
+        }
+        crate::spec::write_atomic(&path, kept.as_bytes())?;
         let file = OpenOptions::new()
             .append(true)
             .open(&path)
             .with_context(|| format!("cannot open {}", path.display()))?;
-        Ok(LedgerWriter {
-            file,
-            len: kept.len() as u64,
-        })
+        Ok(LedgerWriter { file, len })
     }
 
     /// Appends one entry.
@@ -422,4 +447,59 @@ pub struct ProcessEntry {
 pub fn write_processes(dir: &Path, entries: &[ProcessEntry]) -> Result<()> {
     let doc = serde_json::json!({ "supervisor": std::process::id(), "children": entries });
     write_json(&dir.join("processes.json"), &doc)
+}
+
+/// Where child processes append the samples they rejected (one line per
+/// process at its exit), for the summary's `rejected_samples`.
+pub fn rejects_path(dir: &Path) -> PathBuf {
+    dir.join("rejects.jsonl")
+}
+
+/// One line of [`rejects_path`]: what one process dropped as invalid.
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
+pub struct RejectsLine {
+    /// `agent-R`.
+    pub process: String,
+    /// Its process id.
+    pub pid: u32,
+    /// Samples dropped.
+    pub rejected: u64,
+    /// The same by reason.
+    pub by_reason: crate::codec::Rejects,
+}
+
+/// Appends a process's rejected samples to [`rejects_path`] (nothing when it
+/// rejected none). One short line per write: appends of it never interleave.
+pub fn record_rejects(dir: &Path, process: &str, rejects: &crate::codec::Rejects) {
+    if rejects.total() == 0 {
+        return;
+    }
+    let line = RejectsLine {
+        process: process.into(),
+        pid: std::process::id(),
+        rejected: rejects.total(),
+        by_reason: *rejects,
+    };
+    let Ok(mut text) = serde_json::to_string(&line) else {
+        return;
+    };
+    text.push('\n');
+    let file = OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(rejects_path(dir));
+    if let Ok(mut f) = file {
+        f.write_all(text.as_bytes()).ok();
+    }
+}
+
+/// The samples the run's agent processes recorded as rejected (one killed
+/// with SIGKILL records nothing: its count is lost with it).
+pub fn recorded_rejects(dir: &Path) -> u64 {
+    std::fs::read_to_string(rejects_path(dir))
+        .unwrap_or_default()
+        .lines()
+        .filter_map(|l| serde_json::from_str::<RejectsLine>(l).ok())
+        .map(|l| l.rejected)
+        .sum()
 }

@@ -1,9 +1,10 @@
 //! The resolved description of one run, written to `DIR/run.json` by the
 //! supervisor and read by every child process, so all of them agree on it.
 
+use crate::errors::bad_input;
 use crate::ipc::RunIpc;
 use crate::town::StopAt;
-use anyhow::{Context, Result};
+use anyhow::{anyhow, Context, Result};
 use imarl_agent::{AgentConfig, PolicyKind};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -60,6 +61,10 @@ impl Default for RestartPolicy {
     }
 }
 
+/// The longest restart window or delay a spec may ask for (a day): far
+/// beyond any useful value, far below what a `Duration` holds.
+const MAX_SECONDS: f64 = 86_400.0;
+
 /// Which command made the run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -109,19 +114,96 @@ impl RunSpec {
         dir.join("run.json")
     }
 
-    /// Reads a run's spec from its directory.
+    /// Reads a run's spec from its directory. Every child process starts
+    /// from this file, so it is checked whole: a truncated, mistyped or
+    /// out-of-range spec is bad input (exit 2) naming the file and the field.
     pub fn load(dir: &Path) -> Result<RunSpec> {
         let path = Self::path(dir);
         let text = std::fs::read_to_string(&path)
-            .with_context(|| format!("cannot read run spec {}", path.display()))?;
-        serde_json::from_str(&text)
-            .with_context(|| format!("malformed run spec {}", path.display()))
+            .with_context(|| format!("cannot read run spec {}", path.display()))
+            .map_err(bad_input)?;
+        let spec: RunSpec = parse_json(&path, "run spec", &text)?;
+        spec.validate()
+            .map_err(|problem| bad_input(anyhow!("run spec {}: {problem}", path.display())))?;
+        Ok(spec)
+    }
+
+    /// What a process cannot run with, named by field: robot counts beyond
+    /// θ's masks, one config per robot that validates, clock and restart
+    /// durations a `Duration` can hold, a prefix iceoryx2 can name files with.
+    pub fn validate(&self) -> std::result::Result<(), String> {
+        let robots = imarl_schemas::MAX_ROBOTS;
+        if !(1..=robots).contains(&self.agents) {
+            return Err(format!("agents: {}, must be in 1..={robots}", self.agents));
+        }
+        if self.agent_configs.len() != self.agents {
+            return Err(format!(
+                "agent_configs: {} configs for {} agents",
+                self.agent_configs.len(),
+                self.agents
+            ));
+        }
+        for (i, c) in self.agent_configs.iter().enumerate() {
+            c.validate()
+                .map_err(|problem| format!("agent_configs[{i}]: {problem}"))?;
+        }
+        if let Clock::Realtime { tick_hz } = self.clock {
+            if !(tick_hz.is_finite() && tick_hz > 0.0 && tick_hz <= 100_000.0) {
+                return Err(format!(
+                    "clock.realtime.tick_hz: {tick_hz}, must be in (0, 100000]"
+                ));
+            }
+        }
+        let r = &self.restart;
+        for (name, v) in [
+            ("restart.window_s", r.window_s),
+            ("restart.delay_s", r.delay_s),
+            ("restart.max_delay_s", r.max_delay_s),
+        ] {
+            if !(v.is_finite() && (0.0..=MAX_SECONDS).contains(&v)) {
+                return Err(format!("{name}: {v}, must be in [0, {MAX_SECONDS}]"));
+            }
+        }
+        if self.ipc.robots < self.agents {
+            return Err(format!(
+                "ipc.robots: {}, fewer than the {} agents",
+                self.ipc.robots, self.agents
+            ));
+        }
+        let name_ok = |c: char| c.is_ascii_alphanumeric() || c == '_' || c == '-';
+        if self.ipc.prefix.is_empty() || !self.ipc.prefix.chars().all(name_ok) {
+            return Err(format!(
+                "ipc.prefix: {:?}, must be letters, digits, '_' or '-'",
+                self.ipc.prefix
+            ));
+        }
+        Ok(())
     }
 
     /// The belief window of the agents (all agents of a run share it).
     pub fn window(&self) -> u64 {
         self.agent_configs.first().map(|c| c.window).unwrap_or(16)
     }
+}
+
+/// Parses a run file; bad input naming the file, the line and its text
+/// (run files are pretty JSON, one field a line: the text names the field
+/// serde's message leaves out, as in "invalid type: string, expected u32").
+pub fn parse_json<T: serde::de::DeserializeOwned>(
+    path: &Path,
+    what: &str,
+    text: &str,
+) -> Result<T> {
+    serde_json::from_str(text).map_err(|e| {
+        let line = text.lines().nth(e.line().saturating_sub(1)).unwrap_or("");
+        let line: String = line.trim().chars().take(120).collect();
+        let at = if line.is_empty() {
+            String::new()
+        } else {
+            format!(" at `{line}`")
+        };
+        bad_input(anyhow::Error::new(e).context(format!("malformed {what} {}{at}", path.display())))
+    })
 }
 
 /// Writes `bytes` to `path` atomically: a temp file in the same directory, then rename.
