@@ -4,6 +4,7 @@
 mod support;
 
 use serde_json::Value;
+use std::mem::size_of;
 use std::path::Path;
 use std::process::{Child, Stdio};
 use std::time::{Duration, Instant};
@@ -401,27 +402,45 @@ fn an_agent_started_by_hand_takes_over_its_robot() {
     assert_no_leftovers(&dir);
 }
 
+/// A value of a wire type from bytes.
+fn garbage<T: Copy + Default>(bytes: &[u8]) -> T {
+    let mut v = T::default();
+    // SAFETY: the messages are #[repr(C)] integers and floats: any bits are a value.
+    unsafe {
+        let dst =
+            std::slice::from_raw_parts_mut(&mut v as *mut T as *mut u8, std::mem::size_of::<T>());
+        dst.copy_from_slice(&bytes[..dst.len()]);
+    }
+    v
+}
+
 #[test]
-fn garbage_published_into_a_run_cannot_crash_it() {
-    use imarl_schemas::{services, AgentReport, Frame, PolicyUpdateMsg, SightingBatch};
+fn hostile_samples_on_every_service_cannot_crash_stop_or_steer_a_run() {
+    use imarl_schemas::{
+        services, AgentCall, AgentReport, Camera, Frame, PolicyUpdateMsg, ReportKind,
+        SightingBatch, Status, SCHEMA_VERSION,
+    };
     use imarl_supervisor::ipc::{self, qos, RunIpc};
     let dir = fresh_dir("garbage");
+    // Realtime at 2000 Hz for 6000 ticks: at least 3 s, whatever the load,
+    // so every hostile sample below is sent and read while the run goes on.
     let child = start(&[
         "train",
         "--clock",
         "realtime",
         "--tick-hz",
         "2000",
-        "--iterations",
-        "40",
+        "--ticks",
+        "6000",
         "--out",
         dir.to_str().unwrap(),
     ]);
     wait_until("the run under way", || {
-        pid_of(&dir, 3).is_some() && !ledger_lines(&dir).is_empty()
+        pid_of(&dir, 3).is_some()
+            && std::fs::read_to_string(dir.join("goals.jsonl")).is_ok_and(|g| !g.is_empty())
     });
-    // A stray process of the same run (it knows the prefix and root) sends
-    // samples of the right types filled with random bytes.
+    // A stray process of the same run (it knows the prefix and root) publishes
+    // on every service a process of the run reads.
     let spec = json(&dir, "run.json");
     let run: RunIpc = serde_json::from_value(spec["ipc"].clone()).unwrap();
     let node = run.node("stray").unwrap();
@@ -438,6 +457,15 @@ fn garbage_published_into_a_run_cannot_crash_it() {
     let batches =
         ipc::publisher::<SightingBatch>(&run, &node, services::SIGHTINGS, qos::sightings(3))
             .unwrap();
+    let statuses = ipc::publisher::<Status>(&run, &node, services::STATUS, qos::status(3)).unwrap();
+    let cameras: Vec<_> = (0..3)
+        .map(|r| {
+            ipc::publisher::<Camera>(&run, &node, &services::camera(r), qos::camera()).unwrap()
+        })
+        .collect();
+    let calls: Vec<_> = (0..3)
+        .map(|r| ipc::publisher::<AgentCall>(&run, &node, &services::call(r), qos::call()).unwrap())
+        .collect();
     let mut state = 0x9E37_79B9_7F4A_7C15u64;
     let mut noise = |n: usize| -> Vec<u8> {
         (0..n)
@@ -449,47 +477,194 @@ fn garbage_published_into_a_run_cannot_crash_it() {
             })
             .collect()
     };
-    fn garbage<T: Copy + Default>(bytes: &[u8]) -> T {
-        let mut v = T::default();
-        // SAFETY: the messages are #[repr(C)] integers and floats: any bits are a value.
-        unsafe {
-            let dst = std::slice::from_raw_parts_mut(
-                &mut v as *mut T as *mut u8,
-                std::mem::size_of::<T>(),
-            );
-            dst.copy_from_slice(&bytes[..dst.len()]);
-        }
-        v
+    // Fewer samples per subscriber than its buffer holds: none is overwritten
+    // unread, so every one is counted and the total is known exactly.
+    let mut expected = 0u64;
+    // The supervisor's status buffer holds 4: three.
+    for _ in 0..3 {
+        statuses
+            .send_copy(garbage(&noise(size_of::<Status>())))
+            .unwrap();
+        expected += 1;
     }
-    for _ in 0..200 {
+    for _ in 0..12 {
         frames
-            .send_copy(garbage(&noise(std::mem::size_of::<Frame>())))
-            .ok();
-        reports
-            .send_copy(garbage(&noise(std::mem::size_of::<AgentReport>())))
-            .ok();
-        updates
-            .send_copy(garbage(&noise(std::mem::size_of::<PolicyUpdateMsg>())))
-            .ok();
+            .send_copy(garbage(&noise(size_of::<Frame>())))
+            .unwrap();
         batches
-            .send_copy(garbage(&noise(std::mem::size_of::<SightingBatch>())))
-            .ok();
+            .send_copy(garbage(&noise(size_of::<SightingBatch>())))
+            .unwrap();
+        // Read by the three agents and the supervisor.
+        updates
+            .send_copy(garbage(&noise(size_of::<PolicyUpdateMsg>())))
+            .unwrap();
+        reports
+            .send_copy(garbage(&noise(size_of::<AgentReport>())))
+            .unwrap();
+        for r in 0..3 {
+            cameras[r]
+                .send_copy(garbage(&noise(size_of::<Camera>())))
+                .unwrap();
+        }
+        expected += 3 + 3 + 4 + 1 + 3;
         std::thread::sleep(Duration::from_millis(1));
     }
-    drop((frames, reports, updates, batches));
+    // Named edge cases, each of a robot of the run and so past the first check.
+    for r in 0..3u32 {
+        let call = AgentCall {
+            robot: r,
+            ..AgentCall::default()
+        };
+        for hostile in [
+            AgentCall {
+                deciders: 1 << 3,
+                kind: 1,
+                ..call
+            }, // a decider beyond the team
+            AgentCall {
+                sync_with: 1 << 63,
+                kind: 1,
+                ..call
+            },
+            AgentCall {
+                rewarded: 1,
+                reward: f32::NAN,
+                ..call
+            },
+            AgentCall {
+                rewarded: 1,
+                reward: f32::INFINITY,
+                ..call
+            },
+            AgentCall {
+                kind: 8,
+                tick: u64::MAX,
+                ..call
+            }, // a forged STOP far ahead
+            AgentCall {
+                kind: 8,
+                epoch: 7,
+                ..call
+            }, // a forged STOP of an epoch never seen
+            AgentCall {
+                kind: 1,
+                owner: 1,
+                epoch: u32::MAX,
+                ..call
+            }, // a forged take-over
+            AgentCall {
+                kind: 1 << 20,
+                ..call
+            },
+        ] {
+            calls[r as usize].send_copy(hostile).unwrap();
+            expected += 1;
+        }
+        let mut camera = Camera {
+            robot: r,
+            count: 65,
+            ..Camera::default()
+        };
+        cameras[r as usize].send_copy(camera).unwrap();
+        camera.count = 1;
+        camera.humans[0].x = f32::NAN;
+        cameras[r as usize].send_copy(camera).unwrap();
+        expected += 2;
+    }
+    let mut frame = Frame {
+        count: u32::MAX,
+        ..Frame::default()
+    };
+    frames.send_copy(frame).unwrap();
+    frame.count = 1;
+    frame.robots[0].present = 1;
+    frame.robots[0].robot = 64;
+    frames.send_copy(frame).unwrap();
+    frame.robots[0].robot = 0;
+    frame.robots[0].x = f32::INFINITY;
+    frames.send_copy(frame).unwrap();
+    expected += 3 * 3;
+    let batch = SightingBatch {
+        robot: 1,
+        count: 257,
+        ..SightingBatch::default()
+    };
+    batches.send_copy(batch).unwrap();
+    batches
+        .send_copy(SightingBatch { robot: 3, ..batch })
+        .unwrap();
+    // Robot 1's own batches come back to it, ignored: two agents count the first.
+    expected += 2 + 3;
+    let report = AgentReport {
+        schema: SCHEMA_VERSION,
+        robot: 1,
+        pid: std::process::id(),
+        ..AgentReport::default()
+    };
+    for hostile in [
+        AgentReport {
+            kind: ReportKind::DECIDED,
+            updates: 7,
+            ..report
+        },
+        AgentReport {
+            kind: ReportKind::DECIDED,
+            tick: u64::MAX,
+            ..report
+        },
+        AgentReport { kind: 99, ..report },
+        AgentReport {
+            kind: ReportKind::JOIN,
+            pid: 0,
+            ..report
+        },
+        AgentReport {
+            kind: ReportKind::JOIN,
+            robot: 3,
+            ..report
+        },
+        AgentReport {
+            kind: ReportKind::JOIN,
+            schema: 2,
+            ..report
+        },
+    ] {
+        reports.send_copy(hostile).unwrap();
+        expected += 1;
+    }
+    drop((frames, reports, updates, batches, statuses, cameras, calls));
     drop(node);
-    finish(child);
+    let out = finish(child);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!stderr.contains("panicked"), "{stderr}");
     let summary = json(&dir, "summary.json");
-    assert!(summary["iterations"].as_u64().unwrap() >= 40);
-    assert!(
-        summary["rejected_samples"].as_u64().unwrap() > 0,
-        "{summary}"
+    assert_eq!(summary["ticks"].as_u64(), Some(6000), "{summary}");
+    assert_eq!(
+        summary["restarts"].as_u64(),
+        Some(0),
+        "no process died: {summary}"
     );
+    let processes = json(&dir, "processes.json");
+    assert!(processes["children"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .all(|c| c["restarts"] == 0));
+    // Every hostile sample was counted once, and nothing the run's own
+    // processes sent was.
+    let rejected = summary["rejected_samples"].as_u64().unwrap();
+    assert_eq!(rejected, expected, "{summary}");
     assert_ledger_whole(&dir);
-    // Nor did it steer the team's θ: 40 rewards move no entry far from 0.
+    // Nor did it steer the team's θ: a run of this length moves no entry
+    // far from 0, and a NaN fails this check (a fold with max would skip it).
     let policy = imarl_agent::checkpoint::load_policy(&dir.join("theta.bin")).unwrap();
-    let largest = policy.theta.0.iter().fold(0.0f32, |m, v| m.max(v.abs()));
-    assert!(largest < 5.0, "θ was steered: largest |θ| = {largest}");
+    for (i, v) in policy.theta.0.iter().enumerate() {
+        assert!(
+            v.is_finite() && v.abs() < 5.0,
+            "θ was steered: θ[{i}] = {v}"
+        );
+    }
+    assert!(policy.average_reward.is_finite() && policy.average_reward.abs() < 5.0);
 }
 
 #[test]

@@ -4,7 +4,7 @@
 
 use imarl_agent::{PolicyUpdate, THETA_LEN};
 use imarl_schemas::{PolicyUpdateMsg, WireGoal, PHI_BLOCK};
-use imarl_sim::{Goal, HumanId, Pos, RobotId, Scene, TargetId};
+use imarl_sim::{Goal, HumanId, Pos, RobotId, RobotSet, Scene, TargetId};
 
 const _: () = assert!(THETA_LEN == imarl_schemas::THETA_LEN);
 const _: () = assert!(imarl_sim::MAX_ROBOTS == imarl_schemas::MAX_ROBOTS);
@@ -23,7 +23,7 @@ pub enum Reject {
 }
 
 /// Counts of dropped samples by reason (reported in logs and the summary).
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct Rejects {
     /// Robot ids out of range.
     pub robot: u64,
@@ -51,6 +51,15 @@ impl Rejects {
         self.robot + self.number + self.tick + self.field
     }
 }
+
+/// The latest tick a sample may carry: 2⁴⁸ ticks are thousands of years of
+/// any run, and every tick below it leaves room for `tick + window`
+/// arithmetic; beyond it a tick was forged or corrupted.
+pub const MAX_TICK: u64 = 1 << 48;
+
+/// The largest |reward| a call may carry: an entry pays ±1 shared among the
+/// robots it pays, so only a forged reward comes near it.
+pub const MAX_REWARD: f32 = 1e3;
 
 /// A position from the wire: finite and within a margin of the map.
 pub fn position(scene: &Scene, x: f32, y: f32) -> Result<Pos, Reject> {
@@ -93,6 +102,109 @@ pub fn goal_from_wire(scene: &Scene, goal: WireGoal) -> Result<Option<Goal>, Rej
         2 => Ok(Some(Goal::Track(HumanId(goal.id)))),
         _ => Err(Reject::Field),
     }
+}
+
+/// A robot set from the wire: no robot beyond the run's.
+pub fn robot_set(mask: u64, robots: usize) -> Result<RobotSet, Reject> {
+    let team = if robots >= 64 {
+        u64::MAX
+    } else {
+        (1u64 << robots) - 1
+    };
+    (mask & !team == 0)
+        .then_some(RobotSet(mask))
+        .ok_or(Reject::Robot)
+}
+
+/// A tick from the wire: at most [`MAX_TICK`].
+pub fn tick(tick: u64) -> Result<u64, Reject> {
+    (tick <= MAX_TICK).then_some(tick).ok_or(Reject::Tick)
+}
+
+/// An agent's report, validated ([`report_from_wire`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Report {
+    /// An agent (process `pid`) takes over `robot`.
+    Join {
+        /// The robot.
+        robot: RobotId,
+        /// The agent's process.
+        pid: u32,
+    },
+    /// It decided.
+    Decided {
+        /// The robot.
+        robot: RobotId,
+        /// The agent's process.
+        pid: u32,
+        /// Simulator epoch it decided in.
+        epoch: u32,
+        /// The tick decided at.
+        tick: u64,
+        /// The goal (`None`: a goal the scene does not have).
+        goal: Option<Goal>,
+        /// Its next decision tick.
+        next_decision_tick: u64,
+        /// Policy updates published with it (0 or 1).
+        updates: usize,
+    },
+    /// It leaves cleanly.
+    Leave {
+        /// The robot.
+        robot: RobotId,
+        /// The agent's process.
+        pid: u32,
+    },
+}
+
+/// An agent's report from the wire: this schema, a robot of the run, a kind
+/// it knows, a process id, a decision tick within [`MAX_TICK`]. A decision naming no
+/// goal of the scene keeps `goal: None` (its robot is then not waited for).
+pub fn report_from_wire(
+    r: &imarl_schemas::AgentReport,
+    robots: usize,
+    scene: &Scene,
+) -> Result<Report, Reject> {
+    use imarl_schemas::ReportKind;
+    let robot = robot(r.robot, robots)?;
+    if r.schema != imarl_schemas::SCHEMA_VERSION || r.pid == 0 {
+        return Err(Reject::Field);
+    }
+    let pid = r.pid;
+    match r.kind {
+        ReportKind::JOIN => Ok(Report::Join { robot, pid }),
+        ReportKind::LEAVE => Ok(Report::Leave { robot, pid }),
+        ReportKind::DECIDED => {
+            if r.updates > 1 {
+                return Err(Reject::Field);
+            }
+            Ok(Report::Decided {
+                robot,
+                pid,
+                epoch: r.epoch,
+                tick: tick(r.tick)?,
+                goal: goal_from_wire(scene, r.goal).ok().flatten(),
+                // Any tick: an agent that keeps its goal for ever sends u64::MAX.
+                next_decision_tick: r.next_decision_tick,
+                updates: r.updates as usize,
+            })
+        }
+        _ => Err(Reject::Field),
+    }
+}
+
+/// The simulator's status from the wire: of this run's robots, a flag that
+/// is 0 or 1, a tick within [`MAX_TICK`] (the supervisor's watermark).
+pub fn status_check(s: &imarl_schemas::Status, robots: usize) -> Result<(), Reject> {
+    if s.robots as usize != robots {
+        return Err(Reject::Robot);
+    }
+    robot_set(s.live, robots)?;
+    if s.finished > 1 {
+        return Err(Reject::Field);
+    }
+    tick(s.tick)?;
+    Ok(())
 }
 
 /// Where own-goal type `k`'s entries of φ sit in θ.
@@ -191,6 +303,61 @@ mod tests {
     }
 
     #[test]
+    fn hostile_reports_are_rejected_by_reason() {
+        let scene = Scene::builtin("training").unwrap();
+        let ok = imarl_schemas::AgentReport {
+            schema: imarl_schemas::SCHEMA_VERSION,
+            kind: imarl_schemas::ReportKind::DECIDED,
+            robot: 2,
+            pid: 7,
+            goal: WireGoal { kind: 1, id: 0 },
+            next_decision_tick: u64::MAX, // keeps its goal for ever: valid
+            ..Default::default()
+        };
+        assert!(report_from_wire(&ok, 3, &scene).is_ok());
+        let bad = |r: imarl_schemas::AgentReport| report_from_wire(&r, 3, &scene).unwrap_err();
+        assert_eq!(
+            bad(imarl_schemas::AgentReport { robot: 3, ..ok }),
+            Reject::Robot
+        );
+        assert_eq!(
+            bad(imarl_schemas::AgentReport { schema: 2, ..ok }),
+            Reject::Field
+        );
+        assert_eq!(
+            bad(imarl_schemas::AgentReport { pid: 0, ..ok }),
+            Reject::Field
+        );
+        assert_eq!(
+            bad(imarl_schemas::AgentReport { kind: 9, ..ok }),
+            Reject::Field
+        );
+        assert_eq!(
+            bad(imarl_schemas::AgentReport { updates: 2, ..ok }),
+            Reject::Field
+        );
+        assert_eq!(
+            bad(imarl_schemas::AgentReport {
+                tick: u64::MAX,
+                ..ok
+            }),
+            Reject::Tick
+        );
+        let unknown = WireGoal { kind: 1, id: 999 };
+        match report_from_wire(
+            &imarl_schemas::AgentReport {
+                goal: unknown,
+                ..ok
+            },
+            3,
+            &scene,
+        ) {
+            Ok(Report::Decided { goal: None, .. }) => {}
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
     fn garbage_updates_are_rejected() {
         let mut msg = PolicyUpdateMsg {
             robot: 9,
@@ -238,6 +405,19 @@ mod fuzz {
         value
     }
 
+    /// `value` with the bytes at `(offset % size)` overwritten.
+    fn mutated<T: Copy>(mut value: T, edits: &[(usize, u8)]) -> T {
+        let size = std::mem::size_of::<T>();
+        // SAFETY: as in `from_bytes`.
+        unsafe {
+            let bytes = std::slice::from_raw_parts_mut(&mut value as *mut T as *mut u8, size);
+            for &(at, b) in edits {
+                bytes[at % size] = b;
+            }
+        }
+        value
+    }
+
     proptest! {
         #[test]
         fn random_updates_are_validated(bytes in proptest::collection::vec(any::<u8>(), 1..512)) {
@@ -246,6 +426,51 @@ mod fuzz {
                 prop_assert!(u.robot.0 < 3);
                 prop_assert!(u.alpha_delta.is_finite() && u.beta_delta.is_finite());
                 prop_assert!(u.phi.iter().all(|v| v.is_finite()));
+            }
+        }
+
+        /// Agent reports as the simulator reads them, and what a valid one
+        /// does to a real town (no IPC: the pure part of `nodes::sim`).
+        #[test]
+        fn random_reports_are_validated_and_never_panic_the_town(
+            bytes in proptest::collection::vec(any::<u8>(), 1..64),
+            edits in proptest::collection::vec((any::<usize>(), any::<u8>()), 0..4),
+        ) {
+            let scene = std::sync::Arc::new(Scene::builtin("training").unwrap());
+            let mut town = crate::town::Town::new(
+                scene.clone(), 1, 3, 16, crate::town::StopAt::Ticks(100));
+            // Random bytes, and a valid decision with a few bytes overwritten.
+            let valid = imarl_schemas::AgentReport {
+                schema: imarl_schemas::SCHEMA_VERSION,
+                kind: imarl_schemas::ReportKind::DECIDED,
+                robot: 1,
+                pid: 7,
+                goal: WireGoal { kind: 2, id: 3 },
+                ..Default::default()
+            };
+            for report in [from_bytes(&bytes), mutated(valid, &edits)] {
+                match report_from_wire(&report, 3, &scene) {
+                    Ok(Report::Decided { robot, goal, next_decision_tick, updates, tick, .. }) => {
+                        prop_assert!(robot.index() < 3 && updates <= 1 && tick <= MAX_TICK);
+                        if let Some(goal) = goal {
+                            town.decided(robot, goal, next_decision_tick, updates);
+                        }
+                        town.advance();
+                    }
+                    Ok(Report::Join { robot, pid } | Report::Leave { robot, pid }) => {
+                        prop_assert!(robot.index() < 3 && pid != 0);
+                        town.join(robot);
+                    }
+                    Err(_) => {}
+                }
+            }
+        }
+
+        #[test]
+        fn random_statuses_are_validated(bytes in proptest::collection::vec(any::<u8>(), 1..64)) {
+            let status: imarl_schemas::Status = from_bytes(&bytes);
+            if status_check(&status, 3).is_ok() {
+                prop_assert!(status.robots == 3 && status.live >> 3 == 0 && status.tick <= MAX_TICK);
             }
         }
 

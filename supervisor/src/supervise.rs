@@ -110,6 +110,7 @@ fn supervise(
     };
     let mut replica = Replica::new(initial);
     let mut rejects = Rejects::default();
+    std::fs::remove_file(crate::report::rejects_path(&spec.out)).ok();
     publish_snapshot(&ports, &replica)?;
 
     let mut children = vec![Supervised::new(Role::Sim)];
@@ -135,7 +136,7 @@ fn supervise(
         }
         // Status first, then updates: every update of a tick before the
         // status tick is then in hand (lockstep publishes them before moving on).
-        drain_status(&ports, &mut watermark, progress)?;
+        drain_status(&ports, &mut watermark, &mut rejects, n, progress)?;
         drain_updates(&ports, &mut replica, &mut rejects, n)?;
         replica.apply_before(watermark);
         // Deliver the snapshot's history to (re)started agents as they subscribe.
@@ -225,7 +226,8 @@ fn supervise(
         world,
         restarts,
         average_reward: Some(replica.policy().average_reward),
-        rejected: rejects.total(),
+        // The supervisor's own, and what its agents recorded at their exit.
+        rejected: rejects.total() + crate::report::recorded_rejects(&spec.out),
         wall_s: started.elapsed().as_secs_f64(),
         // Every child of this process so far: the simulator and the agents
         // (a `--record` recorder belongs to the caller and ends later).
@@ -250,9 +252,19 @@ fn drain_updates(
     Ok(())
 }
 
-fn drain_status(ports: &Ports, watermark: &mut u64, progress: &dyn Fn(&Status)) -> Result<()> {
+fn drain_status(
+    ports: &Ports,
+    watermark: &mut u64,
+    rejects: &mut Rejects,
+    robots: usize,
+    progress: &dyn Fn(&Status),
+) -> Result<()> {
     while let Some(s) = ports.status.receive().map_err(|e| anyhow!("{e:?}"))? {
         let status = s.payload();
+        if let Err(e) = codec::status_check(status, robots) {
+            rejects.count(e);
+            continue;
+        }
         *watermark = (*watermark).max(status.tick);
         progress(status);
     }

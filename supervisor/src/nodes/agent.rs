@@ -4,9 +4,11 @@
 //! arrives. On each call it drains what it slept through, feeds the agent
 //! library, and publishes its sightings, its policy update and its decision.
 
-use crate::codec::{self, Rejects};
-use crate::engine::{agent_seed, in_window};
+use crate::codec;
+use crate::engine::agent_seed;
+use crate::errors::bad_input;
 use crate::ipc::{self, qos, RunIpc, Svc};
+use crate::nodes::inbox::{Inbox, Verdict};
 use crate::nodes::lifeline;
 use crate::spec::{Clock, RunSpec};
 use anyhow::{anyhow, bail, Context, Result};
@@ -16,12 +18,12 @@ use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 use iceoryx2::waitset::WaitSetRunResult;
-use imarl_agent::{Agent, Policy, Sighting, Source};
+use imarl_agent::{Agent, Policy, Sighting};
 use imarl_schemas::{
     services, AgentCall, AgentReport, CallKind, Camera, Frame, PolicySnapshot, PolicyUpdateMsg,
     ReportKind, SharedSighting, SightingBatch, MAX_SHARED, SCHEMA_VERSION,
 };
-use imarl_sim::{HumanId, Pos, RobotId, RobotSet, Scene};
+use imarl_sim::{RobotId, RobotSet};
 use std::path::Path;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -30,12 +32,6 @@ use tracing::{debug, info, warn};
 /// How long a lockstep decider waits for a teammate's batch before deciding
 /// without it (a teammate that hangs must not hang the team).
 const BATCH_TIMEOUT: Duration = Duration::from_secs(5);
-
-struct Staged {
-    frames: Vec<(u64, Vec<(RobotId, Pos)>)>,
-    cameras: Vec<(u64, Vec<(HumanId, Pos)>)>,
-    batches: Vec<(u64, RobotId, Vec<Sighting>)>,
-}
 
 struct Ports {
     frames: Subscriber<Svc, Frame, ()>,
@@ -56,17 +52,28 @@ struct Ports {
 pub fn run(dir: &Path, robot: usize, child: bool) -> Result<()> {
     let spec = RunSpec::load(dir)?;
     if robot >= spec.agents {
-        bail!(
+        return Err(bad_input(anyhow!(
             "robot {robot} does not exist: the run has {} robots",
             spec.agents
-        );
+        )));
     }
     if child && !lifeline::tie_to_parent(spec.supervisor_pid) {
         bail!("supervisor {} is gone", spec.supervisor_pid);
     }
     let span = tracing::info_span!("agent", robot);
     let _enter = span.enter();
-    let scene = Arc::new(Scene::load(&spec.scene)?);
+    let scene = Arc::new(crate::nodes::sim::load_scene(&spec)?);
+    let me = RobotId(robot as u16);
+    let config = spec.agent_configs[robot].clone();
+    // Made before any port: an RNN file that does not load is bad input.
+    let agent = Agent::try_new(me, scene.clone(), config, agent_seed(spec.seed, robot))
+        .with_context(|| {
+            format!(
+                "run spec {}: agent_configs[{robot}]",
+                RunSpec::path(dir).display()
+            )
+        })
+        .map_err(bad_input)?;
     let ipc = &spec.ipc;
     let node = ipc.node(&format!("agent-{robot}"))?;
     let ports = open_ports(ipc, &node, robot, spec.agents)?;
@@ -78,29 +85,17 @@ pub fn run(dir: &Path, robot: usize, child: bool) -> Result<()> {
         .attach_notification(&listener)
         .map_err(|e| anyhow!("waitset attach: {e:?}"))?;
 
-    let me = RobotId(robot as u16);
-    let config = spec.agent_configs[robot].clone();
-    if config.policy == imarl_agent::PolicyKind::Rnn {
+    if agent.config().policy == imarl_agent::PolicyKind::Rnn {
         crate::heap::keep_freed_memory();
     }
-    let mut agent = Agent::new(me, scene.clone(), config, agent_seed(spec.seed, robot));
+    let mut agent = agent;
     let resumed = resume_policy(&ports, &mut agent)?;
     record_join(dir, robot, &resumed);
     let mut mind = Mind {
         agent,
         me,
-        scene,
-        robots: spec.agents,
-        window: spec.window(),
         realtime: matches!(spec.clock, Clock::Realtime { .. }),
-        epoch: 0,
-        staged: Staged {
-            frames: Vec::new(),
-            cameras: Vec::new(),
-            batches: Vec::new(),
-        },
-        rejects: Rejects::default(),
-        stale: 0,
+        inbox: Inbox::new(me, spec.agents, scene, spec.window()),
         unshared: Vec::new(),
     };
     send_report(&ports, me, ReportKind::JOIN, 0, None, 0, 0, 0)?;
@@ -136,38 +131,59 @@ pub fn run(dir: &Path, robot: usize, child: bool) -> Result<()> {
         {
             let call = *call.payload();
             called = true;
-            if call.robot as usize != robot {
-                mind.rejects.count(codec::Reject::Robot);
-                continue;
+            // The frames of the call's tick came before it: drain them first.
+            mind.drain(&ports)?;
+            match mind.inbox.call(&call, std::process::id()) {
+                Verdict::Handle { call, new_epoch } => {
+                    if new_epoch {
+                        // A restarted simulator resumed from a snapshot: ticks go back.
+                        mind.agent.reset_history();
+                    }
+                    mind.handle(&ports, &listener, &waitset, call)?;
+                }
+                Verdict::Stop => {
+                    stop = true;
+                    break;
+                }
+                Verdict::TakenOver(owner) => {
+                    info!(owner, "another agent took this robot over");
+                    stop = true;
+                    break;
+                }
+                Verdict::Drop => {}
             }
-            if call.kind & CallKind::STOP != 0 {
-                stop = true;
-                break;
-            }
-            if call.owner != 0 && call.owner != std::process::id() {
-                info!(owner = call.owner, "another agent took this robot over");
-                stop = true;
-                break;
-            }
-            mind.handle(&ports, &listener, &waitset, call)?;
         }
         if stop {
             info!("stopped by the simulator");
             break;
         }
     }
-    if mind.rejects.total() > 0 {
-        warn!(rejected = mind.rejects.total(), "dropped invalid samples");
+    // What arrived since the last call is counted too (bad samples included).
+    mind.drain(&ports).ok();
+    let rejects = mind.inbox.rejects;
+    if rejects.total() > 0 {
+        warn!(rejected = rejects.total(), "dropped invalid samples");
     }
-    if mind.stale > 0 {
+    crate::report::record_rejects(dir, &format!("agent-{robot}"), &rejects);
+    if mind.inbox.stale > 0 {
         info!(
-            stale = mind.stale,
+            stale = mind.inbox.stale,
             "dropped samples of a replaced simulator"
         );
     }
     // An RNN agent's W lives only here: save it before leaving.
     let saved = mind.agent.save_rnn();
-    send_report(&ports, me, ReportKind::LEAVE, 0, None, 0, 0, mind.epoch).ok();
+    send_report(
+        &ports,
+        me,
+        ReportKind::LEAVE,
+        0,
+        None,
+        0,
+        0,
+        mind.inbox.epoch,
+    )
+    .ok();
     saved.context("cannot write the RNN's W")?;
     Ok(())
 }
@@ -242,7 +258,9 @@ fn resume_policy(ports: &Ports, agent: &mut Agent) -> Result<PolicySnapshot> {
         if let Some(s) = ports.snapshot.receive().map_err(|e| anyhow!("{e:?}"))? {
             let snap = *s.payload();
             if !snap.average_reward.is_finite() || snap.theta.iter().any(|v| !v.is_finite()) {
-                bail!("the team's policy snapshot holds non-finite numbers");
+                // Not the supervisor's (its θ is checked finite): wait for its next.
+                warn!("dropped a policy snapshot holding non-finite numbers");
+                continue;
             }
             let policy = Policy::from_snapshot(
                 imarl_agent::Theta(snap.theta),
@@ -302,20 +320,13 @@ fn send_report(
 struct Mind {
     agent: Agent,
     me: RobotId,
-    scene: Arc<Scene>,
-    robots: usize,
-    window: u64,
     realtime: bool,
-    epoch: u32,
-    staged: Staged,
-    rejects: Rejects,
-    /// Samples of another epoch: what a replaced simulator (or the agents
-    /// that heard it) sent last. Expected around a restart, not invalid.
-    stale: u64,
+    inbox: Inbox,
     unshared: Vec<Sighting>,
 }
 
 impl Mind {
+    /// Handles a call [`Inbox::call`] let through.
     fn handle(
         &mut self,
         ports: &Ports,
@@ -323,25 +334,12 @@ impl Mind {
         waitset: &WaitSet<Svc>,
         mut call: AgentCall,
     ) -> Result<()> {
-        if call.epoch < self.epoch {
-            self.stale += 1;
-            return Ok(());
-        }
-        if call.epoch > self.epoch {
-            // A restarted simulator resumed from a snapshot: ticks go back.
-            self.epoch = call.epoch;
-            self.agent.reset_history();
-            self.staged.frames.clear();
-            self.staged.cameras.clear();
-            self.staged.batches.clear();
-        }
         if let Err(e) = self.agent.reached_iterations(call.iterations as u64) {
             warn!("cannot write an RNN checkpoint: {e}");
         }
         let t = call.tick;
-        self.drain(ports)?;
-        self.ingest(t);
-        if call.rewarded != 0 && call.reward.is_finite() {
+        self.inbox.ingest(t, &mut self.agent);
+        if call.rewarded != 0 {
             self.agent.receive_reward(t, call.reward);
         }
         if call.goal_ended != 0 {
@@ -360,7 +358,7 @@ impl Mind {
         sync_with.remove(self.me);
         if !self.realtime && call.kind & CallKind::REALTIME == 0 {
             let deadline = Instant::now() + BATCH_TIMEOUT;
-            while !self.have_batches(t, sync_with) {
+            while !self.inbox.have_batches(t, sync_with) {
                 let left = deadline.saturating_duration_since(Instant::now());
                 if left.is_zero() {
                     warn!(tick = t, "deciding without a teammate's batch");
@@ -372,31 +370,24 @@ impl Mind {
                 // An amended call for this tick (a sharer died) narrows the wait.
                 while let Some(c) = ports.calls.receive().map_err(|e| anyhow!("{e:?}"))? {
                     let c = *c.payload();
-                    if c.tick == t && c.epoch == call.epoch {
-                        call = c;
-                        sync_with = RobotSet(c.sync_with);
-                        sync_with.remove(self.me);
+                    if let Verdict::Handle { call: c, .. } = self.inbox.call(&c, std::process::id())
+                    {
+                        if c.tick == t && c.epoch == call.epoch {
+                            call = c;
+                            sync_with = RobotSet(c.sync_with);
+                            sync_with.remove(self.me);
+                        }
                     }
                 }
             }
         }
-        for (tick, from, sightings) in &self.staged.batches {
-            if *tick == t && sync_with.contains(*from) {
-                for s in sightings
-                    .iter()
-                    .filter(|s| in_window(s.tick, t, self.window))
-                {
-                    self.agent
-                        .observe_human(s.tick, s.human, s.pos, Source::Teammate);
-                }
-            }
-        }
+        self.inbox.batches_at(t, sync_with, &mut self.agent);
         let decision = self.agent.decide(t);
         let mut updates = 0;
         if let Some(update) = &decision.update {
             ports
                 .updates_out
-                .send_copy(codec::update_to_wire(update, self.epoch))
+                .send_copy(codec::update_to_wire(update, self.inbox.epoch))
                 .map_err(|e| anyhow!("update: {e:?}"))?;
             updates = 1;
         }
@@ -408,142 +399,27 @@ impl Mind {
             Some(decision.goal),
             decision.next_decision_tick,
             updates,
-            self.epoch,
+            self.inbox.epoch,
         )
     }
 
-    fn have_batches(&self, t: u64, from: RobotSet) -> bool {
-        from.iter().all(|r| {
-            self.staged
-                .batches
-                .iter()
-                .any(|(tick, robot, _)| *tick == t && *robot == r)
-        })
-    }
-
-    /// Moves every received sample into the staging area, validated.
+    /// Moves every received sample into the inbox, validated.
     fn drain(&mut self, ports: &Ports) -> Result<()> {
-        let scene = &self.scene;
         while let Some(s) = ports.frames.receive().map_err(|e| anyhow!("{e:?}"))? {
-            let f = s.payload();
-            if f.epoch != self.epoch {
-                self.stale += 1;
-                continue;
-            }
-            if f.count as usize > f.robots.len() {
-                self.rejects.count(codec::Reject::Field);
-                continue;
-            }
-            let mut poses = Vec::with_capacity(f.count as usize);
-            for p in &f.robots[..f.count as usize] {
-                if p.present == 0 {
-                    continue;
-                }
-                match (
-                    codec::robot(p.robot as u32, self.robots),
-                    codec::position(scene, p.x, p.y),
-                ) {
-                    (Ok(r), Ok(pos)) => poses.push((r, pos)),
-                    (Err(e), _) | (_, Err(e)) => self.rejects.count(e),
-                }
-            }
-            self.staged.frames.push((f.tick, poses));
+            self.inbox.frame(s.payload());
         }
         while let Some(s) = ports.camera.receive().map_err(|e| anyhow!("{e:?}"))? {
-            let c = s.payload();
-            if c.epoch != self.epoch {
-                self.stale += 1;
-                continue;
-            }
-            if c.count as usize > c.humans.len() {
-                self.rejects.count(codec::Reject::Field);
-                continue;
-            }
-            let mut seen = Vec::with_capacity(c.count as usize);
-            for h in &c.humans[..c.count as usize] {
-                match codec::position(scene, h.x, h.y) {
-                    Ok(pos) => seen.push((HumanId(h.human), pos)),
-                    Err(e) => self.rejects.count(e),
-                }
-            }
-            self.staged.cameras.push((c.tick, seen));
+            self.inbox.camera(s.payload());
         }
         while let Some(s) = ports.sightings_in.receive().map_err(|e| anyhow!("{e:?}"))? {
-            let b = s.payload();
-            let Ok(from) = codec::robot(b.robot, self.robots) else {
-                self.rejects.count(codec::Reject::Robot);
-                continue;
-            };
-            if from == self.me {
-                continue;
-            }
-            if b.epoch != self.epoch {
-                self.stale += 1;
-                continue;
-            }
-            if b.count as usize > b.entries.len() {
-                self.rejects.count(codec::Reject::Field);
-                continue;
-            }
-            let mut sightings = Vec::with_capacity(b.count as usize);
-            for e in &b.entries[..b.count as usize] {
-                match codec::position(scene, e.x, e.y) {
-                    Ok(pos) if e.tick <= b.tick => sightings.push(Sighting {
-                        tick: e.tick,
-                        human: HumanId(e.human),
-                        pos,
-                    }),
-                    Ok(_) => self.rejects.count(codec::Reject::Tick),
-                    Err(e) => self.rejects.count(e),
-                }
-            }
-            self.staged.batches.push((b.tick, from, sightings));
+            self.inbox.batch(s.payload());
         }
         while let Some(s) = ports.updates_in.receive().map_err(|e| anyhow!("{e:?}"))? {
-            match codec::update_from_wire(s.payload(), self.robots) {
-                Ok(u) => self.agent.receive_update(u),
-                Err(e) => self.rejects.count(e),
+            if let Some(u) = self.inbox.update(s.payload()) {
+                self.agent.receive_update(u);
             }
         }
         Ok(())
-    }
-
-    /// Feeds the agent everything staged that a call at `t` may use; keeps
-    /// later samples staged (see `engine::inproc` for the same rule).
-    fn ingest(&mut self, t: u64) {
-        let w = self.window;
-        let agent = &mut self.agent;
-        self.staged.frames.retain(|(tick, poses)| {
-            if *tick > t {
-                return true;
-            }
-            if in_window(*tick, t, w) {
-                for &(r, pos) in poses {
-                    agent.observe_robot(*tick, r, pos);
-                }
-            }
-            false
-        });
-        self.staged.cameras.retain(|(tick, seen)| {
-            if *tick > t {
-                return true;
-            }
-            if in_window(*tick, t, w) {
-                for &(h, pos) in seen {
-                    agent.observe_human(*tick, h, pos, Source::Own);
-                }
-            }
-            false
-        });
-        self.staged.batches.retain(|(tick, _, sightings)| {
-            if *tick >= t {
-                return true;
-            }
-            for s in sightings.iter().filter(|s| in_window(s.tick, t, w)) {
-                agent.observe_human(s.tick, s.human, s.pos, Source::Teammate);
-            }
-            false
-        });
     }
 
     /// Publishes the own-camera sightings not shared yet, and wakes the
@@ -561,7 +437,7 @@ impl Mind {
             .loan_uninit()
             .map_err(|e| anyhow!("loan: {e:?}"))?;
         let mut batch = SightingBatch {
-            epoch: self.epoch,
+            epoch: self.inbox.epoch,
             robot: self.me.0 as u32,
             tick: t,
             ..SightingBatch::default()
@@ -581,8 +457,11 @@ impl Mind {
             .write_payload(batch)
             .send()
             .map_err(|e| anyhow!("sightings: {e:?}"))?;
+        // `Inbox::call` keeps `deciders` within the team; `get` all the same.
         for d in deciders.iter().filter(|&d| d != self.me) {
-            ports.team_wake[d.index()].notify().ok();
+            if let Some(wake) = ports.team_wake.get(d.index()) {
+                wake.notify().ok();
+            }
         }
         Ok(())
     }

@@ -2,5 +2,6 @@
 //! iceoryx2 loop that sleeps on events: receive, call the core, publish.
 
 pub mod agent;
+pub mod inbox;
 pub mod lifeline;
 pub mod sim;

@@ -4,6 +4,7 @@
 //! reported. It writes the reward ledger, the goal timeline and snapshots.
 
 use crate::codec::{self, Rejects};
+use crate::errors::bad_input;
 use crate::ipc::{self, qos, Svc};
 use crate::lockstep::Calls;
 use crate::nodes::lifeline;
@@ -19,7 +20,7 @@ use iceoryx2::prelude::*;
 use iceoryx2::waitset::WaitSetRunResult;
 use imarl_schemas::{
     services, AgentCall, AgentReport, CallKind, Camera, Control, ControlKind, Frame, HumanSeen,
-    ReportKind, RobotPose, Status, MAX_SEEN, SCHEMA_VERSION,
+    RobotPose, Status, MAX_SEEN, SCHEMA_VERSION,
 };
 use imarl_sim::{RobotId, RobotSet, Scene};
 use serde::{Deserialize, Serialize};
@@ -78,10 +79,36 @@ pub fn run(dir: &Path, resume: bool, child: bool) -> Result<()> {
         bail!("supervisor {} is gone", spec.supervisor_pid);
     }
     let _span = tracing::info_span!("sim").entered();
-    let scene = Arc::new(Scene::load(&spec.scene)?);
+    let scene = Arc::new(load_scene(&spec)?);
+    // The run's files first: a snapshot or ledger that cannot be resumed
+    // from is refused before this process touches shared memory.
+    let window = spec.window();
+    let n = spec.agents;
+    let resume = resume && snapshot_path(dir).exists();
+    let (town, epoch, ledger, goals) = if resume {
+        let (last_epoch, ledger_len, mut town) = restore(dir, &spec, &scene)?;
+        let ledger = LedgerWriter::resume(dir, ledger_len)?;
+        // Agents that live on keep their robots; they decide at the next tick.
+        for r in 0..n {
+            town.join(RobotId(r as u16));
+        }
+        let epoch = last_epoch + 1;
+        info!(tick = town.world().tick(), epoch, "resumed from snapshot");
+        (town, epoch, ledger, GoalLog::open(dir, true)?)
+    } else {
+        // A simulator that died before its first snapshot starts over, in a
+        // new epoch if agents already knew the old one.
+        let epoch = u32::from(snapshot_path(dir).exists() || dir.join("world.json").exists());
+        let town = Town::new(scene.clone(), spec.seed, n, window, spec.stop);
+        (
+            town,
+            epoch,
+            LedgerWriter::create(dir)?,
+            GoalLog::open(dir, false)?,
+        )
+    };
     let ipc = &spec.ipc;
     let node = ipc.node("sim")?;
-    let n = spec.agents;
     let ports = Ports {
         frame: ipc::publisher(ipc, &node, services::FRAME, qos::frame(n))?,
         cameras: (0..n)
@@ -108,38 +135,6 @@ pub fn run(dir: &Path, resume: bool, child: bool) -> Result<()> {
         .attach_notification(&listener)
         .map_err(|e| anyhow!("waitset attach: {e:?}"))?;
 
-    let window = spec.window();
-    let resume = resume && snapshot_path(dir).exists();
-    let (town, epoch, ledger, goals) = if resume {
-        let path = snapshot_path(dir);
-        let text = std::fs::read_to_string(&path)
-            .with_context(|| format!("cannot read simulator snapshot {}", path.display()))?;
-        let snap: SimSnapshot = serde_json::from_str(&text)
-            .with_context(|| format!("malformed simulator snapshot {}", path.display()))?;
-        let ledger = LedgerWriter::resume(dir, snap.town.ledger_len)?;
-        let mut town = Town::restore(scene.clone(), snap.town, window, spec.stop)?;
-        // Agents that live on keep their robots; they decide at the next tick.
-        for r in 0..n {
-            town.join(RobotId(r as u16));
-        }
-        info!(
-            tick = town.world().tick(),
-            epoch = snap.epoch + 1,
-            "resumed from snapshot"
-        );
-        (town, snap.epoch + 1, ledger, GoalLog::open(dir, true)?)
-    } else {
-        // A simulator that died before its first snapshot starts over, in a
-        // new epoch if agents already knew the old one.
-        let epoch = u32::from(snapshot_path(dir).exists() || dir.join("world.json").exists());
-        let town = Town::new(scene.clone(), spec.seed, n, window, spec.stop);
-        (
-            town,
-            epoch,
-            LedgerWriter::create(dir)?,
-            GoalLog::open(dir, false)?,
-        )
-    };
     let mut sim = Sim {
         owners: vec![None; n],
         spec,
@@ -154,6 +149,41 @@ pub fn run(dir: &Path, resume: bool, child: bool) -> Result<()> {
     };
     sim.run(&waitset, &listener, resume)?;
     Ok(())
+}
+
+/// The scene `run.json` names; one that does not load is bad input.
+pub(crate) fn load_scene(spec: &RunSpec) -> Result<Scene> {
+    Scene::load(&spec.scene)
+        .with_context(|| format!("scene {} named by run.json", spec.scene))
+        .map_err(bad_input)
+}
+
+/// Reads and checks the snapshot a restarted simulator resumes from: a
+/// truncated, mistyped or inconsistent file is bad input (exit 2) naming it
+/// and what is wrong, never a panic later. Returns the snapshot's epoch and
+/// ledger length with the town.
+fn restore(dir: &Path, spec: &RunSpec, scene: &Arc<Scene>) -> Result<(u32, u64, Town)> {
+    let path = snapshot_path(dir);
+    let name = path.display();
+    let text = std::fs::read_to_string(&path)
+        .with_context(|| format!("cannot read simulator snapshot {name}"))
+        .map_err(bad_input)?;
+    let snap: SimSnapshot = crate::spec::parse_json(&path, "simulator snapshot", &text)?;
+    let bad = |what: String| bad_input(anyhow!("simulator snapshot {name}: {what}"));
+    if snap.epoch == u32::MAX {
+        return Err(bad(format!("epoch: {}, no epoch follows it", snap.epoch)));
+    }
+    let slots = snap.town.world.robots.len();
+    if slots != spec.agents {
+        return Err(bad(format!(
+            "town.world.robots: {slots} robots, the run has {}",
+            spec.agents
+        )));
+    }
+    let (epoch, ledger_len) = (snap.epoch, snap.town.ledger_len);
+    let town = Town::restore(scene.clone(), snap.town, spec.window(), spec.stop)
+        .map_err(|e| bad(format!("town.world: {e}")))?;
+    Ok((epoch, ledger_len, town))
 }
 
 impl Sim {
@@ -428,60 +458,66 @@ impl Sim {
     fn drain_reports(&mut self, tick: Option<u64>, awaiting: &mut RobotSet) -> Result<()> {
         while let Some(s) = self.ports.reports.receive().map_err(|e| anyhow!("{e:?}"))? {
             let report = *s.payload();
-            let Ok(robot) = codec::robot(report.robot, self.spec.agents) else {
-                self.rejects.count(codec::Reject::Robot);
-                continue;
-            };
             if report.schema != SCHEMA_VERSION {
                 warn!(
-                    robot = robot.0,
+                    robot = report.robot,
                     schema = report.schema,
                     "refused an agent of another schema version"
                 );
-                self.rejects.count(codec::Reject::Field);
-                continue;
             }
-            match report.kind {
-                ReportKind::JOIN => {
-                    info!(robot = robot.0, pid = report.pid, "agent joined");
-                    self.owners[robot.index()] = Some(report.pid);
-                    self.town.join(robot);
-                }
-                _ if self.owners[robot.index()].is_some_and(|pid| pid != report.pid) => {
-                    // Another agent took this robot over: the old one is not heard.
-                    self.rejects.count(codec::Reject::Robot);
-                }
-                ReportKind::LEAVE => {
-                    self.town.leave(robot);
-                    awaiting.remove(robot);
-                }
-                ReportKind::DECIDED => {
-                    // A resumed simulator learns the owners from their reports.
-                    self.owners[robot.index()] = Some(report.pid);
-                    if report.epoch != self.epoch || tick.is_some_and(|t| t != report.tick) {
-                        self.rejects.count(codec::Reject::Tick);
-                        continue;
-                    }
-                    let goal = match codec::goal_from_wire(&self.scene, report.goal) {
-                        Ok(Some(goal)) => goal,
-                        _ => {
-                            self.rejects.count(codec::Reject::Field);
-                            awaiting.remove(robot);
-                            continue;
-                        }
-                    };
-                    self.town.decided(
-                        robot,
-                        goal,
-                        report.next_decision_tick,
-                        report.updates.min(1) as usize,
-                    );
-                    awaiting.remove(robot);
-                }
-                _ => self.rejects.count(codec::Reject::Field),
+            match codec::report_from_wire(&report, self.spec.agents, &self.scene) {
+                Ok(r) => self.apply_report(r, tick, awaiting),
+                Err(e) => self.rejects.count(e),
             }
         }
         Ok(())
+    }
+
+    /// Applies one validated report (no IPC: what a hostile report can do
+    /// to the town is tested in `codec`'s fuzz tests through `Town::decided`).
+    fn apply_report(&mut self, report: codec::Report, tick: Option<u64>, awaiting: &mut RobotSet) {
+        use codec::Report;
+        let (robot, pid) = match report {
+            Report::Join { robot, pid }
+            | Report::Leave { robot, pid }
+            | Report::Decided { robot, pid, .. } => (robot, pid),
+        };
+        let taken_over = self.owners[robot.index()].is_some_and(|owner| owner != pid);
+        match report {
+            Report::Join { .. } => {
+                info!(robot = robot.0, pid, "agent joined");
+                self.owners[robot.index()] = Some(pid);
+                self.town.join(robot);
+            }
+            // Another agent took this robot over: the old one is not heard.
+            _ if taken_over => self.rejects.count(codec::Reject::Robot),
+            Report::Leave { .. } => {
+                self.town.leave(robot);
+                awaiting.remove(robot);
+            }
+            Report::Decided {
+                epoch,
+                tick: decided_at,
+                goal,
+                next_decision_tick,
+                updates,
+                ..
+            } => {
+                // A resumed simulator learns the owners from their reports.
+                self.owners[robot.index()] = Some(pid);
+                if epoch != self.epoch || tick.is_some_and(|t| t != decided_at) {
+                    self.rejects.count(codec::Reject::Tick);
+                    return;
+                }
+                let Some(goal) = goal else {
+                    self.rejects.count(codec::Reject::Field);
+                    awaiting.remove(robot);
+                    return;
+                };
+                self.town.decided(robot, goal, next_decision_tick, updates);
+                awaiting.remove(robot);
+            }
+        }
     }
 
     /// Applies control messages; returns the robots declared dead.
