@@ -632,9 +632,12 @@ fn hostile_samples_on_every_service_cannot_crash_stop_or_steer_a_run() {
         reports.send_copy(hostile).unwrap();
         expected += 1;
     }
+    // The publishers live on until the run ends: an agent connects to a new
+    // publisher when it next reads, and what a publisher that left first
+    // sent is lost to a subscriber that never connected to it.
+    let out = finish(child);
     drop((frames, reports, updates, batches, statuses, cameras, calls));
     drop(node);
-    let out = finish(child);
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(!stderr.contains("panicked"), "{stderr}");
     let summary = json(&dir, "summary.json");

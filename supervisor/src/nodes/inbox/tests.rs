@@ -45,19 +45,6 @@ fn from_bytes<T: Copy + Default>(bytes: &[u8]) -> T {
     value
 }
 
-/// `value` with the bytes at `(offset % size)` overwritten.
-fn mutated<T: Copy>(mut value: T, edits: &[(usize, u8)]) -> T {
-    let size = std::mem::size_of::<T>();
-    // SAFETY: as in `from_bytes`.
-    unsafe {
-        let bytes = std::slice::from_raw_parts_mut(&mut value as *mut T as *mut u8, size);
-        for &(at, b) in edits {
-            bytes[at % size] = b;
-        }
-    }
-    value
-}
-
 fn frame(epoch: u32, tick: u64) -> Frame {
     let mut f = Frame {
         epoch,
