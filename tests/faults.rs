@@ -501,8 +501,8 @@ fn hostile_samples_on_every_service_cannot_crash_stop_or_steer_a_run() {
         reports
             .send_copy(garbage(&noise(size_of::<AgentReport>())))
             .unwrap();
-        for r in 0..3 {
-            cameras[r]
+        for camera in &cameras {
+            camera
                 .send_copy(garbage(&noise(size_of::<Camera>())))
                 .unwrap();
         }

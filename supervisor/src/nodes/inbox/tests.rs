@@ -52,8 +52,8 @@ fn frame(epoch: u32, tick: u64) -> Frame {
         count: ROBOTS as u32,
         ..Frame::default()
     };
-    for r in 0..ROBOTS {
-        f.robots[r] = RobotPose {
+    for (r, pose) in f.robots.iter_mut().enumerate().take(ROBOTS) {
+        *pose = RobotPose {
             robot: r as u16,
             present: 1,
             x: 100.0 + r as f32,
