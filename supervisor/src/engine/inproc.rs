@@ -65,6 +65,49 @@ struct Batch {
     sightings: Vec<Sighting>,
 }
 
+/// Everything one agent has not seen yet at a call: the robots' frames, its
+/// own camera and its teammates' shared sightings since its last call.
+struct Feed<'a> {
+    frames: &'a Recent<(RobotId, Pos)>,
+    camera: &'a Recent<(HumanId, Pos)>,
+    batches: &'a VecDeque<Batch>,
+    window: u64,
+    after: Option<u64>,
+    robot: RobotId,
+    t: u64,
+}
+
+impl Feed<'_> {
+    /// Gives it to `agent`.
+    fn into(self, agent: &mut Agent) {
+        let (after, t) = (self.after, self.t);
+        for frame in self.frames.since(after, t) {
+            for &(r, pos) in &frame.data {
+                agent.observe_robot(frame.tick, r, pos);
+            }
+        }
+        for seen in self.camera.since(after, t) {
+            for &(h, pos) in &seen.data {
+                agent.observe_human(seen.tick, h, pos, Source::Own);
+            }
+        }
+        let from = after.unwrap_or(0);
+        for b in self
+            .batches
+            .iter()
+            .filter(|b| b.robot != self.robot && b.tick >= from && b.tick < t)
+        {
+            for s in b
+                .sightings
+                .iter()
+                .filter(|s| in_window(s.tick, t, self.window))
+            {
+                agent.observe_human(s.tick, s.human, s.pos, Source::Teammate);
+            }
+        }
+    }
+}
+
 /// The in-process engine.
 pub struct Engine {
     scene: Arc<Scene>,
@@ -240,38 +283,52 @@ impl Engine {
         }
     }
 
+    /// Copies of the agents as they would stand if every one were called at
+    /// the current tick: each has been given everything it has not seen yet
+    /// and has updated its beliefs (eq. 11–12). The engine itself is left
+    /// untouched, so a test can ask what each robot would choose at this tick
+    /// without changing the run that follows.
+    pub fn agents_informed_now(&self) -> Vec<Agent> {
+        let t = self.town.world().tick();
+        let mut agents = self.agents.clone();
+        for (i, agent) in agents.iter_mut().enumerate() {
+            self.feed(RobotId(i as u16), t).into(agent);
+            agent.apply_updates(t);
+            agent.update_beliefs(t);
+        }
+        agents
+    }
+
+    /// What robot `robot`'s agent has not seen yet at a call at `t`.
+    fn feed(&self, robot: RobotId, t: u64) -> Feed<'_> {
+        Feed {
+            frames: &self.frames,
+            camera: &self.cameras[robot.index()],
+            batches: &self.batches,
+            window: self.window,
+            after: self.last_call[robot.index()],
+            robot,
+            t,
+        }
+    }
+
     /// One agent's call: everything it has not seen yet, then its share.
     fn ingest(&mut self, robot: RobotId, t: u64) {
         let i = robot.index();
-        let after = self.last_call[i];
+        let feed = Feed {
+            frames: &self.frames,
+            camera: &self.cameras[i],
+            batches: &self.batches,
+            window: self.window,
+            after: self.last_call[i],
+            robot,
+            t,
+        };
         let agent = &mut self.agents[i];
         if let Err(e) = agent.reached_iterations(self.town.stats().iterations) {
             tracing::warn!("cannot write an RNN checkpoint: {e}");
         }
-        for frame in self.frames.since(after, t) {
-            for &(r, pos) in &frame.data {
-                agent.observe_robot(frame.tick, r, pos);
-            }
-        }
-        for seen in self.cameras[i].since(after, t) {
-            for &(h, pos) in &seen.data {
-                agent.observe_human(seen.tick, h, pos, Source::Own);
-            }
-        }
-        let from = after.unwrap_or(0);
-        for b in self
-            .batches
-            .iter()
-            .filter(|b| b.robot != robot && b.tick >= from && b.tick < t)
-        {
-            for s in b
-                .sightings
-                .iter()
-                .filter(|s| in_window(s.tick, t, self.window))
-            {
-                agent.observe_human(s.tick, s.human, s.pos, Source::Teammate);
-            }
-        }
+        feed.into(agent);
         if let Some(reward) = self.town.reward(robot) {
             agent.receive_reward(t, reward);
         }
