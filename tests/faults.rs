@@ -100,6 +100,68 @@ fn assert_ledger_whole(dir: &Path) {
     );
 }
 
+/// A ledger's entries as (tick, human, building).
+fn entries(dir: &Path) -> Vec<(u64, u64, String)> {
+    ledger_lines(dir)
+        .iter()
+        .map(|l| {
+            (
+                l["tick"].as_u64().unwrap(),
+                l["human"].as_u64().unwrap(),
+                l["building"].as_str().unwrap().to_string(),
+            )
+        })
+        .collect()
+}
+
+/// Humans never react to robots, so a run's building entries depend on its
+/// seed and length alone: a killed run's ledger must equal, entry for entry,
+/// that of an uninterrupted run of the same seed and as many ticks (here the
+/// in-process engine with random goals, as cheap as a run gets). Also the
+/// simulator's own account (`world.json`) of captures must equal the
+/// ledger's. Fails on a lost, duplicated, shifted or invented entry.
+fn assert_ledger_equals_an_uninterrupted_run(dir: &Path) {
+    let spec = json(dir, "run.json");
+    let world = json(dir, "world.json");
+    let ticks = world["ticks"].as_u64().unwrap().to_string();
+    let seed = spec["seed"].as_u64().unwrap().to_string();
+    let clean = fresh_dir("uninterrupted");
+    run_ok(&[
+        "eval",
+        "--engine",
+        "inproc",
+        "--policy",
+        "random",
+        "--seed",
+        &seed,
+        "--ticks",
+        &ticks,
+        "--out",
+        clean.to_str().unwrap(),
+    ]);
+    let (killed, whole) = (entries(dir), entries(&clean));
+    assert!(!killed.is_empty());
+    if let Some(i) = (0..killed.len().max(whole.len())).find(|&i| killed.get(i) != whole.get(i)) {
+        panic!(
+            "{}: entry {i} is {:?}, an uninterrupted run's is {:?} ({} against {} entries)",
+            dir.display(),
+            killed.get(i),
+            whole.get(i),
+            killed.len(),
+            whole.len()
+        );
+    }
+    let captured = ledger_lines(dir)
+        .iter()
+        .filter(|l| l["captured"] == true)
+        .count() as u64;
+    assert_eq!(
+        world["captured"].as_u64(),
+        Some(captured),
+        "world.json's captures against the ledger's"
+    );
+}
+
 fn joins(dir: &Path) -> Vec<Value> {
     std::fs::read_to_string(dir.join("joins.jsonl"))
         .unwrap_or_default()
@@ -129,6 +191,7 @@ fn a_killed_agent_restarts_with_the_teams_policy_and_nothing_is_lost() {
     assert_eq!(summary["restarts"], 1);
     assert_eq!(summary["iterations"], 3000);
     assert_ledger_whole(&dir);
+    assert_ledger_equals_an_uninterrupted_run(&dir);
     // The restarted agent resumed from the team's θ, not from zero.
     let robot1: Vec<Value> = joins(&dir)
         .into_iter()
@@ -142,17 +205,39 @@ fn a_killed_agent_restarts_with_the_teams_policy_and_nothing_is_lost() {
     assert_no_leftovers(&dir);
 }
 
+/// Collects a child's stderr as it comes, so a test can wait for a line.
+fn stderr_of(child: &mut Child) -> std::sync::Arc<std::sync::Mutex<String>> {
+    use std::io::BufRead;
+    let text = std::sync::Arc::new(std::sync::Mutex::new(String::new()));
+    let pipe = child.stderr.take().unwrap();
+    let sink = text.clone();
+    std::thread::spawn(move || {
+        for line in std::io::BufReader::new(pipe).lines().map_while(Result::ok) {
+            let mut t = sink.lock().unwrap();
+            t.push_str(&line);
+            t.push('\n');
+        }
+    });
+    text
+}
+
 #[test]
 fn the_restart_limit_holds() {
+    // Robot 0's agent (child 1) is killed three times with at most two
+    // restarts allowed. Each kill must land on a live agent (asserted), and
+    // the third must reach the supervisor while the run goes on: the run is
+    // long (it ends by SIGTERM), and the test waits for the supervisor's
+    // "restart limit reached" before stopping it. Fails if a kill found no
+    // process, the limit was never hit, or the run restarted a third time.
     let dir = fresh_dir("restart-limit");
-    let child = start(&[
+    let mut child = start(&[
         "train",
         "--clock",
         "realtime",
         "--tick-hz",
         "2000",
         "--iterations",
-        "60",
+        "100000",
         "--max-restarts",
         "2",
         "--restart-delay",
@@ -160,22 +245,43 @@ fn the_restart_limit_holds() {
         "--out",
         dir.to_str().unwrap(),
     ]);
+    let stderr = stderr_of(&mut child);
     wait_until("the run under way", || pid_of(&dir, 1).is_some());
     for round in 0..3 {
         let victim = pid_of(&dir, 1).unwrap();
-        kill9(victim);
+        let landed = unsafe { libc::kill(victim as i32, libc::SIGKILL) } == 0;
+        assert!(landed, "kill {} found no agent {victim}", round + 1);
         if round < 2 {
             wait_until("a restarted agent", || {
                 pid_of(&dir, 1).is_some_and(|p| p != victim)
             });
         }
     }
-    finish(child);
+    wait_until("the supervisor refusing a third restart", || {
+        stderr.lock().unwrap().contains("restart limit reached")
+    });
+    assert!(
+        child.try_wait().unwrap().is_none(),
+        "the run ended before the limit was tested"
+    );
+    unsafe { libc::kill(child.id() as i32, libc::SIGTERM) };
+    let mut status = None;
+    wait_until("the run to stop", || {
+        status = child.try_wait().unwrap();
+        status.is_some()
+    });
+    let status = status.unwrap();
+    assert!(
+        status.success(),
+        "run failed: {status}\n{}",
+        stderr.lock().unwrap()
+    );
     let summary = json(&dir, "summary.json");
     assert_eq!(summary["restarts"], 2, "{summary}");
     let procs = json(&dir, "processes.json");
     assert_eq!(procs["children"][1]["restarts"], 2);
     assert_ledger_whole(&dir);
+    assert_no_leftovers(&dir);
 }
 
 #[test]
@@ -244,11 +350,14 @@ fn train_and_kill_the_simulator(name: &str, extra: &[&str]) -> std::path::PathBu
 
 #[test]
 fn a_killed_simulator_resumes_from_its_snapshot() {
+    // The ledger is cut back to the snapshot and the ticks since are
+    // replayed: the result must equal an uninterrupted run's ledger.
     let dir = train_and_kill_the_simulator("kill-sim", &[]);
     let summary = json(&dir, "summary.json");
     assert_eq!(summary["restarts"], 1);
     assert_eq!(summary["iterations"], 3000);
     assert_ledger_whole(&dir);
+    assert_ledger_equals_an_uninterrupted_run(&dir);
     assert_no_leftovers(&dir);
 }
 
@@ -487,9 +596,17 @@ fn garbage_published_into_a_run_cannot_crash_it() {
     );
     assert_ledger_whole(&dir);
     // Nor did it steer the team's θ: 40 rewards move no entry far from 0.
+    // NaN-aware: a NaN entry fails `< 5.0` (a fold with `f32::max` skips it).
     let policy = imarl_agent::checkpoint::load_policy(&dir.join("theta.bin")).unwrap();
-    let largest = policy.theta.0.iter().fold(0.0f32, |m, v| m.max(v.abs()));
-    assert!(largest < 5.0, "θ was steered: largest |θ| = {largest}");
+    let steered: Vec<(usize, f32)> = policy
+        .theta
+        .0
+        .iter()
+        .copied()
+        .enumerate()
+        .filter(|(_, v)| !(v.abs() < 5.0))
+        .collect();
+    assert!(steered.is_empty(), "θ was steered: entries {steered:?}");
 }
 
 #[test]
