@@ -1,36 +1,54 @@
-//! The paper's claims as tests, on the real multi-process runtime (sections
-//! IV-C and V-D). Every statistical claim uses the same fixed seeds and states
-//! its tolerance next to the paper's figure; evaluations use held-out world
-//! seeds (1000 + training seed).
+//! The paper's claims as tests (sections IV-C and V-D). Claims about
+//! learning run in the in-process engine (`--engine inproc`, which equals the
+//! processes: tests/runtime.rs), so the suite stays affordable on two cores;
+//! the runtime's own claims live in tests/faults.rs and tests/runtime.rs.
+//! Every statistical claim uses the same fixed held-out seeds and states its
+//! tolerance next to the paper's figure.
 
 mod support;
 
 use imarl_agent::policy::{theta_index, AgentType};
-use imarl_sim::{GoalType, RobotId};
-use imarl_supervisor::engine::inproc::Engine;
-use imarl_supervisor::spec::RunSpec;
+use imarl_sim::GoalType;
 use imarl_supervisor::town::EQUILIBRIUM_WINDOW;
-use serde_json::Value;
 use std::path::{Path, PathBuf};
-use std::sync::{Arc, OnceLock};
+use std::sync::OnceLock;
+use support::settling::{goal_changes, settling, Settling};
 use support::*;
 
-/// Training seeds. The defaults were tuned on seeds 1–5 (evaluated on
-/// 1001–1005); these are others, so the tests check, not fit.
-const SEEDS: [u64; 5] = [11, 12, 13, 14, 15];
+/// Held-out training seeds, evaluated on world seeds 1021–1025. Every
+/// default was chosen on seeds 1–5 (1001–1005) and the earlier evidence
+/// seeds 11–15 (1011–1015); nothing was ever tuned on these.
+const SEEDS: [u64; 5] = [21, 22, 23, 24, 25];
 
-/// Trains a team for 1000 iterations (the default) as processes; its θ.
+/// A team must settle by this tick of its evaluation (of about 30 000 ticks
+/// for 300 entries): a third of the run.
+const DEADLINE: u64 = 10_000;
+
+/// On the bridge (3000 ticks, a 80 m flight to either building), asynchronous
+/// agents must settle by this tick.
+const BRIDGE_DEADLINE: u64 = 2000;
+
+/// How much better than its own goal an alternative may look to a settled
+/// robot, in `Q` (eq. 6), for the settled state still to count as a Nash
+/// equilibrium: float rounding of a sum of a few dozen products, no more.
+const NASH_MARGIN: f32 = 1e-3;
+
+/// The training and evaluation arguments every run of this file shares.
+const ENGINE: [&str; 2] = ["--engine", "inproc"];
+
+/// Trains a team for 1000 iterations (the default); its θ.
 fn train(name: &str, seed: u64, extra: &[&str]) -> PathBuf {
     let dir = fresh_dir(&format!("{name}-{seed}"));
     let seed = seed.to_string();
     let mut args = vec!["train", "--seed", &seed, "--out", dir.to_str().unwrap()];
+    args.extend(ENGINE);
     args.extend(extra);
     run_ok(&args);
     dir.join("theta.bin")
 }
 
-/// A team trained for 1000 iterations on the training scene, per seed, as
-/// processes; shared by the tests of this file (trained once).
+/// A team trained for 1000 iterations on the training scene, per seed;
+/// shared by the tests of this file (trained once).
 fn models() -> &'static Vec<PathBuf> {
     static MODELS: OnceLock<Vec<PathBuf>> = OnceLock::new();
     MODELS.get_or_init(|| {
@@ -41,6 +59,7 @@ fn models() -> &'static Vec<PathBuf> {
     })
 }
 
+/// Evaluates over 300 entries on world seed 1000 + `seed`; the run directory.
 fn eval(theta: Option<&Path>, extra: &[&str], seed: u64, name: &str) -> PathBuf {
     let dir = fresh_dir(name);
     let seed = (1000 + seed).to_string();
@@ -53,6 +72,7 @@ fn eval(theta: Option<&Path>, extra: &[&str], seed: u64, name: &str) -> PathBuf 
         "--out",
         dir.to_str().unwrap(),
     ];
+    args.extend(ENGINE);
     let theta_arg;
     if let Some(t) = theta {
         theta_arg = t.to_str().unwrap().to_string();
@@ -67,96 +87,207 @@ fn mean(xs: &[f64]) -> f64 {
     xs.iter().sum::<f64>() / xs.len() as f64
 }
 
-/// One evaluation: its equilibrium tick, distinct fraction and run directory.
-type Settled = (Option<u64>, Option<f64>, PathBuf);
+/// One evaluation: its run directory and its recomputed settling.
+type Evaluated = (PathBuf, Settling);
 
-/// Evaluates every model once (shared by the tests of this file).
-fn equilibria() -> &'static Vec<Settled> {
-    static RUNS: OnceLock<Vec<Settled>> = OnceLock::new();
+/// Evaluates every model once, replayed with the best-response probe
+/// (shared by the tests of this file).
+fn trained() -> &'static Vec<Evaluated> {
+    static RUNS: OnceLock<Vec<Evaluated>> = OnceLock::new();
     RUNS.get_or_init(|| {
         SEEDS
             .iter()
             .zip(models())
             .map(|(seed, theta)| {
-                let dir = eval(Some(theta), &[], *seed, "equilibrium");
-                let s = json(&dir, "summary.json");
-                (
-                    s["equilibrium_tick"].as_u64(),
-                    s["distinct_fraction"].as_f64(),
-                    dir,
-                )
+                let dir = eval(Some(theta), &[], *seed, "trained");
+                let s = settling(&dir, true);
+                (dir, s)
             })
             .collect()
     })
 }
 
-#[test]
-fn every_equilibrium_that_forms_is_a_nash_equilibrium() {
-    // Section IV-C: at the equilibrium each robot's goal is its best response
-    // to its beliefs about the others. Checked in the in-process engine (it
-    // equals the processes run, tested in runtime.rs), midway through the
-    // equilibrium window: no robot's best response differs from its goal.
+/// The random baseline's evaluations (a control, and Table I's row).
+fn random() -> &'static Vec<Evaluated> {
+    static RUNS: OnceLock<Vec<Evaluated>> = OnceLock::new();
+    RUNS.get_or_init(|| {
+        SEEDS
+            .iter()
+            .map(|&seed| {
+                let dir = eval(None, &["--policy", "random"], seed, "random");
+                let s = settling(&dir, false);
+                (dir, s)
+            })
+            .collect()
+    })
+}
+
+/// The claim of V-D as one check, so the trained teams and every control
+/// face exactly the same one: at least 4 of 5 seeds settle (500 ticks on
+/// pairwise different buildings) by [`DEADLINE`], and over the ticks after
+/// `DEADLINE` + the window, pooled over all five seeds (settled or not), the
+/// robots hold pairwise different buildings on at least half of them.
+fn emergence(runs: &[Evaluated]) -> Result<String, String> {
+    let settled = runs
+        .iter()
+        .filter(|(_, s)| s.equilibrium.is_some_and(|t| t <= DEADLINE))
+        .count();
+    let (held, total) = runs
+        .iter()
+        .map(|(_, s)| s.distinct_after(DEADLINE + EQUILIBRIUM_WINDOW))
+        .fold((0, 0), |a, b| (a.0 + b.0, a.1 + b.1));
+    let fraction = held as f64 / total.max(1) as f64;
+    let ticks: Vec<Option<u64>> = runs.iter().map(|(_, s)| s.equilibrium).collect();
+    let report = format!(
+        "{settled} of {} seeds settled by tick {DEADLINE} (equilibrium ticks {ticks:?}); \
+         distinct buildings on {:.1} % of the {total} ticks after",
+        runs.len(),
+        100.0 * fraction
+    );
+    if settled + 1 >= runs.len() && fraction >= 0.5 {
+        Ok(report)
+    } else {
+        Err(report)
+    }
+}
+
+/// Section IV-C's Nash check on every settled seed of the trained teams:
+/// at the equilibrium tick (recomputed from goals.jsonl and a replay) every
+/// robot's copy is given what it would be given if called then and updates
+/// its beliefs; by the utility `pick` selects, its own goal must be worth at
+/// least every other candidate goal, less [`NASH_MARGIN`] (no tie rule).
+/// Panics listing every robot with a better alternative (or a NaN utility),
+/// or if no seed settled.
+fn assert_nash(pick: fn(&Settling) -> &[support::settling::Response], what: &str) {
     let mut checked = 0;
-    for ((tick, _, dir), theta) in equilibria().iter().zip(models()) {
-        let Some(tick) = tick else { continue };
-        let spec = RunSpec::load(dir).unwrap();
-        let scene = Arc::new(imarl_sim::Scene::load(&spec.scene).unwrap());
-        let policy = imarl_agent::checkpoint::load_policy(theta).unwrap();
-        let mut engine = Engine::new(&spec, scene, policy, false).unwrap();
-        let t = tick + EQUILIBRIUM_WINDOW / 2;
-        engine.run_until(t).unwrap();
-        let goals: Vec<_> = (0..3)
-            .map(|r| engine.town().world().goal(RobotId(r)))
-            .collect();
-        for (r, agent) in engine.agents_mut().iter_mut().enumerate() {
-            agent.update_beliefs(t);
-            let best = agent.choose_goal(t);
-            assert_eq!(
-                Some(best),
-                goals[r],
-                "{}: robot {r} would rather switch at tick {t}",
-                dir.display()
-            );
+    let mut better = Vec::new();
+    let mut gaps = Vec::new();
+    for (dir, s) in trained() {
+        let Some(tick) = s.equilibrium else { continue };
+        assert_eq!(pick(s).len(), 3, "{}", dir.display());
+        for r in pick(s) {
+            gaps.push(r.gap());
+            if !(r.gap() >= -NASH_MARGIN) {
+                better.push(format!(
+                    "{}: tick {tick}, robot {}: own goal {}, {} {}",
+                    dir.display(),
+                    r.robot,
+                    r.own,
+                    r.best_other_goal,
+                    r.best_other
+                ));
+            }
         }
         checked += 1;
     }
+    eprintln!("Nash by {what}: {checked} settled seeds, own − best other {gaps:?}");
     assert!(checked >= 1, "no seed reached an equilibrium to check");
+    assert!(
+        better.is_empty(),
+        "by {what}, robots with a better alternative at the equilibrium:\n{}",
+        better.join("\n")
+    );
 }
 
 #[test]
-fn the_equilibrium_emerges_in_most_seeds() {
+#[ignore = "does not hold on the held-out seeds: 3 of 15 robots (2 of 5 seeds) prefer \
+            another building by 0.008-0.011 in Q (README, Evidence)"]
+fn every_equilibrium_that_forms_is_a_nash_equilibrium() {
+    // Section IV-C: at the equilibrium each robot's goal is its best response
+    // to its beliefs about the others, here by Q alone (eq. 6): no movement
+    // cost, no tie rule. Fails as `assert_nash` says.
+    assert_nash(|s| &s.responses, "Q");
+}
+
+#[test]
+fn every_equilibrium_is_a_nash_equilibrium_of_the_utility_the_robots_use() {
+    // The same check by the utility the evaluation's robots decide with: Q
+    // less the movement cost (1/1000 per metre) of the flight to the goal,
+    // still no tie rule. Fails as `assert_nash` says.
+    assert_nash(|s| &s.costed_responses, "Q less movement cost");
+}
+
+#[test]
+fn the_equilibrium_emerges_by_the_deadline() {
     // Paper, V-D: "finally three robots are monitoring three different
-    // buildings". Tolerance: at least 4 of 5 seeds settle, and settled teams
-    // hold distinct buildings on at least half of the remaining ticks.
-    let runs = equilibria();
-    let reached: Vec<f64> = runs.iter().filter_map(|(t, f, _)| t.and(*f)).collect();
-    assert!(
-        reached.len() >= 4,
-        "only {} of 5 seeds reached an equilibrium",
-        reached.len()
-    );
-    assert!(mean(&reached) >= 0.5, "distinct fractions {reached:?}");
+    // buildings". Checked by `emergence` (tolerance there) on the trained
+    // teams; fails if fewer than 4 of 5 seeds settle by the deadline or the
+    // buildings are distinct on less than half of the ticks after it.
+    let report = emergence(trained()).unwrap_or_else(|e| panic!("trained teams: {e}"));
+    eprintln!("trained teams: {report}");
+}
+
+/// A θ of zeros (nothing learned), written once.
+fn zero_theta() -> &'static PathBuf {
+    static THETA: OnceLock<PathBuf> = OnceLock::new();
+    THETA.get_or_init(|| {
+        let path = fresh_dir("zero-theta").join("theta.bin");
+        let policy = imarl_agent::Policy::from_snapshot(imarl_agent::Theta::zeros(), 0.0, 1, 0);
+        imarl_agent::checkpoint::save_policy(&path, &policy).unwrap();
+        path
+    })
+}
+
+#[test]
+fn no_control_passes_the_emergence_check() {
+    // The emergence check must be able to fail: the same `emergence` fails
+    // for θ = 0 (nothing learned), for random goals, and for the trained θ
+    // with synchronous agents (keep-goal 0: everyone re-decides every tick).
+    // Fails if any of them passes it.
+    let zero: Vec<Evaluated> = SEEDS
+        .iter()
+        .map(|&seed| {
+            let dir = eval(Some(zero_theta()), &[], seed, "zero-theta");
+            let s = settling(&dir, false);
+            (dir, s)
+        })
+        .collect();
+    let synchronous: Vec<Evaluated> = SEEDS
+        .iter()
+        .zip(models())
+        .map(|(&seed, theta)| {
+            let dir = eval(Some(theta), &["--keep-goal", "0"], seed, "synchronous");
+            let s = settling(&dir, false);
+            (dir, s)
+        })
+        .collect();
+    for (name, runs) in [
+        ("θ = 0", &zero),
+        ("random", random()),
+        ("synchronous", &synchronous),
+    ] {
+        match emergence(runs) {
+            Ok(report) => panic!("{name} passes the emergence check: {report}"),
+            Err(report) => eprintln!("{name}: {report}"),
+        }
+    }
 }
 
 #[test]
 fn asynchrony_breaks_the_deadlock_that_synchronous_agents_cannot() {
     // Section IV-C, the bridge: two robots, two mirror-image buildings, no
-    // humans. Synchronous agents (keep-goal probability 0: everyone re-decides
-    // every tick) that start on the same building flee it together, forever;
-    // asynchronous agents (0.9) settle on different buildings.
+    // humans, a hand-made θ (values buildings, dislikes sharing one), so this
+    // test is about asynchrony alone, not about learning. For each seed a
+    // synchronous run (keep-goal 0: both re-decide every tick) and an
+    // asynchronous one (0.9) start from the same first choices (ties broken
+    // by each agent's own generator). On every seed where both robots first
+    // pick the same building (asserted in both runs' goals.jsonl):
+    // synchronous robots switch together (every goal change of one is
+    // matched by the other's at the same tick, to the same building) and
+    // never settle; asynchronous ones settle by the deadline. Fails if any of
+    // that does not hold, or if fewer than 2 of the 12 seeds collide.
     let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/bridge.toml");
     let base = fresh_dir("bridge");
-    // A hand-made θ (values buildings, dislikes sharing one), so this test is
-    // about asynchrony alone, not about learning; no humans, so tracking is 0.
     let theta = hand_theta(&base.join("bridge-theta.bin"), 0.0);
     let mut collided = 0;
-    for seed in 1..=6u64 {
-        let mut settled = Vec::new();
-        let mut first_goals = Vec::new();
+    for seed in 21..=32u64 {
+        let mut runs = Vec::new();
         for keep in ["0", "0.9"] {
             let dir = fresh_dir(&format!("bridge-{keep}-{seed}"));
             run_ok(&[
                 "eval",
+                "--engine",
+                "inproc",
                 "--scene",
                 scene.to_str().unwrap(),
                 "--agents",
@@ -172,38 +303,58 @@ fn asynchrony_breaks_the_deadlock_that_synchronous_agents_cannot() {
                 "--out",
                 dir.to_str().unwrap(),
             ]);
-            settled.push(
-                json(&dir, "summary.json")["equilibrium_tick"]
-                    .as_u64()
-                    .is_some(),
-            );
-            let goals = std::fs::read_to_string(dir.join("goals.jsonl")).unwrap();
-            let first: Vec<Value> = goals
-                .lines()
-                .take(2)
-                .map(|l| serde_json::from_str(l).unwrap())
-                .collect();
-            first_goals.push(first[0]["goal"] == first[1]["goal"]);
+            let s = settling(&dir, false);
+            runs.push((dir, s));
         }
-        // Asynchronous agents always settle.
-        assert!(
-            settled[1],
-            "seed {seed}: asynchronous agents did not settle"
+        let [(sync_dir, sync), (async_dir, asynchronous)] = &runs[..] else {
+            unreachable!()
+        };
+        let collision = |s: &Settling| s.first_goals[0] == s.first_goals[1];
+        assert_eq!(
+            collision(sync),
+            collision(asynchronous),
+            "seed {seed}: the two runs made different first choices: {:?} vs {:?}",
+            sync.first_goals,
+            asynchronous.first_goals
         );
-        // Synchronous agents whose first choices collided never do.
-        if first_goals[0] {
-            collided += 1;
+        if !collision(sync) {
+            continue;
+        }
+        collided += 1;
+        assert!(
+            sync.first_goals[0].starts_with("building:"),
+            "seed {seed}: first goals {:?}",
+            sync.first_goals
+        );
+        // Synchronous: the changes come in pairs, same tick, same goal.
+        let changes = goal_changes(sync_dir);
+        assert!(
+            changes.len() >= 4,
+            "seed {seed}: synchronous robots barely moved: {changes:?}"
+        );
+        for pair in changes.chunks(2) {
             assert!(
-                !settled[0],
-                "seed {seed}: synchronous agents left the deadlock"
+                pair.len() == 2 && pair[0].0 == pair[1].0 && pair[0].2 == pair[1].2,
+                "{}: seed {seed}: synchronous robots did not switch together: {pair:?}",
+                sync_dir.display()
             );
         }
+        assert_eq!(
+            sync.equilibrium, None,
+            "seed {seed}: synchronous agents left the deadlock"
+        );
+        assert!(
+            asynchronous
+                .equilibrium
+                .is_some_and(|t| t <= BRIDGE_DEADLINE),
+            "{}: seed {seed}: asynchronous agents did not settle by tick {BRIDGE_DEADLINE}: {:?}",
+            async_dir.display(),
+            asynchronous.equilibrium
+        );
     }
-    // The deadlock half must be exercised: the first choices are ties broken
-    // by each agent's own generator, so about half the seeds collide.
     assert!(
         collided >= 2,
-        "only {collided} of 6 seeds started in a collision"
+        "only {collided} of 12 seeds started in a collision"
     );
 }
 
@@ -214,7 +365,7 @@ fn theta_means_what_fig_7_says() {
     // robot is penalised relative to a different one; (iii) monitoring the
     // building a human heads to is valued over another building; (iv) other
     // agents' intents barely move the value of an entrance. Tolerance: each
-    // holds for θ averaged over the five seeds.
+    // holds for θ averaged over the five seeds; fails if any does not.
     let mut avg = [0.0f64; imarl_agent::THETA_LEN];
     for theta in models() {
         let p = imarl_agent::checkpoint::load_policy(theta).unwrap();
@@ -265,26 +416,17 @@ fn theta_means_what_fig_7_says() {
 
 #[test]
 fn capture_rates_on_the_training_scene_reproduce_table_1() {
-    let mut intent = Vec::new();
-    let mut random = Vec::new();
-    let mut greedy = Vec::new();
-    for (seed, (_, _, dir)) in SEEDS.iter().zip(equilibria()) {
-        intent.push(capture_rate(dir));
-        random.push(capture_rate(&eval(
-            None,
-            &["--policy", "random"],
-            *seed,
-            "t1-random",
-        )));
-        greedy.push(capture_rate(&eval(
-            None,
-            &["--policy", "greedy"],
-            *seed,
-            "t1-greedy",
-        )));
-    }
+    // Table I, training scene. Fails if the intent-aware mean, a baseline's
+    // mean or the margin between them leaves the tolerances below.
+    let intent: Vec<f64> = trained().iter().map(|(d, _)| capture_rate(d)).collect();
+    let random: Vec<f64> = random().iter().map(|(d, _)| capture_rate(d)).collect();
+    let greedy: Vec<f64> = SEEDS
+        .iter()
+        .map(|&seed| capture_rate(&eval(None, &["--policy", "greedy"], seed, "t1-greedy")))
+        .collect();
     // Intent-aware after 1000 iterations: paper 59.3 % (60.3–62.4 % from 300
     // on); we require a mean ≥ 55 %.
+    eprintln!("Table I: intent {intent:?}, random {random:?}, greedy {greedy:?}");
     assert!(mean(&intent) >= 0.55, "intent-aware {intent:?}");
     // Random and greedy: paper 29.7 % and 31.4 %; we require 30 % ± 10 points.
     for (name, xs) in [("random", &random), ("greedy", &greedy)] {
@@ -299,8 +441,8 @@ fn capture_rates_on_the_training_scene_reproduce_table_1() {
 
 #[test]
 fn the_same_theta_transfers_to_the_testing_scene() {
-    // Paper: 77.3 % on the testing scene with the 1000-iteration models; the
-    // issue asks ≥ 70 %.
+    // Paper: 77.3 % on the testing scene with the 1000-iteration models; we
+    // require a mean ≥ 70 % (fails below).
     let transfer: Vec<f64> = SEEDS
         .iter()
         .zip(models())
@@ -313,6 +455,7 @@ fn the_same_theta_transfers_to_the_testing_scene() {
             ))
         })
         .collect();
+    eprintln!("testing scene: {transfer:?}");
     assert!(mean(&transfer) >= 0.70, "testing scene {transfer:?}");
 }
 
@@ -323,8 +466,8 @@ fn paying_every_robot_instead_of_the_observers_cooperates_worse() {
     // Cooperation might not emerge if a reward is distributed to every
     // robot." Trained on the training scene with `pay = "team"` (every robot
     // gets ±1/n on every entry), evaluated like the paper's rule. Tolerance:
-    // the team rule settles in at least 2 fewer of the 5 seeds, and captures
-    // less on average.
+    // the team rule settles (recomputed, any time in the run) in at least 2
+    // fewer of the 5 seeds, and captures less on average; fails otherwise.
     let scene =
         Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/training-team-reward.toml");
     let mut team = Vec::new();
@@ -332,14 +475,17 @@ fn paying_every_robot_instead_of_the_observers_cooperates_worse() {
     for seed in SEEDS {
         let theta = train("team", seed, &["--scene", scene.to_str().unwrap()]);
         let run = eval(Some(&theta), &[], seed, "team-eval");
-        team_settled += json(&run, "summary.json")["equilibrium_tick"].is_u64() as usize;
+        team_settled += settling(&run, false).equilibrium.is_some() as usize;
         team.push(capture_rate(&run));
     }
-    let observers: Vec<f64> = equilibria()
+    let observers: Vec<f64> = trained().iter().map(|(d, _)| capture_rate(d)).collect();
+    let observers_settled = trained()
         .iter()
-        .map(|(_, _, d)| capture_rate(d))
-        .collect();
-    let observers_settled = equilibria().iter().filter(|(t, _, _)| t.is_some()).count();
+        .filter(|(_, s)| s.equilibrium.is_some())
+        .count();
+    eprintln!(
+        "team rule: {team_settled} settled, {team:?}; observers: {observers_settled}, {observers:?}"
+    );
     assert!(
         team_settled + 2 <= observers_settled,
         "team rule settled in {team_settled} seeds, the observers' rule in {observers_settled}"

@@ -246,9 +246,17 @@ fn the_restart_limit_holds() {
         dir.to_str().unwrap(),
     ]);
     let stderr = stderr_of(&mut child);
+    // Each agent is killed only once it joined (joins.jsonl names its pid),
+    // so the kills test the limit, not start-up (kill-at-start does that).
+    let joined = |pid: u32| {
+        joins(&dir)
+            .iter()
+            .any(|j| j["pid"].as_u64() == Some(pid as u64))
+    };
     wait_until("the run under way", || pid_of(&dir, 1).is_some());
     for round in 0..3 {
         let victim = pid_of(&dir, 1).unwrap();
+        wait_until("the agent joined", || joined(victim));
         let landed = unsafe { libc::kill(victim as i32, libc::SIGKILL) } == 0;
         assert!(landed, "kill {} found no agent {victim}", round + 1);
         if round < 2 {

@@ -2,6 +2,8 @@
 //! directory and read what it wrote.
 #![allow(dead_code)]
 
+pub mod settling;
+
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
