@@ -20,8 +20,8 @@ use support::*;
 /// seeds 11–15 (1011–1015); nothing was ever tuned on these.
 const SEEDS: [u64; 5] = [21, 22, 23, 24, 25];
 
-/// A team must settle by this tick of its evaluation (of about 30 000 ticks
-/// for 300 entries): a third of the run.
+/// A team must settle by this tick of its evaluation (of about 92 000 ticks
+/// for 300 entries): about a hundred building entries in.
 const DEADLINE: u64 = 10_000;
 
 /// On the bridge (3000 ticks, a 80 m flight to either building), asynchronous
