@@ -167,7 +167,7 @@ fn assert_nash(pick: fn(&Settling) -> &[support::settling::Response], what: &str
         assert_eq!(pick(s).len(), 3, "{}", dir.display());
         for r in pick(s) {
             gaps.push(r.gap());
-            if !(r.gap() >= -NASH_MARGIN) {
+            if r.gap().is_nan() || r.gap() < -NASH_MARGIN {
                 better.push(format!(
                     "{}: tick {tick}, robot {}: own goal {}, {} {}",
                     dir.display(),

@@ -604,7 +604,7 @@ fn garbage_published_into_a_run_cannot_crash_it() {
     );
     assert_ledger_whole(&dir);
     // Nor did it steer the team's θ: 40 rewards move no entry far from 0.
-    // NaN-aware: a NaN entry fails `< 5.0` (a fold with `f32::max` skips it).
+    // NaN-aware: a NaN entry counts as steered (a fold with `f32::max` skips it).
     let policy = imarl_agent::checkpoint::load_policy(&dir.join("theta.bin")).unwrap();
     let steered: Vec<(usize, f32)> = policy
         .theta
@@ -612,7 +612,7 @@ fn garbage_published_into_a_run_cannot_crash_it() {
         .iter()
         .copied()
         .enumerate()
-        .filter(|(_, v)| !(v.abs() < 5.0))
+        .filter(|(_, v)| v.is_nan() || v.abs() >= 5.0)
         .collect();
     assert!(steered.is_empty(), "θ was steered: entries {steered:?}");
 }
