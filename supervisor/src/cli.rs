@@ -47,6 +47,10 @@ enum Command {
     },
     /// Reproduce Table I (runs `imarl train`/`eval` per cell); writes DIR/table1.md, table1.json, figures/.
     Table1(crate::evidence::Table1Args),
+    /// Generate a town by the design rules of sim/SCENES.md; writes a scene file.
+    Town(crate::towns::TownArgs),
+    /// Train and evaluate on generated towns; writes DIR/sweep.md and sweep.json.
+    Sweep(crate::towns::SweepArgs),
     /// Draw Fig. 7, Fig. 8, the learning curve and the map as PNG and SVG into DIR/figures.
     Figures(crate::evidence::FiguresArgs),
     /// Record every message of a running town into an MCAP file (DIR/run.mcap).
@@ -331,6 +335,8 @@ fn run(cli: Cli) -> Result<()> {
         Command::Agent(a) => crate::nodes::agent::run(&a.run, a.robot, a.child),
         Command::Sim(a) => crate::nodes::sim::run(&a.run, a.resume, a.child),
         Command::Table1(a) => crate::evidence::table1(a),
+        Command::Town(a) => crate::towns::town_cmd(a),
+        Command::Sweep(a) => crate::towns::sweep::sweep_cmd(a),
         Command::Figures(a) => crate::evidence::figures(a),
         Command::Record(a) => crate::watch::record_cmd(a),
         Command::Replay(a) => crate::watch::replay_cmd(a),

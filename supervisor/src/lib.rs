@@ -21,4 +21,5 @@ pub mod report;
 pub mod spec;
 pub mod supervise;
 pub mod town;
+pub mod towns;
 pub mod watch;

@@ -210,6 +210,15 @@ pub struct Summary {
     pub captured: u64,
     /// captured / entered.
     pub capture_rate: f64,
+    /// The capture rate of the run's robots hovering from tick 0 over the best
+    /// fixed set of distinct buildings, on this run's entries
+    /// ([`crate::town::bounds::monitor_bound`]; `None` without entries).
+    #[serde(default)]
+    pub monitor_bound: Option<f64>,
+    /// The most of this run's entries its robots could have seen knowing them
+    /// in advance, as a rate ([`crate::town::bounds::clairvoyant_bound`]).
+    #[serde(default)]
+    pub clairvoyant_bound: Option<f64>,
     /// Agent and simulator restarts.
     pub restarts: u64,
     /// First tick of [`crate::town::EQUILIBRIUM_WINDOW`] ticks on pairwise different buildings.
@@ -336,6 +345,10 @@ impl Summary {
         let ledger = read_ledger(&spec.out)?;
         let entered = ledger.len() as u64;
         let captured = ledger.iter().filter(|l| l.captured).count() as u64;
+        let scene = Scene::load(&spec.scene)?;
+        let bounds = RunBounds::of(&scene, spec.agents, &ledger)
+            .with_context(|| format!("{}", ledger_path(&spec.out).display()))?;
+        let rate = |seen: u64| (entered > 0).then(|| seen as f64 / entered as f64);
         let world = &end.world;
         Ok(Summary {
             scene: world.scene.clone(),
@@ -363,6 +376,8 @@ impl Summary {
             } else {
                 captured as f64 / entered as f64
             },
+            monitor_bound: rate(bounds.monitor),
+            clairvoyant_bound: rate(bounds.clairvoyant),
             restarts: end.restarts,
             equilibrium_tick: world.equilibrium_tick,
             distinct_fraction: world.distinct_fraction,
@@ -388,8 +403,10 @@ impl Summary {
             ),
             None => "no equilibrium".into(),
         };
+        let percent = |b: Option<f64>| b.map_or("n/a".into(), |v| format!("{:.1} %", 100.0 * v));
         format!(
-            "{} {} on {}: {} agents, {} ticks, {} iterations, captured {}/{} = {:.1} %, {} restarts, {}",
+            "{} {} on {}: {} agents, {} ticks, {} iterations, captured {}/{} = {:.1} % \
+             (fixed posts {}, clairvoyant {}), {} restarts, {}",
             self.mode,
             self.policy,
             self.scene,
@@ -399,9 +416,61 @@ impl Summary {
             self.captured,
             self.entered,
             100.0 * self.capture_rate,
+            percent(self.monitor_bound),
+            percent(self.clairvoyant_bound),
             self.restarts,
             eq
         )
+    }
+}
+
+/// A run's two bounds, in entries (see [`crate::town::bounds`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RunBounds {
+    /// Entries the best fixed posts would have seen.
+    pub monitor: u64,
+    /// Entries clairvoyant robots could have seen.
+    pub clairvoyant: u64,
+}
+
+impl RunBounds {
+    /// The bounds of a ledger of `scene` for `robots` robots (robot `i`
+    /// launches from `robot_start[i % len]`, as in the world).
+    pub fn of(scene: &Scene, robots: usize, ledger: &[LedgerLine]) -> Result<RunBounds> {
+        use crate::town::bounds::{clairvoyant_bound, monitor_bound, Entry};
+        let buildings: Vec<&imarl_sim::Target> = scene.buildings().collect();
+        let doors: Vec<imarl_sim::Pos> = buildings.iter().map(|b| b.pos).collect();
+        let mut entries = Vec::with_capacity(ledger.len());
+        for (i, line) in ledger.iter().enumerate() {
+            let building = buildings
+                .iter()
+                .position(|b| b.name == line.building)
+                .with_context(|| {
+                    format!(
+                        "line {}: building `{}` is not in scene {}",
+                        i + 1,
+                        line.building,
+                        scene.name
+                    )
+                })?;
+            entries.push(Entry {
+                tick: line.tick,
+                building,
+                door: doors[building],
+            });
+        }
+        let starts: Vec<imarl_sim::Pos> = (0..robots)
+            .map(|i| scene.robot_start[i % scene.robot_start.len()])
+            .collect();
+        Ok(RunBounds {
+            monitor: monitor_bound(&doors, scene.camera_radius, &entries, robots),
+            clairvoyant: clairvoyant_bound(
+                &entries,
+                &starts,
+                scene.robot_speed,
+                scene.camera_radius,
+            ),
+        })
     }
 }
 

@@ -7,12 +7,15 @@
 
 mod file;
 mod fingerprint;
+pub mod generate;
 mod roads;
+pub mod rules;
 mod validate;
 
 #[cfg(test)]
 mod tests;
 
+pub use generate::{generate, GeneratedTown, TownGenerateError, TownParams};
 pub use roads::{RoadGraph, RoadPoint};
 
 use crate::goal::TargetKind;

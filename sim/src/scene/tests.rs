@@ -399,6 +399,7 @@ fn both_shipped_scenes_load_and_respect_the_design_constraints() {
                 );
             }
         }
+        assert_eq!(super::rules::violations(&s), Vec::<String>::new(), "{name}");
         assert_eq!(Scene::builtin(name).unwrap(), s);
     }
 }

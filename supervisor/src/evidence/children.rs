@@ -26,6 +26,15 @@ pub struct ChildSummary {
     pub distinct_fraction: Option<f64>,
     /// Wall time of the run, seconds.
     pub wall_s: f64,
+    /// See [`crate::report::Summary::monitor_bound`] (absent in older runs).
+    #[serde(default)]
+    pub monitor_bound: Option<f64>,
+    /// See [`crate::report::Summary::clairvoyant_bound`].
+    #[serde(default)]
+    pub clairvoyant_bound: Option<f64>,
+    /// Each robot's goal at the end.
+    #[serde(default)]
+    pub final_goals: Vec<String>,
 }
 
 impl ChildSummary {
@@ -45,8 +54,10 @@ pub struct ChildRun {
     pub command: &'static str,
     /// `--policy`.
     pub policy: &'static str,
-    /// `--scene`.
-    pub scene: &'static str,
+    /// `--scene`: a shipped name or a scene file.
+    pub scene: String,
+    /// `--agents` (`None`: the command's default).
+    pub agents: Option<usize>,
     /// `--seed`.
     pub seed: u64,
     /// `--iterations K` (train) or `--entries E` (eval).
@@ -72,7 +83,7 @@ impl ChildRun {
             "--policy".into(),
             self.policy.into(),
             "--scene".into(),
-            self.scene.into(),
+            self.scene.clone(),
             "--seed".into(),
             self.seed.to_string(),
             stop.into(),
@@ -82,6 +93,10 @@ impl ChildRun {
             "--out".into(),
             self.out.display().to_string(),
         ];
+        if let Some(k) = self.agents {
+            args.push("--agents".into());
+            args.push(k.to_string());
+        }
         if let Some(theta) = &self.theta {
             args.push("--theta".into());
             args.push(theta.display().to_string());
@@ -147,7 +162,8 @@ mod tests {
         let child = ChildRun {
             command: "eval",
             policy: "intent",
-            scene: "testing",
+            scene: "testing".into(),
+            agents: None,
             seed: 7,
             stop: 300,
             theta: Some(PathBuf::from("t/theta.bin")),

@@ -196,7 +196,8 @@ impl Seeds<'_> {
                 &ChildRun {
                     command: "train",
                     policy,
-                    scene: "training",
+                    scene: "training".into(),
+                    agents: None,
                     seed,
                     stop: k,
                     theta: None,
@@ -254,7 +255,8 @@ impl Seeds<'_> {
             &ChildRun {
                 command: "eval",
                 policy,
-                scene,
+                scene: scene.into(),
+                agents: None,
                 seed: es,
                 stop: self.settings.entries,
                 theta,

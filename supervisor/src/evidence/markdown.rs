@@ -62,6 +62,7 @@ then the paper's number. Capture rate = observed / entered building entries \
 random and greedy do not learn: one evaluation per seed and scene fills every training-scene column."
     );
     per_seed(&mut s, t);
+    bounds(&mut s, t);
     provenance(&mut s, t);
     s
 }
@@ -84,6 +85,38 @@ fn per_seed(s: &mut String, t: &Table1) {
                 .collect();
             let _ = writeln!(s, "| {} | {seed} | {} |", row.method, values.join(" | "));
         }
+    }
+}
+
+/// Every evaluation's capture rate beside what its own entries allowed: the
+/// best fixed posts and the clairvoyant bound (`summary.json`).
+fn bounds(s: &mut String, t: &Table1) {
+    let _ = writeln!(s, "\n## Beside the bounds (%)\n");
+    let _ = writeln!(
+        s,
+        "Fixed posts: the robots hovering from tick 0 over the best {} distinct buildings on the \
+evaluation's own entries; clairvoyant: the most of those entries they could have seen knowing \
+them in advance (an upper bound on any policy).\n",
+        t.agents
+    );
+    let _ = writeln!(
+        s,
+        "| method | seed | scene | iterations | capture | fixed posts | clairvoyant |"
+    );
+    let _ = writeln!(s, "|---|---:|---|---:|---:|---:|---:|");
+    let p = |v: Option<f64>| v.map_or("—".into(), |v| format!("{:.1}", 100.0 * v));
+    for r in &t.runs {
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} | {:.1} | {} | {} |",
+            r.method,
+            r.seed,
+            r.scene,
+            r.iterations.map_or("—".into(), |k| k.to_string()),
+            100.0 * r.eval.capture_rate,
+            p(r.eval.monitor_bound),
+            p(r.eval.clairvoyant_bound)
+        );
     }
 }
 

@@ -2,6 +2,7 @@
 //! in-process engine: the world, the lockstep schedule, the run's counters and
 //! its end condition. No IPC here: the shells deliver the calls it plans.
 
+pub mod bounds;
 mod equilibrium;
 
 pub use equilibrium::{distinct_buildings, EquilibriumTracker, EQUILIBRIUM_WINDOW};

@@ -1,0 +1,102 @@
+//! Why a sweep run fell short: a failure class read from the evaluation's end
+//! (its final goals) and its goal timeline (how often goals changed).
+
+use serde::{Deserialize, Serialize};
+
+/// More goal changes than this per robot per 1000 ticks is hopping: a robot
+/// that settles changes goal a handful of times in a whole evaluation.
+pub const HOPPING_PER_1000_TICKS: f64 = 5.0;
+
+/// How a run that did not settle (or fell below the floor) failed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum FailureClass {
+    /// Every robot ended on one and the same target.
+    AllOnOneTarget,
+    /// Goals kept changing ([`HOPPING_PER_1000_TICKS`]).
+    Hopping,
+    /// A robot ended over an entrance or a crossroad, or with no goal.
+    ParkedOffBuildings,
+    /// Some robots shared a building, leaving another unwatched.
+    SharedBuilding,
+    /// A robot ended tracking a human.
+    Tracking,
+    /// None of the above (e.g. settled late, or the equilibrium broke).
+    Other,
+}
+
+impl FailureClass {
+    /// The class as written in `sweep.md`.
+    pub fn label(self) -> &'static str {
+        match self {
+            FailureClass::AllOnOneTarget => "all on one target",
+            FailureClass::Hopping => "hopping",
+            FailureClass::ParkedOffBuildings => "parked off buildings",
+            FailureClass::SharedBuilding => "shared building",
+            FailureClass::Tracking => "tracking",
+            FailureClass::Other => "other",
+        }
+    }
+}
+
+/// The class of a run from its final goal labels (`building:x`, `track:7`,
+/// `entrance:y`, `none`, …) and its goal changes per robot per 1000 ticks.
+pub fn classify(final_goals: &[String], changes_per_1000: f64) -> FailureClass {
+    let distinct: std::collections::BTreeSet<&str> =
+        final_goals.iter().map(String::as_str).collect();
+    if final_goals.len() > 1 && distinct.len() == 1 {
+        return FailureClass::AllOnOneTarget;
+    }
+    if changes_per_1000 > HOPPING_PER_1000_TICKS {
+        return FailureClass::Hopping;
+    }
+    if final_goals.iter().any(|g| g.starts_with("track:")) {
+        return FailureClass::Tracking;
+    }
+    if final_goals.iter().any(|g| !g.starts_with("building:")) {
+        return FailureClass::ParkedOffBuildings;
+    }
+    if distinct.len() < final_goals.len() {
+        return FailureClass::SharedBuilding;
+    }
+    FailureClass::Other
+}
+
+/// Goal changes per robot per 1000 ticks in a run's `goals.jsonl` (the
+/// first `robots` changes, every robot's first goal, are not counted).
+pub fn goal_change_rate(goals_jsonl: &str, robots: usize, ticks: u64) -> f64 {
+    let changes = goals_jsonl.lines().filter(|l| !l.trim().is_empty()).count();
+    let changes = changes.saturating_sub(robots);
+    changes as f64 * 1000.0 / (robots.max(1) as f64 * ticks.max(1) as f64)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn goals(g: &[&str]) -> Vec<String> {
+        g.iter().map(|s| s.to_string()).collect()
+    }
+
+    #[test]
+    fn classes_follow_the_final_goals_and_the_change_rate() {
+        let one = goals(&["building:a", "building:a", "building:a"]);
+        assert_eq!(classify(&one, 50.0), FailureClass::AllOnOneTarget);
+        let spread = goals(&["building:a", "building:b", "building:c"]);
+        assert_eq!(classify(&spread, 9.0), FailureClass::Hopping);
+        assert_eq!(classify(&spread, 1.0), FailureClass::Other);
+        let parked = goals(&["building:a", "crossroad:x", "building:c"]);
+        assert_eq!(classify(&parked, 1.0), FailureClass::ParkedOffBuildings);
+        let shared = goals(&["building:a", "building:a", "building:c"]);
+        assert_eq!(classify(&shared, 1.0), FailureClass::SharedBuilding);
+        let tracking = goals(&["building:a", "track:12", "building:c"]);
+        assert_eq!(classify(&tracking, 1.0), FailureClass::Tracking);
+    }
+
+    #[test]
+    fn the_change_rate_leaves_out_the_first_goals() {
+        let text = "{}\n{}\n{}\n{}\n";
+        assert_eq!(goal_change_rate(text, 3, 1000), 1.0 / 3.0);
+        assert_eq!(goal_change_rate("", 3, 1000), 0.0);
+    }
+}

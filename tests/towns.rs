@@ -1,0 +1,120 @@
+//! Generated towns end to end: `imarl town` writes the same file for the same
+//! arguments and refuses impossible ones; the bounds in summary.json hold
+//! against real runs; `imarl sweep` on towns no one tuned on.
+
+mod support;
+
+use serde_json::Value;
+use std::path::Path;
+use support::*;
+
+fn town(dir: &Path, name: &str, args: &[&str]) -> String {
+    let path = dir.join(name);
+    let mut all = vec!["town", "--out", path.to_str().unwrap()];
+    all.extend(args);
+    run_ok(&all);
+    std::fs::read_to_string(&path).unwrap()
+}
+
+#[test]
+fn a_town_is_the_same_file_for_the_same_arguments_and_bad_ones_exit_2() {
+    let dir = fresh_dir("town");
+    let a = town(&dir, "a.toml", &["--seed", "4", "--buildings", "6"]);
+    let b = town(&dir, "b.toml", &["--seed", "4", "--buildings", "6"]);
+    assert_eq!(a, b);
+    assert_ne!(
+        a,
+        town(&dir, "c.toml", &["--seed", "5", "--buildings", "6"])
+    );
+    for bad in [
+        vec!["--seed", "1", "--entrances", "1"],
+        vec!["--seed", "1", "--width", "40"],
+        vec![
+            "--seed",
+            "1",
+            "--buildings",
+            "16",
+            "--width",
+            "100",
+            "--height",
+            "100",
+        ],
+    ] {
+        let path = dir.join("bad.toml");
+        let mut args = vec!["town", "--out", path.to_str().unwrap()];
+        args.extend(&bad);
+        let out = imarl().args(&args).output().unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{bad:?}: {stderr}");
+        assert!(stderr.contains("imarl: error:"), "{stderr}");
+        assert!(!path.exists(), "{bad:?} wrote a file");
+    }
+}
+
+fn ledger_keys(dir: &Path) -> Vec<(u64, u64, String)> {
+    std::fs::read_to_string(dir.join("ledger.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| {
+            let v: Value = serde_json::from_str(l).unwrap();
+            (
+                v["tick"].as_u64().unwrap(),
+                v["human"].as_u64().unwrap(),
+                v["building"].as_str().unwrap().to_string(),
+            )
+        })
+        .collect()
+}
+
+/// Humans never react to robots: one world seed, two policies, the same
+/// entries; so both bounds are the same for both, and neither policy beats
+/// the clairvoyant bound.
+#[test]
+fn a_world_seed_gives_the_same_entries_under_every_policy() {
+    let dir = fresh_dir("same-entries");
+    town(&dir, "t.toml", &["--seed", "3"]);
+    let scene = dir.join("t.toml");
+    let mut summaries = Vec::new();
+    let mut ledgers = Vec::new();
+    for policy in ["random", "greedy"] {
+        let out = dir.join(policy);
+        std::fs::create_dir_all(&out).unwrap();
+        let run = run_ok(&[
+            "eval",
+            "--policy",
+            policy,
+            "--scene",
+            scene.to_str().unwrap(),
+            "--seed",
+            "21",
+            "--agents",
+            "3",
+            "--entries",
+            "60",
+            "--engine",
+            "inproc",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        let line = String::from_utf8_lossy(&run.stdout);
+        assert!(
+            line.contains("fixed posts") && line.contains("clairvoyant"),
+            "{line}"
+        );
+        ledgers.push(ledger_keys(&out));
+        summaries.push(json(&out, "summary.json"));
+    }
+    assert_eq!(ledgers[0].len(), 60);
+    assert_eq!(ledgers[0], ledgers[1]);
+    for key in ["monitor_bound", "clairvoyant_bound"] {
+        assert_eq!(summaries[0][key], summaries[1][key], "{key}");
+    }
+    for s in &summaries {
+        let capture = s["capture_rate"].as_f64().unwrap();
+        let monitor = s["monitor_bound"].as_f64().unwrap();
+        let clairvoyant = s["clairvoyant_bound"].as_f64().unwrap();
+        assert!(capture <= clairvoyant, "{s}");
+        assert!(monitor <= clairvoyant, "{s}");
+        assert!(monitor > 0.0 && clairvoyant <= 1.0, "{s}");
+    }
+}
