@@ -272,7 +272,12 @@ pub fn sweep_cmd(args: SweepArgs) -> Result<()> {
     let mut runs = Vec::with_capacity(cells.len());
     for cell in &cells {
         let run = one(&args, &out, &runner, cell)?;
-        bar.println(run_line(&run));
+        // A hidden bar (no terminal) prints nothing, so the line goes to stdout.
+        if bar.is_hidden() {
+            println!("{}", run_line(&run));
+        } else {
+            bar.println(run_line(&run));
+        }
         bar.inc(1);
         runs.push(run);
     }
