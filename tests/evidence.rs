@@ -349,3 +349,34 @@ fn paying_every_robot_instead_of_the_observers_cooperates_worse() {
         "team {team:?} vs observers {observers:?}"
     );
 }
+
+#[test]
+fn patrol_on_road_posts_captures_most_entries_on_both_scenes() {
+    // Not a claim of the paper: the hand-made patrol (three robots on the
+    // road-graph posts, tracking whoever passes) that the issue puts beside
+    // Table I, on held-out world seeds 1011–1015 (the rule was designed
+    // looking at 1001–1005 only: training 86.7–91.7 %, mean 89.7 %; testing
+    // 85.0–88.0 %, mean 86.5 %). Tolerances: training scene mean ≥ 85 % (the
+    // issue's target), testing scene mean ≥ 82 %, no seed below 80 % on
+    // either (a seed's rate over 300 entries has sd ≈ 2 points).
+    let rates = |scene: &str| -> Vec<f64> {
+        SEEDS
+            .iter()
+            .map(|&seed| {
+                capture_rate(&eval(
+                    None,
+                    &["--policy", "patrol", "--scene", scene],
+                    seed,
+                    &format!("patrol-{scene}"),
+                ))
+            })
+            .collect()
+    };
+    let training = rates("training");
+    let testing = rates("testing");
+    assert!(mean(&training) >= 0.85, "training scene {training:?}");
+    assert!(mean(&testing) >= 0.82, "testing scene {testing:?}");
+    for xs in [&training, &testing] {
+        assert!(xs.iter().all(|&x| x >= 0.80), "a seed below 80 %: {xs:?}");
+    }
+}

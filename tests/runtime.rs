@@ -196,3 +196,43 @@ fn without_imarl_agent_beside_it_the_supervisor_starts_agents_as_imarl_agent() {
     assert_no_leftovers(&fallback);
     assert_eq!(comparable_summary(&slim), comparable_summary(&fallback));
 }
+
+#[test]
+fn a_lockstep_patrol_equals_the_in_process_engine() {
+    // The patrol decides every tick, so this is the schedule's busiest case.
+    for (command, stop) in [
+        ("eval", ["--entries", "60"]),
+        ("train", ["--iterations", "40"]),
+    ] {
+        let multi = fresh_dir(&format!("patrol-{command}-multi"));
+        let inproc = fresh_dir(&format!("patrol-{command}-inproc"));
+        for (dir, engine) in [(&multi, "processes"), (&inproc, "inproc")] {
+            run_ok(&[
+                command,
+                "--policy",
+                "patrol",
+                stop[0],
+                stop[1],
+                "--seed",
+                "21",
+                "--engine",
+                engine,
+                "--out",
+                dir.to_str().unwrap(),
+            ]);
+        }
+        assert_eq!(comparable_summary(&multi), comparable_summary(&inproc));
+        for file in ["ledger.jsonl", "goals.jsonl"] {
+            let a = std::fs::read(multi.join(file)).unwrap();
+            let b = std::fs::read(inproc.join(file)).unwrap();
+            assert!(
+                a == b,
+                "{command}: {file} differs between processes and inproc"
+            );
+        }
+        // The robots did leave their posts to track, and came back.
+        let goals = std::fs::read_to_string(multi.join("goals.jsonl")).unwrap();
+        assert!(goals.contains("track"), "{goals}");
+        assert_no_leftovers(&multi);
+    }
+}

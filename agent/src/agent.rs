@@ -9,7 +9,7 @@ use crate::inference::{Beliefs, InferenceParams};
 use crate::learning::Learner;
 use crate::policy::{Policy, PolicyUpdate};
 use crate::{AgentConfig, Decision, PolicyKind, Sighting, Source};
-use imarl_sim::{Goal, HumanId, Pos, Rng, RobotId, Scene};
+use imarl_sim::{Goal, HumanId, Pos, Rng, RobotId, Scene, TargetId};
 use std::sync::Arc;
 
 /// One robot's mind.
@@ -44,6 +44,10 @@ pub struct Agent {
     rnn: Option<Box<crate::rnn::RnnPolicy>>,
     /// How many of `config.rnn.checkpoints` were saved.
     rnn_checkpoints_saved: usize,
+    /// This robot's post (`policy = patrol` only).
+    post: Option<TargetId>,
+    /// Scratch: own-camera sightings of the last few ticks (patrol).
+    seen: Vec<Sighting>,
 }
 
 impl Agent {
@@ -54,7 +58,9 @@ impl Agent {
     ///
     /// # Panics
     /// If `config` fails [`AgentConfig::validate`], the scene has no target,
-    /// or (`rnn`) `config.rnn.weights` cannot be loaded (the CLI checks it first).
+    /// (`rnn`) `config.rnn.weights` cannot be loaded, or (`patrol`)
+    /// `config.posts` is empty or names no target of the scene (the CLI
+    /// checks both first).
     pub fn new(robot: RobotId, scene: Arc<Scene>, config: AgentConfig, seed: u64) -> Agent {
         if let Err(problem) = config.validate() {
             panic!("invalid agent config: {problem}");
@@ -73,10 +79,20 @@ impl Agent {
                     .unwrap_or_else(|e| panic!("cannot load the RNN's W: {e}")),
             })
         });
+        let post = (config.policy == PolicyKind::Patrol).then(|| {
+            assert!(!config.posts.is_empty(), "a patrol agent needs its posts");
+            let name = &config.posts[robot.index() % config.posts.len()];
+            scene
+                .target_by_name(name)
+                .unwrap_or_else(|| panic!("post {name:?} is no target of scene {}", scene.name))
+                .id
+        });
         Agent {
             robot,
             rnn,
             rnn_checkpoints_saved: 0,
+            post,
+            seen: Vec::new(),
             history: History::new(config.window),
             learner: Learner::new(config.n_step),
             rng: Rng::for_stream(seed, 0xA6E7_0000 + robot.0 as u64),
@@ -236,6 +252,10 @@ impl Agent {
         if self.config.policy == PolicyKind::Rnn {
             return self.decide_rnn(tick, false).goal;
         }
+        if self.config.policy == PolicyKind::Patrol {
+            self.values.clear();
+            return self.patrol_goal(tick);
+        }
         if self.config.policy != PolicyKind::Intent {
             self.values.clear();
             let nearest = self.nearest_recent_human(tick);
@@ -286,6 +306,9 @@ impl Agent {
             self.history.prune();
             self.collect_candidates(tick);
             return self.decide_rnn(tick, self.config.learn);
+        }
+        if self.config.policy == PolicyKind::Patrol {
+            return self.decide_patrol(tick);
         }
         if self.config.policy != PolicyKind::Intent {
             return self.decide_baseline(tick);
@@ -414,6 +437,62 @@ impl Agent {
         }
         let goal = self.choose_goal(tick);
         self.finish(tick, goal, None)
+    }
+
+    /// The patrol decision ([`crate::patrol`]): it looks again at the next
+    /// tick, since a human crosses a camera disc in 10–30 ticks and no timer
+    /// of the world would wake it when one appears.
+    fn decide_patrol(&mut self, tick: u64) -> Decision {
+        let _ = self.learner.take_rewards(tick);
+        self.history.prune();
+        let goal = self.patrol_goal(tick);
+        self.goal = Some(goal);
+        self.next_decision_tick = Some(tick + 1);
+        Decision {
+            tick,
+            goal,
+            next_decision_tick: tick + 1,
+            update: None,
+        }
+    }
+
+    /// The patrol goal at `tick` from this robot's own camera (the last
+    /// `track_recent` ticks for the human it tracks, this tick for a new one)
+    /// and its teammates' positions.
+    fn patrol_goal(&mut self, tick: u64) -> Goal {
+        let post = self.post.expect("a patrol agent has its post");
+        let mut seen = std::mem::take(&mut self.seen);
+        seen.clear();
+        let after = tick.checked_sub(self.config.track_recent);
+        self.history.own_sightings(after, tick, &mut seen);
+        let tracking = match self.goal {
+            Some(Goal::Track(h)) => seen.iter().any(|s| s.human == h).then_some(h),
+            _ => None,
+        };
+        let camera: Vec<(HumanId, Pos)> = seen
+            .iter()
+            .filter(|s| s.tick == tick)
+            .map(|s| (s.human, s.pos))
+            .collect();
+        let teammates: Vec<Pos> = self
+            .history
+            .robots()
+            .filter(|&r| r != self.robot)
+            .filter_map(|r| self.history.latest_robot(r))
+            .map(|o| o.pos)
+            .collect();
+        let own = self.history.latest_robot(self.robot).map(|o| o.pos);
+        self.seen = seen;
+        crate::patrol::next_goal(
+            post,
+            tracking,
+            crate::patrol::View {
+                own,
+                camera: &camera,
+                teammates: &teammates,
+                on_it: self.scene.robot_speed,
+            },
+        )
     }
 
     fn finish(&mut self, tick: u64, goal: Goal, update: Option<PolicyUpdate>) -> Decision {

@@ -24,6 +24,9 @@ pub enum PolicyKind {
     Greedy,
     /// The RNN-POMDP baseline, `Q(g, o) = f(o, g; W)` (section V-C 3, eq. 13; [`crate::rnn`]).
     Rnn,
+    /// Not in the paper: hover over a post chosen from the road graph, track a
+    /// human that passes inside the camera, return ([`crate::patrol`]).
+    Patrol,
 }
 
 /// The RNN-POMDP baseline's parameters (the authors' values, REFERENCE §1).
@@ -147,6 +150,10 @@ pub struct AgentConfig {
     pub eval_epsilon: f64,
     /// The RNN-POMDP baseline's parameters (`policy = "rnn"` only).
     pub rnn: RnnConfig,
+    /// The patrol posts by target name, robot i taking `posts[i % len]`
+    /// (`policy = "patrol"` only). Empty: the CLI fills in
+    /// [`crate::patrol::posts`] for the scene and the team size.
+    pub posts: Vec<String>,
 }
 
 impl Default for AgentConfig {
@@ -171,6 +178,7 @@ impl Default for AgentConfig {
             shared_policy: true,
             eval_epsilon: 0.0,
             rnn: RnnConfig::default(),
+            posts: Vec::new(),
         }
     }
 }
@@ -196,14 +204,17 @@ impl AgentConfig {
                 policy: kind,
                 ..AgentConfig::default()
             },
-            PolicyKind::Random | PolicyKind::Greedy => AgentConfig::baseline(kind),
+            PolicyKind::Random | PolicyKind::Greedy | PolicyKind::Patrol => {
+                AgentConfig::baseline(kind)
+            }
         }
     }
 
     /// The evaluation values for `kind`: intent and rnn keep their goal with
     /// probability 0.9 and do not learn (ε = `eval_epsilon` = 0), as the
     /// authors'; intent also weighs a movement cost of 1/1000 per metre in its
-    /// choice ([`EVAL_MOVEMENT_COST`]); random and greedy as in training.
+    /// choice ([`EVAL_MOVEMENT_COST`]); random, greedy and patrol as in
+    /// training (patrol has no keep-goal timer: it looks every tick).
     pub fn evaluation(kind: PolicyKind) -> AgentConfig {
         match kind {
             PolicyKind::Intent => AgentConfig {
@@ -218,7 +229,9 @@ impl AgentConfig {
                 learn: false,
                 ..AgentConfig::default()
             },
-            PolicyKind::Random | PolicyKind::Greedy => AgentConfig::baseline(kind),
+            PolicyKind::Random | PolicyKind::Greedy | PolicyKind::Patrol => {
+                AgentConfig::baseline(kind)
+            }
         }
     }
 

@@ -30,6 +30,7 @@ pub mod features;
 pub mod history;
 pub mod inference;
 pub mod learning;
+pub mod patrol;
 pub mod policy;
 pub mod rnn;
 pub mod synthetic;

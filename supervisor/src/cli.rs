@@ -88,6 +88,8 @@ enum PolicyArg {
     Greedy,
     /// The RNN-POMDP baseline (LSTM Q-network, Sarsa).
     Rnn,
+    /// Not in the paper: hover over road-graph posts, track whoever passes, return.
+    Patrol,
 }
 
 #[derive(Debug, Args)]
@@ -381,6 +383,7 @@ fn policy_kind(p: PolicyArg) -> PolicyKind {
         PolicyArg::Random => PolicyKind::Random,
         PolicyArg::Greedy => PolicyKind::Greedy,
         PolicyArg::Rnn => PolicyKind::Rnn,
+        PolicyArg::Patrol => PolicyKind::Patrol,
     }
 }
 
@@ -403,7 +406,7 @@ fn build_spec(
             .to_string_lossy()
             .into_owned()
     };
-    Scene::load(&scene_arg).map_err(bad_input)?;
+    let scene = Scene::load(&scene_arg).map_err(bad_input)?;
     let policy = policy_kind(c.policy);
     let mut base = match mode {
         Mode::Train => AgentConfig::training(policy),
@@ -419,6 +422,9 @@ fn build_spec(
             "--keep-goal takes one value or one per agent ({agents}), got {}",
             c.keep_goal.len()
         )));
+    }
+    if policy == PolicyKind::Patrol {
+        resolve_posts(&mut base, &scene, agents, c.config.as_deref()).map_err(bad_input)?;
     }
     let mut agent_configs = Vec::with_capacity(agents);
     for i in 0..agents {
@@ -504,6 +510,33 @@ fn build_spec(
         snapshot_every: c.snapshot_every,
         supervisor_pid: std::process::id(),
     })
+}
+
+/// The patrol posts: those the agent config file names (each must be a
+/// target of the scene), else the road-graph rule of [`imarl_agent::patrol`].
+fn resolve_posts(
+    config: &mut AgentConfig,
+    scene: &Scene,
+    agents: usize,
+    file: Option<&Path>,
+) -> Result<()> {
+    if config.posts.is_empty() {
+        config.posts = imarl_agent::patrol::posts(scene, agents)
+            .into_iter()
+            .map(|t| scene.targets[t.index()].name.clone())
+            .collect();
+        return Ok(());
+    }
+    let file = file.map_or("the agent config".into(), |p| p.display().to_string());
+    for name in &config.posts {
+        if scene.target_by_name(name).is_none() {
+            bail!(
+                "agent config {file}: posts: {name:?} is no target of scene {}",
+                scene.name
+            );
+        }
+    }
+    Ok(())
 }
 
 /// Reads an agent config file (TOML, kebab-case keys of `AgentConfig`): keys

@@ -1,8 +1,8 @@
 //! The runs behind Table I: for each seed, the intent-aware team trained for
 //! 100 … 1000 iterations (separate runs) and each θ evaluated with learning off;
 //! the 1000-iteration θ also on the testing scene; the RNN-POMDP team trained
-//! once, its W saved at each column; random and greedy evaluated once per
-//! scene (they do not learn). Every run is a child `imarl` process.
+//! once, its W saved at each column; random, greedy and patrol evaluated once
+//! per scene (they do not learn). Every run is a child `imarl` process.
 
 use super::children::{ChildRun, ChildSummary, Runner};
 use super::paper::{Method, ITERATIONS};
@@ -117,7 +117,7 @@ fn runs_per_seed(method: Method) -> usize {
         Method::Ours => ITERATIONS.len() + columns().count(),
         // One training run that saves W at every column.
         Method::RnnPomdp => 1 + columns().count(),
-        Method::Random | Method::Greedy => 2,
+        Method::Random | Method::Greedy | Method::Patrol => 2,
     }
 }
 
@@ -156,7 +156,7 @@ pub fn run(settings: &Settings, runner: &Runner) -> Result<Vec<RunRecord>> {
         for method in Method::ALL.into_iter().filter(|&m| settings.runs(m, i)) {
             match method {
                 Method::Ours | Method::RnnPomdp => seeds.learner(seed, method)?,
-                Method::Random | Method::Greedy => seeds.baseline(seed, method)?,
+                Method::Random | Method::Greedy | Method::Patrol => seeds.baseline(seed, method)?,
             }
         }
     }

@@ -4,13 +4,17 @@
 use super::table1::{Cell, Table1};
 use std::fmt::Write;
 
-/// A cell as text: `57.1 ± 3.2 (paper 60.3)`; `± n/a` with one seed.
+/// A cell as text: `57.1 ± 3.2 (paper 60.3)`; `± n/a` with one seed;
+/// `(paper —)` on a row the paper does not have.
 pub fn cell_text(cell: &Cell, status: &str) -> String {
+    let paper = cell
+        .paper_percent
+        .map_or("—".to_owned(), |p| format!("{p:.1}"));
     match &cell.spread_percent {
-        None => format!("{status} (paper {:.1})", cell.paper_percent),
+        None => format!("{status} (paper {paper})"),
         Some(s) => {
             let std = s.std.map_or("n/a".to_owned(), |v| format!("{v:.1}"));
-            format!("{:.1} ± {std} (paper {:.1})", s.mean, cell.paper_percent)
+            format!("{:.1} ± {std} (paper {paper})", s.mean)
         }
     }
 }
@@ -137,13 +141,13 @@ mod tests {
         let cell = Cell {
             per_seed_percent: vec![50.0, 60.0],
             spread_percent: Spread::of(&[50.0, 60.0]),
-            paper_percent: 60.3,
+            paper_percent: Some(60.3),
         };
         assert_eq!(cell_text(&cell, "measured"), "55.0 ± 7.1 (paper 60.3)");
         let empty = Cell {
             per_seed_percent: vec![],
             spread_percent: None,
-            paper_percent: 14.3,
+            paper_percent: Some(14.3),
         };
         assert_eq!(cell_text(&empty, "not run"), "not run (paper 14.3)");
     }

@@ -19,15 +19,20 @@ pub enum Method {
     RnnPomdp,
     /// The intent-aware agent.
     Ours,
+    /// Not in the paper: robots on road-graph posts track whoever passes
+    /// (`imarl_agent::patrol`), so the table says where the paper's method
+    /// stands against a hand-made rule.
+    Patrol,
 }
 
 impl Method {
     /// Every method in Table I's row order.
-    pub const ALL: [Method; 4] = [
+    pub const ALL: [Method; 5] = [
         Method::Random,
         Method::Greedy,
         Method::RnnPomdp,
         Method::Ours,
+        Method::Patrol,
     ];
 
     /// The row label, as in the paper.
@@ -37,6 +42,7 @@ impl Method {
             Method::Greedy => "greedy",
             Method::RnnPomdp => "RNN-POMDP",
             Method::Ours => "ours",
+            Method::Patrol => "patrol",
         }
     }
 
@@ -47,6 +53,7 @@ impl Method {
             Method::Greedy => "greedy",
             Method::RnnPomdp => "rnn",
             Method::Ours => "intent",
+            Method::Patrol => "patrol",
         }
     }
 
@@ -55,13 +62,15 @@ impl Method {
         matches!(self, Method::RnnPomdp | Method::Ours)
     }
 
-    /// The paper's capture rates (%) of this row, Table I.
-    pub fn paper(self) -> [f64; COLUMNS] {
+    /// The paper's capture rates (%) of this row, Table I (`None`: not a
+    /// row of the paper).
+    pub fn paper(self) -> Option<[f64; COLUMNS]> {
         match self {
-            Method::Random => [29.7, 29.7, 29.7, 29.7, 29.7, 34.4],
-            Method::Greedy => [31.4, 31.4, 31.4, 31.4, 31.4, 35.2],
-            Method::RnnPomdp => [17.3, 22.9, 20.8, 21.0, 23.6, 14.3],
-            Method::Ours => [13.8, 19.1, 60.3, 62.4, 59.3, 77.3],
+            Method::Random => Some([29.7, 29.7, 29.7, 29.7, 29.7, 34.4]),
+            Method::Greedy => Some([31.4, 31.4, 31.4, 31.4, 31.4, 35.2]),
+            Method::RnnPomdp => Some([17.3, 22.9, 20.8, 21.0, 23.6, 14.3]),
+            Method::Ours => Some([13.8, 19.1, 60.3, 62.4, 59.3, 77.3]),
+            Method::Patrol => None,
         }
     }
 }

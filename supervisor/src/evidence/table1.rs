@@ -28,8 +28,8 @@ pub struct Cell {
     pub per_seed_percent: Vec<f64>,
     /// Mean, sample standard deviation and range over the seeds, percent.
     pub spread_percent: Option<Spread>,
-    /// Table I's number, percent.
-    pub paper_percent: f64,
+    /// Table I's number, percent (`None`: a row the paper does not have).
+    pub paper_percent: Option<f64>,
 }
 
 /// One row of Table I.
@@ -140,7 +140,7 @@ impl Table1 {
             .map(|&method| {
                 let cells = columns
                     .iter()
-                    .zip(method.paper())
+                    .zip(method.paper().map_or([None; COLUMNS], |p| p.map(Some)))
                     .map(|(column, paper)| {
                         let per_seed: Vec<f64> = settings
                             .seeds

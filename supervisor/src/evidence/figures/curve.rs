@@ -59,11 +59,8 @@ impl CurveFigure {
                 let mean = cell
                     .spread_percent
                     .map_or("—".into(), |s| format!("{:.1}", s.mean));
-                Some(format!(
-                    "{} {mean} % (paper {:.1})",
-                    m.label(),
-                    cell.paper_percent
-                ))
+                let paper = cell.paper_percent?;
+                Some(format!("{} {mean} % (paper {paper:.1})", m.label()))
             })
             .collect();
         format!(
@@ -132,7 +129,7 @@ impl Figure for CurveFigure {
         }
         let paper: Vec<(f64, f64)> = ITERATIONS
             .iter()
-            .zip(Method::Ours.paper())
+            .zip(Method::Ours.paper().unwrap_or_default())
             .map(|(&k, v)| (k as f64, v))
             .collect();
         chart
@@ -175,7 +172,9 @@ impl Figure for CurveFigure {
                         PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
                     });
             }
-            let pv = method.paper()[0];
+            let Some(pv) = method.paper().map(|p| p[0]) else {
+                continue;
+            };
             chart
                 .draw_series(DashedLineSeries::new(
                     [(0.0, pv), (1050.0, pv)],
