@@ -104,3 +104,24 @@ fn an_unwritable_output_directory_is_refused() {
         "output directory",
     );
 }
+
+#[test]
+fn a_patrol_post_that_is_no_target_is_refused_naming_the_field() {
+    let dir = fresh_dir("bad-posts");
+    let config = dir.join("posts.toml");
+    std::fs::write(&config, "posts = [\"market-square\", \"nowhere\"]\n").unwrap();
+    let out = dir.join("out");
+    expect_bad_input(
+        &[
+            "eval",
+            "--policy",
+            "patrol",
+            "--config",
+            config.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        "posts: \"nowhere\"",
+    );
+    assert!(!out.join("summary.json").exists());
+}

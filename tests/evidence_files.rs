@@ -79,6 +79,13 @@ fn table1_quick_writes_every_cell_and_every_figure() {
             }
         }
     }
+    // The patrol row is ours alone: measured, no paper number.
+    let patrol = md
+        .lines()
+        .find(|l| l.starts_with("| patrol |"))
+        .unwrap_or_else(|| panic!("no patrol row in table1.md:\n{md}"));
+    assert_eq!(patrol.matches(" ± ").count(), 6, "{patrol}");
+    assert_eq!(patrol.matches("(paper —)").count(), 6, "{patrol}");
     assert!(
         md.contains("| Training iterations | 100 | 200 | 300 | 500 | 1000 | — |"),
         "{md}"
@@ -89,7 +96,12 @@ fn table1_quick_writes_every_cell_and_every_figure() {
     assert_eq!(table["engine"], "processes");
     assert_eq!(table["columns"].as_array().unwrap().len(), 6);
     let rows = table["rows"].as_array().unwrap();
-    assert_eq!(rows.len(), 4);
+    assert_eq!(rows.len(), 5);
+    assert!(rows[4]["cells"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .all(|c| c["paper_percent"].is_null()));
     for (row, paper) in rows.iter().zip(PAPER) {
         let cells = row["cells"].as_array().unwrap();
         for (cell, p) in cells.iter().zip(paper) {
@@ -109,8 +121,8 @@ fn table1_quick_writes_every_cell_and_every_figure() {
     let runs = table["runs"].as_array().unwrap();
     assert_eq!(
         runs.len(),
-        6 + 4,
-        "5 + 1 intent evaluations and 2 × 2 baseline ones"
+        6 + 6,
+        "5 + 1 intent evaluations and 3 × 2 baseline ones"
     );
     for run in runs {
         let dir = out.join(run["dir"].as_str().unwrap());
@@ -132,7 +144,7 @@ fn table1_quick_writes_every_cell_and_every_figure() {
         o,
     ]);
     let stdout = String::from_utf8_lossy(&again.stdout);
-    assert_eq!(stdout.matches(", reused)").count(), 10 + 5, "{stdout}");
+    assert_eq!(stdout.matches(", reused)").count(), 12 + 5, "{stdout}");
     let reused = json(&out, "table1.json");
     assert_eq!(reused["rows"], table["rows"]);
 
