@@ -142,3 +142,24 @@ fn a_scene_under_which_no_entry_can_happen_is_refused_naming_file_and_key() {
         }
     }
 }
+
+#[test]
+fn a_patrol_post_that_is_no_target_is_refused_naming_the_field() {
+    let dir = fresh_dir("bad-posts");
+    let config = dir.join("posts.toml");
+    std::fs::write(&config, "posts = [\"market-square\", \"nowhere\"]\n").unwrap();
+    let out = dir.join("out");
+    expect_bad_input(
+        &[
+            "eval",
+            "--policy",
+            "patrol",
+            "--config",
+            config.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        "posts: \"nowhere\"",
+    );
+    assert!(!out.join("summary.json").exists());
+}

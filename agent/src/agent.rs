@@ -9,7 +9,7 @@ use crate::inference::{Beliefs, InferenceParams};
 use crate::learning::Learner;
 use crate::policy::{Policy, PolicyUpdate};
 use crate::{AgentConfig, Decision, PolicyKind, Sighting, Source};
-use imarl_sim::{Goal, HumanId, Pos, Rng, RobotId, Scene};
+use imarl_sim::{Goal, HumanId, Pos, Rng, RobotId, Scene, TargetId};
 use std::sync::Arc;
 
 /// Why an agent could not be made ([`Agent::try_new`]).
@@ -66,6 +66,10 @@ pub struct Agent {
     rnn: Option<Box<crate::rnn::RnnPolicy>>,
     /// How many of `config.rnn.checkpoints` were saved.
     rnn_checkpoints_saved: usize,
+    /// This robot's post (`policy = patrol` only).
+    post: Option<TargetId>,
+    /// Scratch: own-camera sightings of the last few ticks (patrol).
+    seen: Vec<Sighting>,
 }
 
 impl Agent {
@@ -82,8 +86,9 @@ impl Agent {
     }
 
     /// [`Agent::new`], refusing what it cannot run: a config that fails
-    /// [`AgentConfig::validate`], a scene without a target, or (`rnn`) a
-    /// `config.rnn.weights` file that cannot be loaded.
+    /// [`AgentConfig::validate`], a scene without a target, (`rnn`) a
+    /// `config.rnn.weights` file that cannot be loaded, or (`patrol`) no
+    /// posts or a post that is no target of the scene.
     pub fn try_new(
         robot: RobotId,
         scene: Arc<Scene>,
@@ -110,10 +115,30 @@ impl Agent {
             }
             _ => None,
         };
+        let post = match config.policy {
+            PolicyKind::Patrol => {
+                let name = config
+                    .posts
+                    .get(robot.index() % config.posts.len().max(1))
+                    .ok_or_else(|| {
+                        AgentCreateError::Config("posts: a patrol agent needs its posts".into())
+                    })?;
+                let target = scene.target_by_name(name).ok_or_else(|| {
+                    AgentCreateError::Config(format!(
+                        "posts: {name:?} is no target of scene {}",
+                        scene.name
+                    ))
+                })?;
+                Some(target.id)
+            }
+            _ => None,
+        };
         Ok(Agent {
             robot,
             rnn,
             rnn_checkpoints_saved: 0,
+            post,
+            seen: Vec::new(),
             history: History::new(config.window),
             learner: Learner::new(config.n_step),
             rng: Rng::for_stream(seed, 0xA6E7_0000 + robot.0 as u64),
@@ -273,6 +298,10 @@ impl Agent {
         if self.config.policy == PolicyKind::Rnn {
             return self.decide_rnn(tick, false).goal;
         }
+        if self.config.policy == PolicyKind::Patrol {
+            self.values.clear();
+            return self.patrol_goal(tick);
+        }
         if self.config.policy != PolicyKind::Intent {
             self.values.clear();
             let nearest = self.nearest_recent_human(tick);
@@ -323,6 +352,9 @@ impl Agent {
             self.history.prune();
             self.collect_candidates(tick);
             return self.decide_rnn(tick, self.config.learn);
+        }
+        if self.config.policy == PolicyKind::Patrol {
+            return self.decide_patrol(tick);
         }
         if self.config.policy != PolicyKind::Intent {
             return self.decide_baseline(tick);
@@ -451,6 +483,62 @@ impl Agent {
         }
         let goal = self.choose_goal(tick);
         self.finish(tick, goal, None)
+    }
+
+    /// The patrol decision ([`crate::patrol`]): it looks again at the next
+    /// tick, since a human crosses a camera disc in 10–30 ticks and no timer
+    /// of the world would wake it when one appears.
+    fn decide_patrol(&mut self, tick: u64) -> Decision {
+        let _ = self.learner.take_rewards(tick);
+        self.history.prune();
+        let goal = self.patrol_goal(tick);
+        self.goal = Some(goal);
+        self.next_decision_tick = Some(tick + 1);
+        Decision {
+            tick,
+            goal,
+            next_decision_tick: tick + 1,
+            update: None,
+        }
+    }
+
+    /// The patrol goal at `tick` from this robot's own camera (the last
+    /// `track_recent` ticks for the human it tracks, this tick for a new one)
+    /// and its teammates' positions.
+    fn patrol_goal(&mut self, tick: u64) -> Goal {
+        let post = self.post.expect("a patrol agent has its post");
+        let mut seen = std::mem::take(&mut self.seen);
+        seen.clear();
+        let after = tick.checked_sub(self.config.track_recent);
+        self.history.own_sightings(after, tick, &mut seen);
+        let tracking = match self.goal {
+            Some(Goal::Track(h)) => seen.iter().any(|s| s.human == h).then_some(h),
+            _ => None,
+        };
+        let camera: Vec<(HumanId, Pos)> = seen
+            .iter()
+            .filter(|s| s.tick == tick)
+            .map(|s| (s.human, s.pos))
+            .collect();
+        let teammates: Vec<Pos> = self
+            .history
+            .robots()
+            .filter(|&r| r != self.robot)
+            .filter_map(|r| self.history.latest_robot(r))
+            .map(|o| o.pos)
+            .collect();
+        let own = self.history.latest_robot(self.robot).map(|o| o.pos);
+        self.seen = seen;
+        crate::patrol::next_goal(
+            post,
+            tracking,
+            crate::patrol::View {
+                own,
+                camera: &camera,
+                teammates: &teammates,
+                on_it: self.scene.robot_speed,
+            },
+        )
     }
 
     fn finish(&mut self, tick: u64, goal: Goal, update: Option<PolicyUpdate>) -> Decision {
