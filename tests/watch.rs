@@ -332,9 +332,11 @@ fn a_viewer_and_top_attach_to_a_running_town_and_leave_it_undisturbed() {
 /// Starts a lockstep `--record`ed training of `ticks` ticks (`extra` args)
 /// and returns it with its recorder's pid, read from `run.json` as soon as
 /// the supervisor wrote it (before the run's first tick: the recorder is
-/// subscribed by then).
+/// subscribed by then). The caller waits for the child it is given
+/// (clippy's zombie check sees only this body).
+#[allow(clippy::zombie_processes)]
 fn start_recorded(dir: &Path, ticks: &str, extra: &[&str]) -> (std::process::Child, libc::pid_t) {
-    let child = support::imarl()
+    let mut child = support::imarl()
         .args(["train", "--ticks", ticks, "--seed", "5", "--record"])
         .args(extra)
         .args(["--out", dir.to_str().unwrap()])
@@ -351,10 +353,11 @@ fn start_recorded(dir: &Path, ticks: &str, extra: &[&str]) -> (std::process::Chi
         if let Some(pid) = pid {
             return (child, pid as libc::pid_t);
         }
-        assert!(
-            std::time::Instant::now() < deadline,
-            "the run never started"
-        );
+        if std::time::Instant::now() >= deadline {
+            child.kill().ok();
+            child.wait().ok();
+            panic!("the run never started");
+        }
         std::thread::sleep(std::time::Duration::from_millis(2));
     }
 }

@@ -256,13 +256,12 @@ mod tests {
             teammates,
             on_it: 2.0,
         };
+        const ON_H1: &[Pos] = &[Pos::new(5.0, 0.5)];
+        const ON_BOTH: &[Pos] = &[Pos::new(5.0, 0.5), Pos::new(8.0, 0.5)];
         assert_eq!(next_goal(post, Some(h2), view(&[])), Goal::Track(h2));
         assert_eq!(next_goal(post, None, view(&[])), Goal::Track(h1));
         // A teammate on top of h1: h2 is the free robot's.
-        assert_eq!(
-            next_goal(post, None, view(&[Pos::new(5.0, 0.5)])),
-            Goal::Track(h2)
-        );
+        assert_eq!(next_goal(post, None, view(ON_H1)), Goal::Track(h2));
         // A tracker a step behind a human walking onto the post is still on it.
         let behind = View {
             own: Some(Pos::new(0.0, 0.0)),
@@ -272,10 +271,7 @@ mod tests {
         };
         assert_eq!(next_goal(post, None, behind), Goal::Monitor(post));
         // Teammates nearer to both: back to the post.
-        assert_eq!(
-            next_goal(post, None, view(&[Pos::new(5.0, 0.5), Pos::new(8.0, 0.5)])),
-            Goal::Monitor(post)
-        );
+        assert_eq!(next_goal(post, None, view(ON_BOTH)), Goal::Monitor(post));
         let empty = View {
             own: Some(Pos::new(0.0, 0.0)),
             camera: &[],

@@ -438,7 +438,10 @@ mod fuzz {
         ) {
             let scene = std::sync::Arc::new(Scene::builtin("training").unwrap());
             let mut town = crate::town::Town::new(
-                scene.clone(), 1, 3, 16, crate::town::StopAt::Ticks(100));
+                scene.clone(), 1, 3, 16, crate::town::EndRule {
+                    stop: crate::town::StopAt::Ticks(100),
+                    stall_ticks: crate::town::DEFAULT_STALL_TICKS,
+                });
             // Random bytes, and a valid decision with a few bytes overwritten.
             let valid = imarl_schemas::AgentReport {
                 schema: imarl_schemas::SCHEMA_VERSION,

@@ -340,7 +340,9 @@ impl Layout {
             round(p.width / 2.0),
             round(p.height / 2.0)
         );
-        let groups: [(&str, &[Pos], fn(usize) -> Node); 3] = [
+        // One scene table per kind: its name, its points, how a point is named.
+        type Group<'a> = (&'a str, &'a [Pos], fn(usize) -> Node);
+        let groups: [Group; 3] = [
             ("building", &self.doors, Node::Building),
             ("entrance", &self.entrances, Node::Entrance),
             ("crossroad", &self.crossroads, Node::Crossroad),

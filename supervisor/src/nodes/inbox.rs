@@ -57,8 +57,8 @@ pub struct Inbox {
     last_call: Option<u64>,
     /// Staged samples by (epoch, tick): this epoch's, and a later one's
     /// whose frames came (a restarted simulator's, before its first call).
-    frames: Vec<(u32, u64, Vec<(RobotId, Pos)>)>,
-    cameras: Vec<(u32, u64, Vec<(HumanId, Pos)>)>,
+    frames: Vec<Staged<RobotId>>,
+    cameras: Vec<Staged<HumanId>>,
     batches: Vec<(u32, u64, RobotId, Vec<Sighting>)>,
     /// Samples dropped as invalid, by reason.
     pub rejects: Rejects,
@@ -66,6 +66,9 @@ pub struct Inbox {
     /// that heard it) sent last. Expected around a restart, not invalid.
     pub stale: u64,
 }
+
+/// A staged frame or camera sample: its epoch, tick and who was where.
+type Staged<Id> = (u32, u64, Vec<(Id, Pos)>);
 
 impl Inbox {
     /// An empty inbox for robot `me` of a run of `robots` robots.
