@@ -249,7 +249,8 @@ mod tests {
     fn a_tracker_keeps_its_human_and_a_free_robot_leaves_the_teammates_human() {
         let post = TargetId(4);
         let (h1, h2) = (HumanId(1), HumanId(2));
-        let camera = [(h1, Pos::new(5.0, 0.0)), (h2, Pos::new(8.0, 0.0))];
+        // h1 ahead, h2 behind and farther: a teammate on h1 is not nearer to h2.
+        let camera = [(h1, Pos::new(5.0, 0.0)), (h2, Pos::new(-6.0, 0.0))];
         let view = |teammates: &'static [Pos]| View {
             own: Some(Pos::new(0.0, 0.0)),
             camera: &camera,
@@ -257,7 +258,7 @@ mod tests {
             on_it: 2.0,
         };
         const ON_H1: &[Pos] = &[Pos::new(5.0, 0.5)];
-        const ON_BOTH: &[Pos] = &[Pos::new(5.0, 0.5), Pos::new(8.0, 0.5)];
+        const ON_BOTH: &[Pos] = &[Pos::new(5.0, 0.5), Pos::new(-6.0, 0.5)];
         assert_eq!(next_goal(post, Some(h2), view(&[])), Goal::Track(h2));
         assert_eq!(next_goal(post, None, view(&[])), Goal::Track(h1));
         // A teammate on top of h1: h2 is the free robot's.

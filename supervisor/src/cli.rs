@@ -306,6 +306,13 @@ fn init_logging() {
         .with_env_filter(filter)
         .with_writer(std::io::stderr)
         .init();
+    // iceoryx2 falls back to its global config where a node's own is not
+    // known (cleaning a dead node whose details are gone) and then warns,
+    // once, that no config file was loaded. Every node of ours carries the
+    // run's config, so that fallback says nothing about the run: set it up
+    // here, quietly.
+    iceoryx2::prelude::set_log_level(iceoryx2::prelude::LogLevel::Error);
+    let _ = iceoryx2::config::Config::global_config();
     iceoryx2::prelude::set_log_level(iceoryx2::prelude::LogLevel::Warn);
 }
 
