@@ -89,7 +89,7 @@ fn run_cpu_counts_the_runs_own_processes_only() {
     let dir = fresh_dir("cpu-baseline");
     let burn = dir.join("burn");
     let run = dir.join("run");
-    let script = r#""$0" train --engine inproc --iterations 3000 --out "$1" > /dev/null && exec "$0" eval --policy random --ticks 200 --out "$2""#;
+    let script = r#""$0" train --engine inproc --iterations 6000 --out "$1" > /dev/null && exec "$0" eval --policy random --ticks 200 --out "$2""#;
     let out = Command::new("sh")
         .args(["-c", script, env!("CARGO_BIN_EXE_imarl")])
         .arg(&burn)
@@ -104,9 +104,10 @@ fn run_cpu_counts_the_runs_own_processes_only() {
     );
     let burned = json(&burn, "summary.json")["run_cpu_s"].as_f64().unwrap();
     let own = json(&run, "summary.json")["run_cpu_s"].as_f64().unwrap();
-    // A 200-tick run of 4 processes costs well under the burn (~2 s of
-    // training); without the baseline it would count the burn as well.
-    assert!(burned > 1.0, "the burn took only {burned} s");
+    // A 200-tick run of 4 processes costs well under the burn (6000
+    // iterations of training); without the baseline it would count the burn
+    // as well, and so be above it whatever the machine's speed.
+    assert!(burned > 0.0, "the burn took no CPU: {burned} s");
     assert!(
         own < burned,
         "run_cpu_s {own} s includes the burn's {burned} s"
