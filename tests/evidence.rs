@@ -8,8 +8,8 @@
 mod support;
 
 use imarl_agent::policy::{theta_index, AgentType};
+use imarl_core::town::EQUILIBRIUM_WINDOW;
 use imarl_sim::GoalType;
-use imarl_supervisor::town::EQUILIBRIUM_WINDOW;
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 use support::settling::{goal_changes, settling, Settling};
@@ -191,7 +191,7 @@ fn assert_nash(pick: fn(&Settling) -> &[support::settling::Response], what: &str
 
 #[test]
 #[ignore = "does not hold on the held-out seeds: 3 of 15 robots (2 of 5 seeds) prefer \
-            another building by 0.008-0.011 in Q (README, Evidence)"]
+            another building by 0.008-0.011 in Q (supervisor/evidence/EVIDENCE.md)"]
 fn every_equilibrium_that_forms_is_a_nash_equilibrium() {
     // Section IV-C: at the equilibrium each robot's goal is its best response
     // to its beliefs about the others, here by Q alone (eq. 6): no movement

@@ -3,6 +3,7 @@
 
 mod support;
 
+use imarl_ipc::Isolation as _;
 use serde_json::Value;
 use std::mem::size_of;
 use std::path::Path;
@@ -533,11 +534,11 @@ fn garbage<T: Copy + Default>(bytes: &[u8]) -> T {
 
 #[test]
 fn hostile_samples_on_every_service_cannot_crash_stop_or_steer_a_run() {
+    use imarl_ipc::{self as ipc, qos, RunIpc};
     use imarl_schemas::{
         services, AgentCall, AgentReport, Camera, Frame, PolicyUpdateMsg, ReportKind,
         SightingBatch, Status, SCHEMA_VERSION,
     };
-    use imarl_supervisor::ipc::{self, qos, RunIpc};
     let dir = fresh_dir("garbage");
     // Realtime at 2000 Hz for 6000 ticks: at least 3 s, whatever the load,
     // so every hostile sample below is sent and read while the run goes on.

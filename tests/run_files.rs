@@ -224,7 +224,7 @@ fn a_ledger_cut_or_corrupt_before_the_snapshot_is_refused() {
     let mut text = std::fs::read_to_string(&path).unwrap();
     text.push_str("{\"tick\": 12, \"hu");
     std::fs::write(&path, &text).unwrap();
-    let kept = imarl_supervisor::report::LedgerWriter::resume(
+    let kept = imarl_core::report::LedgerWriter::resume(
         &dir,
         json(&dir, "sim.snapshot.json")["town"]["ledger_len"]
             .as_u64()

@@ -111,13 +111,13 @@ pub struct AgentConfig {
     /// α, β and ε are each multiplied by `decay` every `decay_every` ticks:
     /// `α_t = α · decay^⌊t / decay_every⌋`. Default 0.97 (the authors used
     /// 0.95, which on our scenes froze learning before 300 iterations on some
-    /// seeds; README, "Learning").
+    /// seeds; agent/ALGORITHM.md, "Learning").
     pub decay: f64,
     /// See `decay`. Default 1000 ticks.
     pub decay_every: u64,
     /// `n` of n-step differential Sarsa (Sutton & Barto §10.5); 1 is exactly
     /// Algorithm 1. Default 1: the authors' code used 5, which on our scenes
-    /// learned less reliably across seeds (README, "Learning").
+    /// learned less reliably across seeds (agent/ALGORITHM.md, "Learning").
     pub n_step: usize,
     /// Length of the observation history `h` in ticks: the window
     /// `(t − window, t]` kept for each observed agent (section III). Default 16.
@@ -189,7 +189,7 @@ impl Default for AgentConfig {
 /// leaves its building unwatched while it flies. A cost of 1/1000 per metre
 /// (a 60 m hop costs 0.06, a third of the penalty θ puts on sharing a
 /// building) keeps a robot where it is unless another building is clearly
-/// better. Chosen on training seeds 1–5 (README, "Learning"); the authors
+/// better. Chosen on training seeds 1–5 (agent/ALGORITHM.md, "Learning"); the authors
 /// used 1/10 000 at test and 1/100 in training.
 pub const EVAL_MOVEMENT_COST: f64 = 0.001;
 

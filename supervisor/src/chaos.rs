@@ -5,10 +5,10 @@
 //! restart downtime, lost ledger entries (must be 0) and how long the team
 //! took to settle.
 
-use crate::errors::bad_input;
-use crate::report::{read_ledger, WorldEnd};
-use crate::spec::RestartPolicy;
 use anyhow::{bail, Context, Result};
+use imarl_core::errors::bad_input;
+use imarl_core::report::{read_ledger, WorldEnd};
+use imarl_core::spec::RestartPolicy;
 use imarl_sim::Rng;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -156,8 +156,8 @@ fn joined(dir: &Path) -> Vec<u32> {
 /// The epoch of the simulator's latest snapshot (a resumed one writes its
 /// own before its first tick).
 fn sim_epoch(dir: &Path) -> Option<u32> {
-    let text = std::fs::read_to_string(crate::nodes::sim::snapshot_path(dir)).ok()?;
-    let snap: crate::nodes::sim::SimSnapshot = serde_json::from_str(&text).ok()?;
+    let text = std::fs::read_to_string(imarl_nodes::sim::snapshot_path(dir)).ok()?;
+    let snap: imarl_nodes::sim::SimSnapshot = serde_json::from_str(&text).ok()?;
     Some(snap.epoch)
 }
 
@@ -233,7 +233,7 @@ pub fn run(drill: &Drill) -> Result<ChaosReport> {
         capture_rate: summary["capture_rate"].as_f64().unwrap_or(0.0),
         kills,
     };
-    crate::spec::write_json(&drill.out.join("chaos.json"), &report)?;
+    imarl_core::spec::write_json(&drill.out.join("chaos.json"), &report)?;
     Ok(report)
 }
 
@@ -330,7 +330,7 @@ fn settle(drill: &Drill) -> Option<f64> {
         .iter()
         .filter(|c| c.0 == "agent")
         .count();
-    let hold = Duration::from_secs_f64(crate::town::EQUILIBRIUM_WINDOW as f64 / drill.tick_hz);
+    let hold = Duration::from_secs_f64(imarl_core::town::EQUILIBRIUM_WINDOW as f64 / drill.tick_hz);
     let mut seen: Option<(Vec<String>, Instant)> = None;
     while last_kill.elapsed().as_secs_f64() < SETTLE_LIMIT_S {
         let goals = current_goals(&drill.out, agents);
@@ -395,7 +395,7 @@ pub fn reformed_after(dir: &Path, tick: u64) -> Result<bool> {
     let agents = children(dir).iter().filter(|c| c.0 == "agent").count();
     let mut goals: Vec<String> = vec![String::new(); agents];
     let mut since: Option<u64> = None;
-    let window = crate::town::EQUILIBRIUM_WINDOW;
+    let window = imarl_core::town::EQUILIBRIUM_WINDOW;
     for line in text.lines() {
         let v: serde_json::Value = serde_json::from_str(line)?;
         let t = v["tick"].as_u64().unwrap_or(0);

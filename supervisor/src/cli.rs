@@ -1,14 +1,14 @@
 //! The `imarl` command line: the contract users and scripts rely on.
 
-use crate::engine::inproc::Engine;
-use crate::errors::{bad_input, exit_code};
-use crate::ipc::RunIpc;
-use crate::report::{RunEnd, Summary, WorldEnd};
-use crate::spec::{write_json, Clock, Mode, Restart, RestartPolicy, RunSpec};
-use crate::town::StopAt;
 use anyhow::{bail, Context, Result};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use imarl_agent::{AgentConfig, PolicyKind};
+use imarl_core::engine::inproc::Engine;
+use imarl_core::errors::{bad_input, exit_code};
+use imarl_core::report::{RunEnd, Summary, WorldEnd};
+use imarl_core::spec::{write_json, Clock, Mode, Restart, RestartPolicy, RunSpec};
+use imarl_core::town::StopAt;
+use imarl_ipc::RunIpc;
 use imarl_sim::Scene;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::Write;
@@ -47,21 +47,21 @@ enum Command {
         theta: PathBuf,
     },
     /// Reproduce Table I (runs `imarl train`/`eval` per cell); writes DIR/table1.md, table1.json, figures/.
-    Table1(crate::evidence::Table1Args),
+    Table1(imarl_evidence::Table1Args),
     /// Generate a town by the design rules of sim/SCENES.md; writes a scene file.
-    Town(crate::towns::TownArgs),
+    Town(imarl_evidence::towns::TownArgs),
     /// Train and evaluate on generated towns; writes DIR/sweep.md and sweep.json.
-    Sweep(crate::towns::SweepArgs),
+    Sweep(imarl_evidence::towns::SweepArgs),
     /// Draw Fig. 7, Fig. 8, the learning curve and the map as PNG and SVG into DIR/figures.
-    Figures(crate::evidence::FiguresArgs),
+    Figures(imarl_evidence::FiguresArgs),
     /// Record every message of a running town into an MCAP file (DIR/run.mcap).
-    Record(crate::watch::RecordArgs),
+    Record(imarl_watch::RecordArgs),
     /// Republish a recording on iceoryx2 under a fresh run directory.
-    Replay(crate::watch::ReplayArgs),
+    Replay(imarl_watch::ReplayArgs),
     /// A terminal view of a running town (or of a recording's end).
-    View(crate::watch::ViewArgs),
+    View(imarl_watch::ViewArgs),
     /// Message rates, tick rate, restarts and memory of a running town.
-    Top(crate::watch::TopArgs),
+    Top(imarl_watch::TopArgs),
 }
 
 /// Which engine runs the town.
@@ -150,7 +150,7 @@ struct CommonArgs {
     /// The stall guard: a run that waits for reward iterations (train) or
     /// entries (eval) and sees none for this many ticks ends with exit code 1
     /// (its summary written, `stalled: true`). Not used with `--ticks`.
-    #[arg(long, default_value_t = crate::town::DEFAULT_STALL_TICKS,
+    #[arg(long, default_value_t = imarl_core::town::DEFAULT_STALL_TICKS,
           value_parser = clap::value_parser!(u64).range(1..))]
     stall_ticks: u64,
     /// Record every message of the run into DIR/run.mcap.
@@ -160,8 +160,8 @@ struct CommonArgs {
     /// machine; `normal` keeps a run from crawling when other work fills
     /// every core (an idle recorder then gets almost no CPU, and the
     /// simulator waits for it).
-    #[arg(long, value_enum, default_value_t = crate::watch::Priority::Idle)]
-    record_priority: crate::watch::Priority,
+    #[arg(long, value_enum, default_value_t = imarl_watch::Priority::Idle)]
+    record_priority: imarl_watch::Priority,
     /// With --record: a recording that lost messages (or whose recorder
     /// died) is a warning, not a failed run (exit 1).
     #[arg(long, requires = "record")]
@@ -170,8 +170,8 @@ struct CommonArgs {
 
 impl CommonArgs {
     /// What `--record` and its options ask for.
-    fn record_options(&self) -> Option<crate::watch::record::RecordOptions> {
-        self.record.then_some(crate::watch::record::RecordOptions {
+    fn record_options(&self) -> Option<imarl_watch::record::RecordOptions> {
+        self.record.then_some(imarl_watch::record::RecordOptions {
             priority: self.record_priority,
             best_effort: self.record_best_effort,
         })
@@ -260,13 +260,13 @@ struct SimArgs {
 
 /// Parses the command line, runs, and maps the outcome to an exit code.
 pub fn main() -> ExitCode {
-    init_logging();
+    imarl_ipc::init_process();
     let cli = Cli::parse();
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         // A reader that closed its end (`imarl eval … | head -c1`) wanted no
         // more: a quiet success, as ripgrep does.
-        Err(e) if crate::errors::is_broken_pipe(&e) => ExitCode::SUCCESS,
+        Err(e) if imarl_core::errors::is_broken_pipe(&e) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("imarl: error: {e:#}");
             ExitCode::from(exit_code(&e))
@@ -288,32 +288,15 @@ struct AgentCli {
 
 /// `imarl-agent`: `imarl agent` in a binary that holds nothing else.
 pub fn agent_main() -> ExitCode {
-    init_logging();
+    imarl_ipc::init_process();
     let a = AgentCli::parse().args;
-    match crate::nodes::agent::run(&a.run, a.robot, a.child) {
+    match imarl_nodes::agent::run(&a.run, a.robot, a.child) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("imarl-agent: error: {e:#}");
             ExitCode::from(exit_code(&e))
         }
     }
-}
-
-fn init_logging() {
-    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
-        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn"));
-    tracing_subscriber::fmt()
-        .with_env_filter(filter)
-        .with_writer(std::io::stderr)
-        .init();
-    // iceoryx2 falls back to its global config where a node's own is not
-    // known (cleaning a dead node whose details are gone) and then warns,
-    // once, that no config file was loaded. Every node of ours carries the
-    // run's config, so that fallback says nothing about the run: set it up
-    // here, quietly.
-    iceoryx2::prelude::set_log_level(iceoryx2::prelude::LogLevel::Error);
-    let _ = iceoryx2::config::Config::global_config();
-    iceoryx2::prelude::set_log_level(iceoryx2::prelude::LogLevel::Warn);
 }
 
 fn run(cli: Cli) -> Result<()> {
@@ -327,7 +310,7 @@ fn run(cli: Cli) -> Result<()> {
             let spec = build_spec(Mode::Train, &a.common, stop, a.out, theta_in)?;
             let engine = engine_name(a.common.engine);
             let record = a.common.record_options();
-            crate::watch::record::around(spec, record, engine, execute)
+            imarl_watch::record::around(spec, record, engine, execute)
         }
         Command::Eval(a) => {
             let policy = policy_kind(a.common.policy);
@@ -364,18 +347,20 @@ fn run(cli: Cli) -> Result<()> {
             )?;
             let engine = engine_name(a.common.engine);
             let record = a.common.record_options();
-            crate::watch::record::around(spec, record, engine, execute)
+            imarl_watch::record::around(spec, record, engine, execute)
         }
-        Command::Agent(a) => crate::nodes::agent::run(&a.run, a.robot, a.child),
-        Command::Sim(a) => crate::nodes::sim::run(&a.run, a.resume, a.child),
-        Command::Table1(a) => crate::evidence::table1(a),
-        Command::Town(a) => crate::towns::town_cmd(a),
-        Command::Sweep(a) => crate::towns::sweep::sweep_cmd(a),
-        Command::Figures(a) => crate::evidence::figures(a),
-        Command::Record(a) => crate::watch::record_cmd(a),
-        Command::Replay(a) => crate::watch::replay_cmd(a),
-        Command::View(a) => crate::watch::view_cmd(a),
-        Command::Top(a) => crate::watch::top_cmd(a),
+        Command::Agent(a) => imarl_nodes::agent::run(&a.run, a.robot, a.child),
+        Command::Sim(a) => {
+            imarl_nodes::sim::run(&a.run, a.resume, a.child, imarl_watch::sim_tap::open)
+        }
+        Command::Table1(a) => imarl_evidence::table1(a),
+        Command::Town(a) => imarl_evidence::towns::town_cmd(a),
+        Command::Sweep(a) => imarl_evidence::towns::sweep::sweep_cmd(a),
+        Command::Figures(a) => imarl_evidence::figures(a),
+        Command::Record(a) => imarl_watch::record_cmd(a),
+        Command::Replay(a) => imarl_watch::replay_cmd(a),
+        Command::View(a) => imarl_watch::view_cmd(a),
+        Command::Top(a) => imarl_watch::top_cmd(a),
         Command::Chaos(a) => {
             let theta = a.theta.or_else(|| {
                 let p = PathBuf::from("runs/train/theta.bin");
@@ -620,7 +605,7 @@ fn execute(spec: RunSpec, engine: &str) -> Result<()> {
         std::fs::remove_file(spec.out.join(stale)).ok();
     }
     write_json(&RunSpec::path(&spec.out), &spec)?;
-    let initial = crate::nodes::agent::initial_policy(&spec).map_err(bad_input)?;
+    let initial = imarl_nodes::agent::initial_policy(&spec).map_err(bad_input)?;
     let target = match spec.stop {
         StopAt::Iterations(k) | StopAt::Entries(k) | StopAt::Ticks(k) => k,
     };
@@ -641,7 +626,7 @@ fn execute(spec: RunSpec, engine: &str) -> Result<()> {
     };
     let (summary, policy) = if engine == "inproc" {
         let started = Instant::now();
-        let cpu = crate::report::CpuSince::now(false);
+        let cpu = imarl_core::report::CpuSince::now(false);
         let scene = Arc::new(Scene::load(&spec.scene).map_err(bad_input)?);
         let mut e = Engine::new(&spec, scene, initial, true)?;
         e.run(|town| {

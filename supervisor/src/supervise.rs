@@ -2,12 +2,6 @@
 //! keeps the team's policy replica (for `theta.bin` and for restarting agents),
 //! watches its children, restarts them by policy, and writes the run's files.
 
-use crate::codec::{self, Rejects};
-use crate::engine::replica::Replica;
-use crate::ipc::{self, qos, RunIpc, Svc};
-use crate::nodes::lifeline::process_alive;
-use crate::report::{write_processes, ProcessEntry, RunEnd, Summary, WorldEnd};
-use crate::spec::{Restart, RunSpec};
 use anyhow::{anyhow, bail, Context, Result};
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
@@ -15,6 +9,13 @@ use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 use imarl_agent::Policy;
+use imarl_core::codec::{self, Rejects};
+use imarl_core::engine::replica::Replica;
+use imarl_core::report::{write_processes, ProcessEntry, RunEnd, Summary, WorldEnd};
+use imarl_core::spec::{Restart, RunSpec};
+use imarl_ipc::resources::{clean_stale_runs, remove_run_resources};
+use imarl_ipc::Isolation as _;
+use imarl_ipc::{self as ipc, qos, RunIpc, Svc};
 use imarl_schemas::{services, Control, ControlKind, PolicySnapshot, PolicyUpdateMsg, Status};
 use std::os::unix::process::CommandExt;
 use std::path::Path;
@@ -63,14 +64,14 @@ pub fn run(
     progress: &dyn Fn(&Status),
 ) -> Result<(Summary, Policy)> {
     let started = Instant::now();
-    let cpu = crate::report::CpuSince::now(true);
+    let cpu = imarl_core::report::CpuSince::now(true);
     clean_stale_runs();
     std::fs::create_dir_all(&spec.ipc.root)?;
     std::fs::write(
         spec.ipc.root.join("supervisor.pid"),
         std::process::id().to_string(),
     )?;
-    let janitor = crate::janitor::Janitor::start(&spec.ipc);
+    let janitor = imarl_ipc::janitor::Janitor::start(&spec.ipc);
     let result = supervise(spec, initial, progress, started, cpu);
     if janitor.removed() > 0 {
         warn!(
@@ -93,7 +94,7 @@ fn supervise(
     initial: Policy,
     progress: &dyn Fn(&Status),
     started: Instant,
-    cpu: crate::report::CpuSince,
+    cpu: imarl_core::report::CpuSince,
 ) -> Result<(Summary, Policy)> {
     let ipc = &spec.ipc;
     let node = ipc.node("supervisor")?;
@@ -106,7 +107,7 @@ fn supervise(
             qos::policy_update(n),
         )?
         .subscriber_builder()
-        .set_degradation_handler(crate::ipc::on_degradation)
+        .set_degradation_handler(imarl_ipc::on_degradation)
         .buffer_size(ipc::REPLICA_BUFFER)
         .create()
         .map_err(|e| anyhow!("update subscriber: {e:?}"))?,
@@ -122,7 +123,7 @@ fn supervise(
     };
     let mut replica = Replica::new(initial);
     let mut rejects = Rejects::default();
-    std::fs::remove_file(crate::report::rejects_path(&spec.out)).ok();
+    std::fs::remove_file(imarl_core::report::rejects_path(&spec.out)).ok();
     publish_snapshot(&ports, &replica)?;
 
     let mut children = vec![Supervised::new(Role::Sim)];
@@ -239,7 +240,7 @@ fn supervise(
         restarts,
         average_reward: Some(replica.policy().average_reward),
         // The supervisor's own, and what its agents recorded at their exit.
-        rejected: rejects.total() + crate::report::recorded_rejects(&spec.out),
+        rejected: rejects.total() + imarl_core::report::recorded_rejects(&spec.out),
         wall_s: started.elapsed().as_secs_f64(),
         // Every child of this process waited for since the run began: the
         // simulator and the agents (a `--record` recorder belongs to the
@@ -465,58 +466,6 @@ fn clean_dead_nodes(ipc: &RunIpc) {
         if let Err(e) = view.try_remove_stale_resources() {
             warn!("cannot clean a dead node: {e:?}");
         }
-    }
-}
-
-/// Removes what a finished run leaves: its iceoryx2 root and the
-/// shared-memory objects named with its prefix.
-pub fn remove_run_resources(ipc: &RunIpc) {
-    std::fs::remove_dir_all(&ipc.root).ok();
-    if let Ok(entries) = std::fs::read_dir("/dev/shm") {
-        for e in entries.flatten() {
-            if e.file_name().to_string_lossy().starts_with(&ipc.prefix) {
-                std::fs::remove_file(e.path()).ok();
-            }
-        }
-    }
-}
-
-/// Cleans the resources of earlier runs whose supervisor and children are all
-/// dead (a supervisor killed with SIGKILL cannot clean up after itself).
-pub fn clean_stale_runs() {
-    let base = std::env::temp_dir().join("imarl");
-    let Ok(entries) = std::fs::read_dir(&base) else {
-        return;
-    };
-    for e in entries.flatten() {
-        let dir = e.path();
-        let pid_of = |name: &str| -> Vec<u32> {
-            std::fs::read_to_string(dir.join(name))
-                .unwrap_or_default()
-                .lines()
-                .filter_map(|l| l.trim().parse().ok())
-                .collect()
-        };
-        let supervisor = pid_of("supervisor.pid");
-        if supervisor.is_empty() {
-            continue;
-        }
-        let alive = supervisor
-            .iter()
-            .chain(pid_of("children.pids").iter())
-            .any(|&p| process_alive(p));
-        if alive {
-            continue;
-        }
-        let run_id = e.file_name().to_string_lossy().into_owned();
-        info!(run = %run_id, "cleaning a dead run's shared memory");
-        remove_run_resources(&RunIpc {
-            prefix: format!("imarl_{run_id}_"),
-            root: dir.clone(),
-            robots: 0,
-            recorded: false,
-            recorder_pid: None,
-        });
     }
 }
 

@@ -126,5 +126,5 @@ pub fn messages(path: &Path) -> std::collections::BTreeMap<String, Vec<Vec<u8>>>
 
 /// The recorder's counts (the `imarl.recording` metadata of a recording).
 pub fn recording_stats(path: &Path) -> std::collections::BTreeMap<String, String> {
-    imarl_supervisor::watch::record::read_stats(path).unwrap()
+    imarl_watch::record::read_stats(path).unwrap()
 }

@@ -3,11 +3,11 @@
 //! the summary's code (`town::equilibrium`), so a bug there cannot make an
 //! evidence test agree with it.
 
+use imarl_core::engine::inproc::Engine;
+use imarl_core::report::goal_label;
+use imarl_core::spec::RunSpec;
+use imarl_core::town::EQUILIBRIUM_WINDOW;
 use imarl_sim::{Goal, RobotId, Scene, TargetKind};
-use imarl_supervisor::engine::inproc::Engine;
-use imarl_supervisor::report::goal_label;
-use imarl_supervisor::spec::RunSpec;
-use imarl_supervisor::town::EQUILIBRIUM_WINDOW;
 use std::path::Path;
 use std::sync::Arc;
 
@@ -81,7 +81,7 @@ pub fn goal_changes(dir: &Path) -> Vec<(u64, usize, String)> {
 pub fn settling(dir: &Path, probe: bool) -> Settling {
     let spec = RunSpec::load(dir).unwrap();
     let scene = Arc::new(Scene::load(&spec.scene).unwrap());
-    let policy = imarl_supervisor::nodes::agent::initial_policy(&spec).unwrap();
+    let policy = imarl_nodes::agent::initial_policy(&spec).unwrap();
     let mut engine = Engine::new(&spec, scene.clone(), policy, false).unwrap();
     let changes = goal_changes(dir);
     let n = spec.agents;

@@ -1,0 +1,244 @@
+//! The resolved description of one run, written to `DIR/run.json` by the
+//! supervisor and read by every child process, so all of them agree on it.
+
+use crate::errors::bad_input;
+use crate::isolation::RunIpc;
+use crate::town::{EndRule, StopAt};
+use anyhow::{anyhow, Context, Result};
+use imarl_agent::{AgentConfig, PolicyKind};
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// How the world's clock runs.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Clock {
+    /// As fast as the agents allow; deterministic for a seed.
+    Lockstep,
+    /// A fixed tick rate (ticks per second); agents decide asynchronously.
+    Realtime {
+        /// Ticks per second.
+        tick_hz: f64,
+    },
+}
+
+/// What a restart policy does when a child exits.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Restart {
+    /// Never restart.
+    Never,
+    /// Restart after a failure (non-zero exit or a signal).
+    OnFailure,
+    /// Restart whenever a child exits before the run ends.
+    Always,
+}
+
+/// The supervisor's restart policy (dora-rs / ROS 2 respawn style).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct RestartPolicy {
+    /// When to restart.
+    pub restart: Restart,
+    /// At most this many restarts of one child within `window_s`.
+    pub max_restarts: u32,
+    /// The window of `max_restarts`, seconds.
+    pub window_s: f64,
+    /// Delay before a restart, seconds; doubles with each restart in a row of
+    /// a process that died within a second of starting (a crash loop).
+    pub delay_s: f64,
+    /// Upper bound of the delay, seconds.
+    pub max_delay_s: f64,
+}
+
+impl Default for RestartPolicy {
+    fn default() -> Self {
+        RestartPolicy {
+            restart: Restart::OnFailure,
+            max_restarts: 5,
+            window_s: 60.0,
+            delay_s: 0.05,
+            max_delay_s: 2.0,
+        }
+    }
+}
+
+/// The longest restart window or delay a spec may ask for (a day): far
+/// beyond any useful value, far below what a `Duration` holds.
+const MAX_SECONDS: f64 = 86_400.0;
+
+/// Which command made the run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Mode {
+    /// Learning on; writes `theta.bin`.
+    Train,
+    /// Learning off.
+    Eval,
+}
+
+/// Everything a run's processes need to agree on.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunSpec {
+    /// Train or eval.
+    pub mode: Mode,
+    /// The scene: a shipped name or an absolute path.
+    pub scene: String,
+    /// Number of robots (one agent process each).
+    pub agents: usize,
+    /// The run's seed: the world's and (mixed with the robot id) each agent's.
+    pub seed: u64,
+    /// Decision rule.
+    pub policy: PolicyKind,
+    /// End condition.
+    pub stop: StopAt,
+    /// The stall guard: ticks without progress toward `stop` that end the run
+    /// (see [`crate::town::EndRule`]).
+    #[serde(default = "default_stall_ticks")]
+    pub stall_ticks: u64,
+    /// The clock.
+    pub clock: Clock,
+    /// Each agent's configuration (keep-goal probability may differ per agent).
+    pub agent_configs: Vec<AgentConfig>,
+    /// θ to start from (`None`: zeros).
+    pub theta_in: Option<PathBuf>,
+    /// The run directory.
+    pub out: PathBuf,
+    /// iceoryx2 isolation.
+    pub ipc: RunIpc,
+    /// Restart policy for children.
+    pub restart: RestartPolicy,
+    /// The simulator snapshots its state every this many ticks.
+    pub snapshot_every: u64,
+    /// The supervisor's process id (children die with it).
+    pub supervisor_pid: u32,
+}
+
+impl RunSpec {
+    /// Where a run directory keeps its spec.
+    pub fn path(dir: &Path) -> PathBuf {
+        dir.join("run.json")
+    }
+
+    /// Reads a run's spec from its directory. Every child process starts
+    /// from this file, so it is checked whole: a truncated, mistyped or
+    /// out-of-range spec is bad input (exit 2) naming the file and the field.
+    pub fn load(dir: &Path) -> Result<RunSpec> {
+        let path = Self::path(dir);
+        let text = std::fs::read_to_string(&path)
+            .with_context(|| format!("cannot read run spec {}", path.display()))
+            .map_err(bad_input)?;
+        let spec: RunSpec = parse_json(&path, "run spec", &text)?;
+        spec.validate()
+            .map_err(|problem| bad_input(anyhow!("run spec {}: {problem}", path.display())))?;
+        Ok(spec)
+    }
+
+    /// What a process cannot run with, named by field: robot counts beyond
+    /// θ's masks, one config per robot that validates, clock and restart
+    /// durations a `Duration` can hold, a prefix iceoryx2 can name files with.
+    pub fn validate(&self) -> std::result::Result<(), String> {
+        let robots = imarl_schemas::MAX_ROBOTS;
+        if !(1..=robots).contains(&self.agents) {
+            return Err(format!("agents: {}, must be in 1..={robots}", self.agents));
+        }
+        if self.agent_configs.len() != self.agents {
+            return Err(format!(
+                "agent_configs: {} configs for {} agents",
+                self.agent_configs.len(),
+                self.agents
+            ));
+        }
+        for (i, c) in self.agent_configs.iter().enumerate() {
+            c.validate()
+                .map_err(|problem| format!("agent_configs[{i}]: {problem}"))?;
+        }
+        if let Clock::Realtime { tick_hz } = self.clock {
+            if !(tick_hz.is_finite() && tick_hz > 0.0 && tick_hz <= 100_000.0) {
+                return Err(format!(
+                    "clock.realtime.tick_hz: {tick_hz}, must be in (0, 100000]"
+                ));
+            }
+        }
+        let r = &self.restart;
+        for (name, v) in [
+            ("restart.window_s", r.window_s),
+            ("restart.delay_s", r.delay_s),
+            ("restart.max_delay_s", r.max_delay_s),
+        ] {
+            if !(v.is_finite() && (0.0..=MAX_SECONDS).contains(&v)) {
+                return Err(format!("{name}: {v}, must be in [0, {MAX_SECONDS}]"));
+            }
+        }
+        if self.ipc.robots < self.agents {
+            return Err(format!(
+                "ipc.robots: {}, fewer than the {} agents",
+                self.ipc.robots, self.agents
+            ));
+        }
+        let name_ok = |c: char| c.is_ascii_alphanumeric() || c == '_' || c == '-';
+        if self.ipc.prefix.is_empty() || !self.ipc.prefix.chars().all(name_ok) {
+            return Err(format!(
+                "ipc.prefix: {:?}, must be letters, digits, '_' or '-'",
+                self.ipc.prefix
+            ));
+        }
+        Ok(())
+    }
+
+    /// How the run ends: the stop rule and the stall guard.
+    pub fn end_rule(&self) -> EndRule {
+        EndRule {
+            stop: self.stop,
+            stall_ticks: self.stall_ticks,
+        }
+    }
+
+    /// The belief window of the agents (all agents of a run share it).
+    pub fn window(&self) -> u64 {
+        self.agent_configs.first().map(|c| c.window).unwrap_or(16)
+    }
+}
+
+fn default_stall_ticks() -> u64 {
+    crate::town::DEFAULT_STALL_TICKS
+}
+
+/// Parses a run file; bad input naming the file, the line and its text
+/// (run files are pretty JSON, one field a line: the text names the field
+/// serde's message leaves out, as in "invalid type: string, expected u32").
+pub fn parse_json<T: serde::de::DeserializeOwned>(
+    path: &Path,
+    what: &str,
+    text: &str,
+) -> Result<T> {
+    serde_json::from_str(text).map_err(|e| {
+        let line = text.lines().nth(e.line().saturating_sub(1)).unwrap_or("");
+        let line: String = line.trim().chars().take(120).collect();
+        let at = if line.is_empty() {
+            String::new()
+        } else {
+            format!(" at `{line}`")
+        };
+        bad_input(anyhow::Error::new(e).context(format!("malformed {what} {}{at}", path.display())))
+    })
+}
+
+/// Writes `bytes` to `path` atomically: a temp file in the same directory, then rename.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    let dir = path.parent().unwrap_or(Path::new("."));
+    let tmp = dir.join(format!(
+        ".{}.tmp-{}",
+        path.file_name().and_then(|n| n.to_str()).unwrap_or("file"),
+        std::process::id()
+    ));
+    std::fs::write(&tmp, bytes).with_context(|| format!("cannot write {}", tmp.display()))?;
+    std::fs::rename(&tmp, path).with_context(|| format!("cannot write {}", path.display()))?;
+    Ok(())
+}
+
+/// Writes a value as pretty JSON, atomically.
+pub fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<()> {
+    let mut text = serde_json::to_string_pretty(value)?;
+    text.push('\n');
+    write_atomic(path, text.as_bytes())
+}
