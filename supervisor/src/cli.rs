@@ -34,7 +34,7 @@ enum Command {
     Eval(EvalArgs),
     /// Run one robot's agent against a running town (the supervisor starts these;
     /// start one by hand to take over a robot).
-    Agent(AgentArgs),
+    Agent(imarl_nodes::agent::AgentArgs),
     /// Run the simulator of a run (started by the supervisor).
     #[command(hide = true)]
     Sim(SimArgs),
@@ -211,19 +211,6 @@ struct EvalArgs {
 }
 
 #[derive(Debug, Args)]
-struct AgentArgs {
-    /// The run directory of a running town.
-    #[arg(long)]
-    run: PathBuf,
-    /// The robot to drive.
-    #[arg(long)]
-    robot: usize,
-    /// Started by the supervisor: exit when it dies.
-    #[arg(long, hide = true)]
-    child: bool,
-}
-
-#[derive(Debug, Args)]
 struct ChaosArgs {
     /// θ to evaluate (default runs/train/theta.bin if present, else the random policy).
     #[arg(long)]
@@ -269,31 +256,6 @@ pub fn main() -> ExitCode {
         Err(e) if imarl_core::errors::is_broken_pipe(&e) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("imarl: error: {e:#}");
-            ExitCode::from(exit_code(&e))
-        }
-    }
-}
-
-/// `imarl-agent`'s command line: `imarl agent`'s.
-#[derive(Debug, Parser)]
-#[command(
-    name = "imarl-agent",
-    version,
-    about = "One robot's agent of a running town (as `imarl agent`)"
-)]
-struct AgentCli {
-    #[command(flatten)]
-    args: AgentArgs,
-}
-
-/// `imarl-agent`: `imarl agent` in a binary that holds nothing else.
-pub fn agent_main() -> ExitCode {
-    imarl_ipc::init_process();
-    let a = AgentCli::parse().args;
-    match imarl_nodes::agent::run(&a.run, a.robot, a.child) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("imarl-agent: error: {e:#}");
             ExitCode::from(exit_code(&e))
         }
     }

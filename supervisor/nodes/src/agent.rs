@@ -4,6 +4,9 @@
 //! arrives. On each call it drains what it slept through, feeds the agent
 //! library, and publishes its sightings, its policy update and its decision.
 
+mod cli;
+pub use cli::{main, AgentArgs};
+
 use crate::inbox::{Inbox, Verdict};
 use anyhow::{anyhow, bail, Context, Result};
 use iceoryx2::port::notifier::Notifier;
