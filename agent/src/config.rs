@@ -29,6 +29,25 @@ pub enum PolicyKind {
     Patrol,
 }
 
+impl PolicyKind {
+    /// The `--policy` value (also `summary.json`'s `policy`).
+    pub fn name(self) -> &'static str {
+        match self {
+            PolicyKind::Intent => "intent",
+            PolicyKind::Random => "random",
+            PolicyKind::Greedy => "greedy",
+            PolicyKind::Rnn => "rnn",
+            PolicyKind::Patrol => "patrol",
+        }
+    }
+}
+
+impl std::fmt::Display for PolicyKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
 /// The RNN-POMDP baseline's parameters (the authors' values, REFERENCE §1).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case", deny_unknown_fields, default)]

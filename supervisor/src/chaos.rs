@@ -7,7 +7,7 @@
 
 use anyhow::{bail, Context, Result};
 use imarl_core::errors::bad_input;
-use imarl_core::report::{read_ledger, WorldEnd};
+use imarl_core::report::{read_ledger, ProcessEntry, ProcessRole, Processes, WorldEnd};
 use imarl_core::spec::RestartPolicy;
 use imarl_sim::Rng;
 use serde::Serialize;
@@ -48,7 +48,7 @@ pub struct Drill {
 #[derive(Debug, Clone, Serialize)]
 pub struct Kill {
     /// `agent` or `sim`.
-    pub role: String,
+    pub role: ProcessRole,
     /// The agent's robot.
     pub robot: Option<usize>,
     /// Seconds into the drill.
@@ -120,27 +120,8 @@ pub fn check(drill: &Drill) -> Result<()> {
     Ok(())
 }
 
-fn children(dir: &Path) -> Vec<(String, Option<usize>, u32)> {
-    let Ok(text) = std::fs::read_to_string(dir.join("processes.json")) else {
-        return Vec::new();
-    };
-    let Ok(v) = serde_json::from_str::<serde_json::Value>(&text) else {
-        return Vec::new();
-    };
-    v["children"]
-        .as_array()
-        .map(|a| {
-            a.iter()
-                .map(|c| {
-                    (
-                        c["role"].as_str().unwrap_or("").to_string(),
-                        c["robot"].as_u64().map(|r| r as usize),
-                        c["pid"].as_u64().unwrap_or(0) as u32,
-                    )
-                })
-                .collect()
-        })
-        .unwrap_or_default()
+fn children(dir: &Path) -> Vec<ProcessEntry> {
+    Processes::children_of(dir)
 }
 
 /// The pids that joined as agents (`joins.jsonl`).
@@ -264,10 +245,14 @@ fn kill_and_watch(drill: &Drill, max_restarts: Option<u32>) -> Result<Watched> {
         }
         let procs = children(&drill.out);
         let pick_sim = drill.sim && rng.chance(0.25);
-        let role = if pick_sim { "sim" } else { "agent" };
-        let candidates: Vec<_> = procs.iter().filter(|(r, _, _)| r == role).collect();
+        let role = if pick_sim {
+            ProcessRole::Sim
+        } else {
+            ProcessRole::Agent
+        };
+        let candidates: Vec<_> = procs.iter().filter(|c| c.role == role).collect();
         let pick = rng.below(candidates.len().max(1) as u64) as usize;
-        let Some((role, robot, pid)) = candidates.get(pick).map(|&c| c.clone()) else {
+        let Some((robot, pid)) = candidates.get(pick).map(|c| (c.robot, c.pid)) else {
             bail!("kill {}: no {role} process to kill", k + 1);
         };
         let tick = read_ledger(&drill.out)?.last().map_or(0, |l| l.tick);
@@ -292,13 +277,13 @@ fn kill_and_watch(drill: &Drill, max_restarts: Option<u32>) -> Result<Watched> {
             }
             let new_pid = children(&drill.out)
                 .iter()
-                .find(|(r, rb, p)| *r == role && *rb == robot && *p != pid)
-                .map(|c| c.2);
+                .find(|c| c.role == role && c.robot == robot && c.pid != pid)
+                .map(|c| c.pid);
             if let Some(new_pid) = new_pid {
                 respawn_s.get_or_insert(killed.elapsed().as_secs_f64());
-                let back = match role.as_str() {
-                    "sim" => sim_epoch(&drill.out) > epoch,
-                    _ => joined(&drill.out).contains(&new_pid),
+                let back = match role {
+                    ProcessRole::Sim => sim_epoch(&drill.out) > epoch,
+                    ProcessRole::Agent => joined(&drill.out).contains(&new_pid),
                 };
                 if back {
                     break killed.elapsed().as_secs_f64();
@@ -308,7 +293,7 @@ fn kill_and_watch(drill: &Drill, max_restarts: Option<u32>) -> Result<Watched> {
         };
         kills.push((
             Kill {
-                role: role.clone(),
+                role,
                 robot,
                 at_s,
                 respawn_s: respawn_s.unwrap_or(downtime_s),
@@ -328,7 +313,7 @@ fn settle(drill: &Drill) -> Option<f64> {
     let last_kill = Instant::now();
     let agents = children(&drill.out)
         .iter()
-        .filter(|c| c.0 == "agent")
+        .filter(|c| c.role == ProcessRole::Agent)
         .count();
     let hold = Duration::from_secs_f64(imarl_core::town::EQUILIBRIUM_WINDOW as f64 / drill.tick_hz);
     let mut seen: Option<(Vec<String>, Instant)> = None;
@@ -392,7 +377,10 @@ fn median(xs: &[f64]) -> f64 {
 /// whole equilibrium window after `tick` (goal-based: positions are not logged).
 pub fn reformed_after(dir: &Path, tick: u64) -> Result<bool> {
     let text = std::fs::read_to_string(dir.join("goals.jsonl")).unwrap_or_default();
-    let agents = children(dir).iter().filter(|c| c.0 == "agent").count();
+    let agents = children(dir)
+        .iter()
+        .filter(|c| c.role == ProcessRole::Agent)
+        .count();
     let mut goals: Vec<String> = vec![String::new(); agents];
     let mut since: Option<u64> = None;
     let window = imarl_core::town::EQUILIBRIUM_WINDOW;

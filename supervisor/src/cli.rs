@@ -6,7 +6,7 @@ use imarl_agent::{AgentConfig, PolicyKind};
 use imarl_core::engine::inproc::Engine;
 use imarl_core::errors::{bad_input, exit_code};
 use imarl_core::report::{RunEnd, Summary, WorldEnd};
-use imarl_core::spec::{write_json, Clock, Mode, Restart, RestartPolicy, RunSpec};
+use imarl_core::spec::{write_json, Clock, EngineKind, Mode, Restart, RestartPolicy, RunSpec};
 use imarl_core::town::StopAt;
 use imarl_ipc::RunIpc;
 use imarl_sim::Scene;
@@ -62,15 +62,6 @@ enum Command {
     View(imarl_watch::ViewArgs),
     /// Message rates, tick rate, restarts and memory of a running town.
     Top(imarl_watch::TopArgs),
-}
-
-/// Which engine runs the town.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-enum EngineKind {
-    /// One process per robot plus the simulator, over iceoryx2.
-    Processes,
-    /// The same libraries in one process (reference and tests).
-    Inproc,
 }
 
 /// Which clock the world runs on.
@@ -270,7 +261,7 @@ fn run(cli: Cli) -> Result<()> {
                 .ticks
                 .map_or(StopAt::Iterations(a.iterations), StopAt::Ticks);
             let spec = build_spec(Mode::Train, &a.common, stop, a.out, theta_in)?;
-            let engine = engine_name(a.common.engine);
+            let engine = a.common.engine;
             let record = a.common.record_options();
             imarl_watch::record::around(spec, record, engine, execute)
         }
@@ -307,7 +298,7 @@ fn run(cli: Cli) -> Result<()> {
                 a.out,
                 theta,
             )?;
-            let engine = engine_name(a.common.engine);
+            let engine = a.common.engine;
             let record = a.common.record_options();
             imarl_watch::record::around(spec, record, engine, execute)
         }
@@ -354,13 +345,6 @@ fn run(cli: Cli) -> Result<()> {
             out.flush()?;
             Ok(())
         }
-    }
-}
-
-fn engine_name(e: EngineKind) -> &'static str {
-    match e {
-        EngineKind::Processes => "processes",
-        EngineKind::Inproc => "inproc",
     }
 }
 
@@ -555,7 +539,7 @@ fn load_agent_config(path: &Path, base: &AgentConfig) -> Result<AgentConfig> {
 
 /// Runs a resolved spec with the chosen engine, writes the run's files and
 /// prints the human summary.
-fn execute(spec: RunSpec, engine: &str) -> Result<()> {
+fn execute(spec: RunSpec, engine: EngineKind) -> Result<()> {
     // A run directory holds one run: drop what an earlier run left.
     for stale in [
         "joins.jsonl",
@@ -586,7 +570,7 @@ fn execute(spec: RunSpec, engine: &str) -> Result<()> {
         StopAt::Entries(_) => entered,
         StopAt::Ticks(_) => tick,
     };
-    let (summary, policy) = if engine == "inproc" {
+    let (summary, policy) = if engine == EngineKind::Inproc {
         let started = Instant::now();
         let cpu = imarl_core::report::CpuSince::now(false);
         let scene = Arc::new(Scene::load(&spec.scene).map_err(bad_input)?);
@@ -610,7 +594,10 @@ fn execute(spec: RunSpec, engine: &str) -> Result<()> {
             wall_s: started.elapsed().as_secs_f64(),
             run_cpu_s: cpu.seconds(),
         };
-        (Summary::of(&spec, "inproc", &end)?, e.policy().clone())
+        (
+            Summary::of(&spec, EngineKind::Inproc, &end)?,
+            e.policy().clone(),
+        )
     } else {
         crate::supervise::run(&spec, initial, &|s| {
             bar.set_position(position(s.iterations, s.entered, s.tick));

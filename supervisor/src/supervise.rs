@@ -11,7 +11,7 @@ use iceoryx2::prelude::*;
 use imarl_agent::Policy;
 use imarl_core::codec::{self, Rejects};
 use imarl_core::engine::replica::Replica;
-use imarl_core::report::{write_processes, ProcessEntry, RunEnd, Summary, WorldEnd};
+use imarl_core::report::{ProcessEntry, ProcessRole, Processes, RunEnd, Summary, WorldEnd};
 use imarl_core::spec::{Restart, RunSpec};
 use imarl_ipc::resources::{clean_stale_runs, remove_run_resources};
 use imarl_ipc::Isolation as _;
@@ -247,7 +247,7 @@ fn supervise(
         // caller and ends later).
         run_cpu_s: cpu.seconds(),
     };
-    let summary = Summary::of(spec, "processes", &end)?;
+    let summary = Summary::of(spec, imarl_core::spec::EngineKind::Processes, &end)?;
     Ok((summary, replica.policy().clone()))
 }
 
@@ -329,8 +329,8 @@ fn write_processes_file(spec: &RunSpec, children: &[Supervised]) -> Result<()> {
         .iter()
         .map(|c| ProcessEntry {
             role: match c.role {
-                Role::Sim => "sim".into(),
-                Role::Agent(_) => "agent".into(),
+                Role::Sim => ProcessRole::Sim,
+                Role::Agent(_) => ProcessRole::Agent,
             },
             robot: match c.role {
                 Role::Sim => None,
@@ -340,7 +340,11 @@ fn write_processes_file(spec: &RunSpec, children: &[Supervised]) -> Result<()> {
             restarts: c.restarts,
         })
         .collect();
-    write_processes(&spec.out, &entries)?;
+    Processes {
+        supervisor: std::process::id(),
+        children: entries,
+    }
+    .write(&spec.out)?;
     let pids: Vec<String> = children.iter().map(|c| c.pid.to_string()).collect();
     std::fs::write(spec.ipc.root.join("children.pids"), pids.join("\n")).ok();
     Ok(())

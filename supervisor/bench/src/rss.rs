@@ -5,9 +5,10 @@
 //! context switches of each kind (voluntary ones are sleeps, i.e. wake-ups).
 
 use crate::results::{number, Results};
-use crate::runs::{self, read_json, Scratch, Train};
+use crate::runs::{self, Scratch, Train};
 use crate::Size;
 use anyhow::{Context, Result};
+use imarl_core::report::{ProcessRole, Processes};
 use std::collections::BTreeMap;
 use std::path::Path;
 use std::time::Duration;
@@ -60,17 +61,12 @@ pub fn measure(size: Size, imarl: &Path, results: &mut Results) -> Result<()> {
     let mut last: BTreeMap<u32, (&'static str, Memory)> = BTreeMap::new();
     let mut hook = |out: &Path, supervisor: u32| {
         let mut pids = vec![("supervisor", supervisor)];
-        if let Some(doc) = read_json(&out.join("processes.json")) {
-            for c in doc["children"].as_array().into_iter().flatten() {
-                let kind = match c["role"].as_str() {
-                    Some("sim") => "sim",
-                    Some("agent") => "agent",
-                    _ => continue,
-                };
-                if let Some(pid) = c["pid"].as_u64() {
-                    pids.push((kind, pid as u32));
-                }
-            }
+        for c in Processes::children_of(out) {
+            let kind = match c.role {
+                ProcessRole::Sim => "sim",
+                ProcessRole::Agent => "agent",
+            };
+            pids.push((kind, c.pid));
         }
         for (kind, pid) in pids {
             if let Some(m) = read_memory(pid) {

@@ -2,9 +2,10 @@
 //! and `processes.json`.
 
 use crate::errors::bad_input;
-use crate::spec::{write_json, Clock, Mode, RunSpec};
+use crate::spec::{write_json, ClockKind, EngineKind, Mode, RunSpec};
 use crate::town::{GoalChange, Town};
 use anyhow::{Context, Result};
+use imarl_agent::PolicyKind;
 use imarl_sim::{EntryEvent, Goal, RobotSet, Scene};
 use serde::Serialize;
 use std::fs::{File, OpenOptions};
@@ -214,17 +215,17 @@ pub struct Summary {
     /// Scene name.
     pub scene: String,
     /// Policy.
-    pub policy: String,
+    pub policy: PolicyKind,
     /// `train` or `eval`.
-    pub mode: String,
+    pub mode: Mode,
     /// Number of robots.
     pub agents: usize,
     /// Seed.
     pub seed: u64,
     /// `lockstep` or `realtime`.
-    pub clock: String,
+    pub clock: ClockKind,
     /// `processes` or `inproc`.
-    pub engine: String,
+    pub engine: EngineKind,
     /// Ticks simulated.
     pub ticks: u64,
     /// Reward iterations (ticks with a reward).
@@ -407,7 +408,7 @@ impl CpuSince {
 impl Summary {
     /// The summary of a finished run; counts come from the ledger file, so the
     /// summary and the ledger always agree.
-    pub fn of(spec: &RunSpec, engine: &str, end: &RunEnd) -> Result<Summary> {
+    pub fn of(spec: &RunSpec, engine: EngineKind, end: &RunEnd) -> Result<Summary> {
         let ledger = read_ledger(&spec.out)?;
         let entered = ledger.len() as u64;
         let captured = ledger.iter().filter(|l| l.captured).count() as u64;
@@ -418,21 +419,12 @@ impl Summary {
         let world = &end.world;
         Ok(Summary {
             scene: world.scene.clone(),
-            policy: serde_json::to_value(spec.policy)?
-                .as_str()
-                .unwrap_or("?")
-                .to_string(),
-            mode: match spec.mode {
-                Mode::Train => "train".into(),
-                Mode::Eval => "eval".into(),
-            },
+            policy: spec.policy,
+            mode: spec.mode,
             agents: spec.agents,
             seed: spec.seed,
-            clock: match spec.clock {
-                Clock::Lockstep => "lockstep".into(),
-                Clock::Realtime { .. } => "realtime".into(),
-            },
-            engine: engine.into(),
+            clock: spec.clock.kind(),
+            engine,
             ticks: world.ticks,
             iterations: world.iterations,
             entered,
@@ -460,6 +452,14 @@ impl Summary {
     /// Writes `DIR/summary.json`.
     pub fn write(&self, dir: &Path) -> Result<()> {
         write_json(&dir.join("summary.json"), self)
+    }
+
+    /// Reads `DIR/summary.json`.
+    pub fn load(dir: &Path) -> Result<Summary> {
+        let path = dir.join("summary.json");
+        let text = std::fs::read_to_string(&path)
+            .with_context(|| format!("cannot read {}", path.display()))?;
+        serde_json::from_str(&text).with_context(|| format!("malformed {}", path.display()))
     }
 
     /// The short human summary printed at the end of a run.
@@ -542,11 +542,30 @@ impl RunBounds {
     }
 }
 
+/// What a child process of a run is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ProcessRole {
+    /// The simulator.
+    Sim,
+    /// One robot's agent.
+    Agent,
+}
+
+impl std::fmt::Display for ProcessRole {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            ProcessRole::Sim => "sim",
+            ProcessRole::Agent => "agent",
+        })
+    }
+}
+
 /// One child in `processes.json`.
 #[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
 pub struct ProcessEntry {
-    /// `sim` or `agent`.
-    pub role: String,
+    /// Simulator or agent.
+    pub role: ProcessRole,
     /// Robot slot (agents).
     pub robot: Option<usize>,
     /// Current pid.
@@ -555,10 +574,40 @@ pub struct ProcessEntry {
     pub restarts: u32,
 }
 
-/// Writes `DIR/processes.json` (atomically: readers never see half a file).
-pub fn write_processes(dir: &Path, entries: &[ProcessEntry]) -> Result<()> {
-    let doc = serde_json::json!({ "supervisor": std::process::id(), "children": entries });
-    write_json(&dir.join("processes.json"), &doc)
+/// `DIR/processes.json`: the supervisor and its children, rewritten when a
+/// child restarts (the chaos drill, the view and `kill -9` by hand read it).
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
+pub struct Processes {
+    /// The supervisor's pid.
+    pub supervisor: u32,
+    /// Its children.
+    pub children: Vec<ProcessEntry>,
+}
+
+impl Processes {
+    /// Where a run keeps it.
+    pub fn path(dir: &Path) -> PathBuf {
+        dir.join("processes.json")
+    }
+
+    /// Writes it atomically: readers never see half a file.
+    pub fn write(&self, dir: &Path) -> Result<()> {
+        write_json(&Self::path(dir), self)
+    }
+
+    /// Reads it.
+    pub fn load(dir: &Path) -> Result<Processes> {
+        let path = Self::path(dir);
+        let text = std::fs::read_to_string(&path)
+            .with_context(|| format!("cannot read {}", path.display()))?;
+        serde_json::from_str(&text).with_context(|| format!("malformed {}", path.display()))
+    }
+
+    /// The children of the run in `dir`, none if it has no readable file
+    /// (not started yet, or being rewritten).
+    pub fn children_of(dir: &Path) -> Vec<ProcessEntry> {
+        Self::load(dir).map(|p| p.children).unwrap_or_default()
+    }
 }
 
 /// Where child processes append the samples they rejected (one line per

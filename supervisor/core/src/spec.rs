@@ -66,6 +66,52 @@ impl Default for RestartPolicy {
 /// beyond any useful value, far below what a `Duration` holds.
 const MAX_SECONDS: f64 = 86_400.0;
 
+/// Which engine runs the town.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum EngineKind {
+    /// One simulator process and one agent process per robot, over iceoryx2.
+    Processes,
+    /// The same libraries in one process, no IPC (the reference and tests).
+    Inproc,
+}
+
+impl EngineKind {
+    /// The `--engine` value.
+    pub fn name(self) -> &'static str {
+        match self {
+            EngineKind::Processes => "processes",
+            EngineKind::Inproc => "inproc",
+        }
+    }
+}
+
+impl std::fmt::Display for EngineKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// How the clock ran, without its rate (`summary.json`'s `clock`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ClockKind {
+    /// [`Clock::Lockstep`].
+    Lockstep,
+    /// [`Clock::Realtime`].
+    Realtime,
+}
+
+impl Clock {
+    /// The clock's kind.
+    pub fn kind(self) -> ClockKind {
+        match self {
+            Clock::Lockstep => ClockKind::Lockstep,
+            Clock::Realtime { .. } => ClockKind::Realtime,
+        }
+    }
+}
+
 /// Which command made the run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -74,6 +120,15 @@ pub enum Mode {
     Train,
     /// Learning off.
     Eval,
+}
+
+impl std::fmt::Display for Mode {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Mode::Train => "train",
+            Mode::Eval => "eval",
+        })
+    }
 }
 
 /// Everything a run's processes need to agree on.

@@ -1,26 +1,8 @@
 //! The command-line arguments of `imarl table1` and `imarl figures`.
 
-use clap::{Args, ValueEnum};
+use clap::Args;
+use imarl_core::spec::EngineKind;
 use std::path::PathBuf;
-
-/// Which engine the child runs use.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum EngineArg {
-    /// One process per robot plus the simulator, over iceoryx2 (the runtime).
-    Processes,
-    /// The same libraries in one process.
-    Inproc,
-}
-
-impl EngineArg {
-    /// The `--engine` value of the children.
-    pub fn name(self) -> &'static str {
-        match self {
-            EngineArg::Processes => "processes",
-            EngineArg::Inproc => "inproc",
-        }
-    }
-}
 
 /// `imarl table1`.
 #[derive(Debug, Args)]
@@ -38,8 +20,8 @@ pub struct Table1Args {
     #[arg(long)]
     pub quick: bool,
     /// Processes (the runtime) or inproc (the same libraries in one process).
-    #[arg(long, value_enum, default_value_t = EngineArg::Processes)]
-    pub engine: EngineArg,
+    #[arg(long, value_enum, default_value_t = EngineKind::Processes)]
+    pub engine: EngineKind,
     /// Do not draw the figures at the end.
     #[arg(long)]
     pub no_figures: bool,

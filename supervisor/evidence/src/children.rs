@@ -3,57 +3,19 @@
 //! line, and each child's `summary.json` is read back.
 
 use anyhow::{bail, Context, Result};
-use serde::{Deserialize, Serialize};
-use std::path::{Path, PathBuf};
+use imarl_agent::PolicyKind;
+use imarl_core::report::Summary;
+use imarl_core::spec::{EngineKind, Mode};
+use std::path::PathBuf;
 use std::process::Command;
-
-/// The fields of a child's `summary.json` that the evidence uses (the file has more).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct ChildSummary {
-    /// Ticks simulated.
-    pub ticks: u64,
-    /// Reward iterations.
-    pub iterations: u64,
-    /// Humans that entered buildings.
-    pub entered: u64,
-    /// Entries observed.
-    pub captured: u64,
-    /// captured / entered.
-    pub capture_rate: f64,
-    /// First tick of the team's equilibrium, if any.
-    pub equilibrium_tick: Option<u64>,
-    /// Share of ticks on distinct buildings after the equilibrium.
-    pub distinct_fraction: Option<f64>,
-    /// Wall time of the run, seconds.
-    pub wall_s: f64,
-    /// See [`imarl_core::report::Summary::monitor_bound`] (absent in older runs).
-    #[serde(default)]
-    pub monitor_bound: Option<f64>,
-    /// See [`imarl_core::report::Summary::clairvoyant_bound`].
-    #[serde(default)]
-    pub clairvoyant_bound: Option<f64>,
-    /// Each robot's goal at the end.
-    #[serde(default)]
-    pub final_goals: Vec<String>,
-}
-
-impl ChildSummary {
-    /// Reads `DIR/summary.json`.
-    pub fn load(dir: &Path) -> Result<ChildSummary> {
-        let path = dir.join("summary.json");
-        let text = std::fs::read_to_string(&path)
-            .with_context(|| format!("cannot read {}", path.display()))?;
-        serde_json::from_str(&text).with_context(|| format!("malformed {}", path.display()))
-    }
-}
 
 /// One `imarl train` or `imarl eval` invocation.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ChildRun {
     /// `train` or `eval`.
-    pub command: &'static str,
+    pub command: Mode,
     /// `--policy`.
-    pub policy: &'static str,
+    pub policy: PolicyKind,
     /// `--scene`: a shipped name or a scene file.
     pub scene: String,
     /// `--agents` (`None`: the command's default).
@@ -72,16 +34,15 @@ pub struct ChildRun {
 
 impl ChildRun {
     /// The command-line arguments after the binary.
-    pub fn args(&self, engine: &str) -> Vec<String> {
-        let stop = if self.command == "train" {
-            "--iterations"
-        } else {
-            "--entries"
+    pub fn args(&self, engine: EngineKind) -> Vec<String> {
+        let stop = match self.command {
+            Mode::Train => "--iterations",
+            Mode::Eval => "--entries",
         };
         let mut args = vec![
             self.command.to_string(),
             "--policy".into(),
-            self.policy.into(),
+            self.policy.to_string(),
             "--scene".into(),
             self.scene.clone(),
             "--seed".into(),
@@ -89,7 +50,7 @@ impl ChildRun {
             stop.into(),
             self.stop.to_string(),
             "--engine".into(),
-            engine.into(),
+            engine.to_string(),
             "--out".into(),
             self.out.display().to_string(),
         ];
@@ -113,24 +74,24 @@ impl ChildRun {
 #[derive(Debug, Clone)]
 pub struct Runner {
     exe: PathBuf,
-    engine: &'static str,
+    engine: EngineKind,
 }
 
 impl Runner {
     /// Children of the running binary (`std::env::current_exe`).
-    pub fn current(engine: &'static str) -> Result<Runner> {
+    pub fn current(engine: EngineKind) -> Result<Runner> {
         let exe = std::env::current_exe().context("cannot locate the imarl binary")?;
         Ok(Runner { exe, engine })
     }
 
     /// The engine the children run on.
-    pub fn engine(&self) -> &'static str {
+    pub fn engine(&self) -> EngineKind {
         self.engine
     }
 
     /// Runs one child to completion and reads its summary; a failed child is
     /// an error carrying its exit status and the end of its stderr.
-    pub fn run(&self, child: &ChildRun) -> Result<ChildSummary> {
+    pub fn run(&self, child: &ChildRun) -> Result<Summary> {
         std::fs::create_dir_all(&child.out)
             .with_context(|| format!("cannot create {}", child.out.display()))?;
         let args = child.args(self.engine);
@@ -149,7 +110,7 @@ impl Runner {
                 tail.join("\n")
             );
         }
-        ChildSummary::load(&child.out)
+        Summary::load(&child.out)
     }
 }
 
@@ -160,8 +121,8 @@ mod tests {
     #[test]
     fn an_eval_child_passes_its_theta_and_entries() {
         let child = ChildRun {
-            command: "eval",
-            policy: "intent",
+            command: Mode::Eval,
+            policy: PolicyKind::Intent,
             scene: "testing".into(),
             agents: None,
             seed: 7,
@@ -170,7 +131,7 @@ mod tests {
             config: None,
             out: PathBuf::from("o"),
         };
-        let args = child.args("inproc").join(" ");
+        let args = child.args(EngineKind::Inproc).join(" ");
         assert_eq!(
             args,
             "eval --policy intent --scene testing --seed 7 --entries 300 --engine inproc --out o --theta t/theta.bin"

@@ -4,9 +4,11 @@
 //! once, its W saved at each column; random, greedy and patrol evaluated once
 //! per scene (they do not learn). Every run is a child `imarl` process.
 
-use super::children::{ChildRun, ChildSummary, Runner};
+use super::children::{ChildRun, Runner};
 use super::paper::{Method, ITERATIONS};
 use anyhow::{Context, Result};
+use imarl_core::report::Summary;
+use imarl_core::spec::Mode;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -94,11 +96,11 @@ pub struct RunRecord {
     /// The training run directory, relative to the output directory (ours).
     pub train_dir: Option<String>,
     /// The training run's summary (ours).
-    pub train: Option<ChildSummary>,
+    pub train: Option<Summary>,
     /// The evaluation run directory, relative to the output directory.
     pub dir: String,
     /// The evaluation's summary.
-    pub eval: ChildSummary,
+    pub eval: Summary,
 }
 
 /// The Table I columns a learner's model is evaluated in: every iteration
@@ -194,7 +196,7 @@ impl Seeds<'_> {
             let summary = self.step(
                 &format!("seed {seed}: train {policy} {k} iterations"),
                 &ChildRun {
-                    command: "train",
+                    command: Mode::Train,
                     policy,
                     scene: "training".into(),
                     agents: None,
@@ -243,7 +245,7 @@ impl Seeds<'_> {
         iterations: Option<u64>,
         scene: &'static str,
         theta: Option<PathBuf>,
-        trained_by: Option<(String, ChildSummary)>,
+        trained_by: Option<(String, Summary)>,
     ) -> Result<()> {
         let out = self.settings.out.clone();
         let policy = method.policy();
@@ -253,7 +255,7 @@ impl Seeds<'_> {
         let eval = self.step(
             &format!("seed {seed}: eval {policy}{at} on {scene}"),
             &ChildRun {
-                command: "eval",
+                command: Mode::Eval,
                 policy,
                 scene: scene.into(),
                 agents: None,
@@ -280,14 +282,14 @@ impl Seeds<'_> {
     }
 
     /// One child run, or (`--reuse`) the summary an earlier one left.
-    fn step(&mut self, what: &str, child: &ChildRun) -> Result<ChildSummary> {
+    fn step(&mut self, what: &str, child: &ChildRun) -> Result<Summary> {
         self.done += 1;
         let width = self.total.to_string().len();
         let started = Instant::now();
         let reused = self
             .settings
             .reuse
-            .then(|| ChildSummary::load(&child.out).ok())
+            .then(|| Summary::load(&child.out).ok())
             .flatten();
         let (summary, how) = match reused {
             Some(s) => (s, ", reused"),

@@ -19,7 +19,7 @@ pub mod stats;
 pub mod table1;
 pub mod towns;
 
-pub use args::{EngineArg, FiguresArgs, Table1Args};
+pub use args::{FiguresArgs, Table1Args};
 
 use anyhow::{Context, Result};
 use imarl_core::errors::bad_input;
@@ -45,7 +45,9 @@ pub fn table1(args: Table1Args) -> Result<()> {
         quick: args.quick,
         methods: paper::Method::ALL
             .into_iter()
-            .filter(|m| args.methods.is_empty() || args.methods.iter().any(|p| p == m.policy()))
+            .filter(|m| {
+                args.methods.is_empty() || args.methods.iter().any(|p| *p == m.policy().name())
+            })
             .collect(),
         reuse: args.reuse,
         // A quick look leaves out the RNN (25 minutes per seed) unless asked.
@@ -54,7 +56,7 @@ pub fn table1(args: Table1Args) -> Result<()> {
             .unwrap_or(if args.quick { 0 } else { seeds })
             .min(seeds),
     };
-    let runner = children::Runner::current(args.engine.name())?;
+    let runner = children::Runner::current(args.engine)?;
     println!(
         "table1: {seeds} seed(s), {entries} entries per evaluation, engine {}, into {}",
         runner.engine(),

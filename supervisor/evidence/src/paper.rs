@@ -2,6 +2,8 @@
 //! rate", in percent. Columns: the training scene after 100, 200, 300, 500 and
 //! 1000 training iterations, then the testing scene with the 1000-iteration model.
 
+use imarl_agent::PolicyKind;
+
 /// Training iterations of Table I's training-scene columns.
 pub const ITERATIONS: [u64; 5] = [100, 200, 300, 500, 1000];
 
@@ -47,13 +49,13 @@ impl Method {
     }
 
     /// The `--policy` of `imarl train`/`eval` that runs it.
-    pub fn policy(self) -> &'static str {
+    pub fn policy(self) -> PolicyKind {
         match self {
-            Method::Random => "random",
-            Method::Greedy => "greedy",
-            Method::RnnPomdp => "rnn",
-            Method::Ours => "intent",
-            Method::Patrol => "patrol",
+            Method::Random => PolicyKind::Random,
+            Method::Greedy => PolicyKind::Greedy,
+            Method::RnnPomdp => PolicyKind::Rnn,
+            Method::Ours => PolicyKind::Intent,
+            Method::Patrol => PolicyKind::Patrol,
         }
     }
 

@@ -6,6 +6,7 @@ use super::paper::{Method, COLUMNS, ITERATIONS};
 use super::stats::Spread;
 use anyhow::{Context, Result};
 use imarl_core::spec::write_json;
+use imarl_core::spec::EngineKind;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -89,7 +90,7 @@ pub struct Table1 {
     /// Robots per team.
     pub agents: usize,
     /// `processes` or `inproc`.
-    pub engine: String,
+    pub engine: EngineKind,
     /// Whether this is the reduced `--quick` setting.
     pub quick: bool,
     /// The RNN-POMDP row's seeds: the first this many of `seeds`.
@@ -130,7 +131,7 @@ impl Table1 {
     /// Assembles the table from the runs.
     pub fn assemble(
         settings: &Settings,
-        engine: &str,
+        engine: EngineKind,
         agents: usize,
         runs: Vec<RunRecord>,
     ) -> Result<Table1> {
@@ -182,7 +183,7 @@ impl Table1 {
                 .collect(),
             entries: settings.entries,
             agents,
-            engine: engine.into(),
+            engine,
             quick: settings.quick,
             rnn_seeds: settings.rnn_seeds,
             versions: Versions::current()?,

@@ -20,7 +20,7 @@ use super::json::Wire;
 use super::taps::{self, Sink, Tap, TapeTap};
 use anyhow::{anyhow, bail, Context, Result};
 use iceoryx2::node::Node;
-use imarl_core::spec::RunSpec;
+use imarl_core::spec::{EngineKind, RunSpec};
 use imarl_ipc::channels::{self, Kind};
 use imarl_ipc::with_wire_type;
 use imarl_ipc::Isolation as _;
@@ -546,8 +546,8 @@ impl RecorderChild {
 pub fn around(
     spec: RunSpec,
     record: Option<RecordOptions>,
-    engine: &str,
-    execute: impl FnOnce(RunSpec, &str) -> Result<()>,
+    engine: EngineKind,
+    execute: impl FnOnce(RunSpec, EngineKind) -> Result<()>,
 ) -> Result<()> {
     let Some(RecordOptions {
         priority,
@@ -558,7 +558,7 @@ pub fn around(
         std::fs::remove_file(recording_path(&spec.out)).ok();
         return execute(spec, engine);
     };
-    if engine == "inproc" {
+    if engine == EngineKind::Inproc {
         return Err(imarl_core::errors::bad_input(anyhow!(
             "--record needs --engine processes (the in-process engine has no messages)"
         )));

@@ -70,14 +70,18 @@ pub fn table(dir: &Path, s: &TopSample) -> String {
         "process", "pid", "restarts", "rss"
     );
     for p in processes(dir) {
-        let who = match p.robot {
+        let who = match p.process.robot {
             Some(r) => format!("agent {r}"),
-            None => p.role.clone(),
+            None => p.process.role.to_string(),
         };
         let rss = p.rss_kb.map_or("gone".to_string(), |kb| {
             format!("{:.1} MB", kb as f64 / 1024.0)
         });
-        let _ = writeln!(out, "{who:<8} {:>8} {:>9} {rss:>10}", p.pid, p.restarts);
+        let _ = writeln!(
+            out,
+            "{who:<8} {:>8} {:>9} {rss:>10}",
+            p.process.pid, p.process.restarts
+        );
     }
     let _ = writeln!(out, "{:<24} {:>10}", "channel", "msg/s");
     for (topic, rate) in &s.rates {

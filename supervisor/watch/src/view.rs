@@ -6,6 +6,7 @@
 use super::json::{self, Wire};
 use anyhow::{Context, Result};
 use iceoryx2::port::subscriber::Subscriber;
+use imarl_core::report::{ProcessEntry, Processes};
 use imarl_core::spec::RunSpec;
 use imarl_ipc::Isolation as _;
 use imarl_ipc::{self as ipc, qos, Svc};
@@ -18,29 +19,16 @@ use ratatui::style::{Color, Modifier, Style};
 use ratatui::text::Line;
 use ratatui::widgets::{Block, Borders, Paragraph, Widget, Wrap};
 use ratatui::Terminal;
-use serde::Deserialize;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 /// One child of the run as `processes.json` lists it, with its memory.
-#[derive(Debug, Clone, Deserialize)]
+#[derive(Debug, Clone)]
 pub struct ProcessRow {
-    /// `sim` or `agent`.
-    pub role: String,
-    /// Robot slot (agents).
-    pub robot: Option<usize>,
-    /// Current pid.
-    pub pid: u32,
-    /// Times restarted.
-    pub restarts: u32,
+    /// The child.
+    pub process: ProcessEntry,
     /// Resident memory (`VmRSS`), kB, when the process is alive.
-    #[serde(skip)]
     pub rss_kb: Option<u64>,
-}
-
-#[derive(Deserialize)]
-struct ProcessesFile {
-    children: Vec<ProcessRow>,
 }
 
 /// Resident memory of a process in kB (`/proc/<pid>/status` VmRSS).
@@ -54,17 +42,11 @@ pub fn rss_kb(pid: u32) -> Option<u64> {
 
 /// The children of a run (`DIR/processes.json`) with their resident memory.
 pub fn processes(dir: &Path) -> Vec<ProcessRow> {
-    let Ok(text) = std::fs::read_to_string(dir.join("processes.json")) else {
-        return Vec::new();
-    };
-    let Ok(file) = serde_json::from_str::<ProcessesFile>(&text) else {
-        return Vec::new();
-    };
-    file.children
+    Processes::children_of(dir)
         .into_iter()
-        .map(|mut p| {
-            p.rss_kb = rss_kb(p.pid);
-            p
+        .map(|process| ProcessRow {
+            rss_kb: rss_kb(process.pid),
+            process,
         })
         .collect()
 }
@@ -303,16 +285,16 @@ fn panel_lines(st: &ViewState) -> Vec<Line<'static>> {
         lines.push(Line::from(""));
         lines.push(Line::styled("processes   pid  restarts  memory", head));
         for p in &st.processes {
-            let who = match p.robot {
+            let who = match p.process.robot {
                 Some(r) => format!("agent {r}"),
-                None => p.role.clone(),
+                None => p.process.role.to_string(),
             };
             let rss = p.rss_kb.map_or("gone".to_string(), |kb| {
                 format!("{:.1} MB", kb as f64 / 1024.0)
             });
             lines.push(Line::from(format!(
                 " {who:<8} {:>6}  {:>8}  {rss}",
-                p.pid, p.restarts
+                p.process.pid, p.process.restarts
             )));
         }
     }

@@ -14,10 +14,10 @@ pub use canvas::{register_fonts, Figure};
 pub use goals::Timeline;
 pub use recording::{record, Recording};
 
-use super::children::ChildSummary;
 use super::table1::Table1;
 use anyhow::{Context, Result};
 use imarl_core::errors::bad_input;
+use imarl_core::report::Summary;
 use imarl_core::spec::RunSpec;
 use std::path::{Path, PathBuf};
 
@@ -72,7 +72,7 @@ pub fn render(inputs: &Inputs, dir: &Path) -> Result<Vec<PathBuf>> {
 
 /// Fig. 8 and the map of one evaluation run.
 fn run_figures(run: &Path, window: u64, dir: &Path) -> Result<Vec<PathBuf>> {
-    let summary = ChildSummary::load(run).map_err(bad_input)?;
+    let summary = Summary::load(run).map_err(bad_input)?;
     let spec = RunSpec::load(run).map_err(bad_input)?;
     let timeline = Timeline::load(run, spec.agents, summary.ticks).map_err(bad_input)?;
     let recording = record(run, &timeline, window, 2)

@@ -4,11 +4,13 @@
 //! when the team settled, and a failure class when it fell short.
 
 use super::classify::{classify, goal_change_rate, FailureClass};
-use crate::children::{ChildRun, ChildSummary, Runner};
-use crate::EngineArg;
+use crate::children::{ChildRun, Runner};
 use anyhow::{Context, Result};
 use clap::Args;
+use imarl_agent::PolicyKind;
 use imarl_core::errors::bad_input;
+use imarl_core::report::Summary;
+use imarl_core::spec::{EngineKind, Mode};
 use imarl_sim::scene::{generate, TownParams};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::{Deserialize, Serialize};
@@ -49,8 +51,8 @@ pub struct SweepArgs {
     #[arg(long, default_value_t = 200, value_parser = clap::value_parser!(u64).range(1..))]
     pub entries: u64,
     /// Processes (the runtime) or inproc (the same libraries in one process).
-    #[arg(long, value_enum, default_value_t = EngineArg::Processes)]
-    pub engine: EngineArg,
+    #[arg(long, value_enum, default_value_t = EngineKind::Processes)]
+    pub engine: EngineKind,
     /// The output directory: sweep.md, sweep.json, towns/, runs/.
     #[arg(long, default_value = "runs/sweep")]
     pub out: PathBuf,
@@ -97,7 +99,7 @@ pub struct SweepRun {
     /// Why the run fell short (unsettled or below [`FLOOR`]).
     pub failure: Option<FailureClass>,
     /// The training run's summary.
-    pub train: ChildSummary,
+    pub train: Summary,
 }
 
 /// Over the whole sweep.
@@ -184,7 +186,7 @@ pub struct Sweep {
     /// Entries per evaluation.
     pub entries: u64,
     /// `processes` or `inproc`.
-    pub engine: String,
+    pub engine: EngineKind,
     /// Every run.
     pub runs: Vec<SweepRun>,
     /// Over all runs.
@@ -253,7 +255,7 @@ pub fn sweep_cmd(args: SweepArgs) -> Result<()> {
             "no run: every team size of --agents needs a town with more buildings (--buildings)"
         )));
     }
-    let runner = Runner::current(args.engine.name())?;
+    let runner = Runner::current(args.engine)?;
     println!(
         "sweep: {} runs ({} towns × {:?} buildings, teams {:?}, {} seeds), engine {}, into {}",
         cells.len(),
@@ -292,7 +294,7 @@ pub fn sweep_cmd(args: SweepArgs) -> Result<()> {
         crossroads: args.crossroads,
         iterations: args.iterations,
         entries: args.entries,
-        engine: runner.engine().into(),
+        engine: runner.engine(),
         runs,
         summary,
     };
@@ -332,9 +334,9 @@ fn one(args: &SweepArgs, out: &Path, runner: &Runner, c: &Cell) -> Result<SweepR
         "town {} ({} buildings), {} robots, seed {}",
         c.town, c.buildings, c.agents, c.seed
     );
-    let step = |child: ChildRun| -> Result<ChildSummary> {
+    let step = |child: ChildRun| -> Result<Summary> {
         if args.reuse {
-            if let Ok(s) = ChildSummary::load(&child.out) {
+            if let Ok(s) = Summary::load(&child.out) {
                 return Ok(s);
             }
         }
@@ -342,8 +344,8 @@ fn one(args: &SweepArgs, out: &Path, runner: &Runner, c: &Cell) -> Result<SweepR
     };
     let train_dir = dir.join("train");
     let train = step(ChildRun {
-        command: "train",
-        policy: "intent",
+        command: Mode::Train,
+        policy: PolicyKind::Intent,
         scene: scene.display().to_string(),
         agents: Some(c.agents),
         seed: c.seed,
@@ -355,8 +357,8 @@ fn one(args: &SweepArgs, out: &Path, runner: &Runner, c: &Cell) -> Result<SweepR
     let eval_dir = dir.join("eval");
     let eval_seed = crate::experiment::eval_seed(c.seed);
     let eval = step(ChildRun {
-        command: "eval",
-        policy: "intent",
+        command: Mode::Eval,
+        policy: PolicyKind::Intent,
         scene: scene.display().to_string(),
         agents: Some(c.agents),
         seed: eval_seed,
