@@ -96,6 +96,12 @@ pub struct LaneScratch {
 /// band's bookkeeping is paid once for all of them and the arithmetic runs
 /// in SIMD (a belief update values every candidate goal of one agent against
 /// the same observed track).
+///
+/// When every coordinate is finite no cost can be NaN (a difference of
+/// finite numbers is finite or infinite, never NaN), so the minimum needs no
+/// NaN handling and is one instruction; the rows then run in AVX when the
+/// CPU has it (detected at run time; the same IEEE operations in wider
+/// registers, so the same bits). Any NaN or infinity takes the plain path.
 pub fn dtw_lanes(
     a: &[Pos],
     bx: &[Lanes],
@@ -109,6 +115,114 @@ pub fn dtw_lanes(
         return [0.0; LANES];
     }
     let band = band.max(n.abs_diff(m));
+    if !all_finite(a, bx, by) {
+        return general_rows(a, bx, by, band, scratch);
+    }
+    #[cfg(any(target_arch = "x86", target_arch = "x86_64"))]
+    if std::arch::is_x86_feature_detected!("avx") {
+        // SAFETY: the CPU has AVX, checked just above.
+        return unsafe { rows_avx(a, bx, by, band, scratch) };
+    }
+    finite_rows(a, bx, by, band, scratch)
+}
+
+/// Whether every coordinate of `a`, `bx` and `by` is finite.
+fn all_finite(a: &[Pos], bx: &[Lanes], by: &[Lanes]) -> bool {
+    let points = a.iter().all(|p| p.x.is_finite() && p.y.is_finite());
+    let lanes = |b: &[Lanes]| {
+        b.iter()
+            .all(|l| l.iter().fold(true, |ok, v| ok & v.is_finite()))
+    };
+    points && lanes(bx) && lanes(by)
+}
+
+#[cfg(any(target_arch = "x86", target_arch = "x86_64"))]
+#[target_feature(enable = "avx")]
+unsafe fn rows_avx(
+    a: &[Pos],
+    bx: &[Lanes],
+    by: &[Lanes],
+    band: usize,
+    scratch: &mut LaneScratch,
+) -> Lanes {
+    finite_rows(a, bx, by, band, scratch)
+}
+
+/// The recurrence of [`dtw_lanes`] (`band` already widened). The rows are
+/// stored one column to the right: column 0 is the infinite border left of
+/// cell 0, so every cell past the first row reads its three neighbours with
+/// no branch. No NaN can occur, so the minimum is a plain compare.
+#[inline(always)]
+fn finite_rows(
+    a: &[Pos],
+    bx: &[Lanes],
+    by: &[Lanes],
+    band: usize,
+    scratch: &mut LaneScratch,
+) -> Lanes {
+    let m = bx.len();
+    let LaneScratch { prev, cur } = scratch;
+    prev.clear();
+    prev.resize(m + 1, INFINITE);
+    cur.clear();
+    cur.resize(m + 1, INFINITE);
+    let (mut prev, mut cur) = (&mut prev[..], &mut cur[..]);
+    for (i, &ai) in a.iter().enumerate() {
+        let lo = i.saturating_sub(band);
+        let hi = (i + band).min(m - 1);
+        if i == 0 {
+            let cost = lane_distance(ai, &bx[0], &by[0]);
+            cur[1] = std::array::from_fn(|k| cost[k] + 0.0);
+            for j in 1..=hi {
+                let cost = lane_distance(ai, &bx[j], &by[j]);
+                cur[j + 1] = std::array::from_fn(|k| cost[k] + cur[j][k]);
+            }
+        } else {
+            // The cell left of the band (column lo − 1) reads infinite.
+            cur[lo] = INFINITE;
+            // The left cell is carried in registers: it is the only one on
+            // the chain from one cell to the next, so up and diagonal first.
+            let mut left = INFINITE;
+            let (bx, by) = (&bx[lo..=hi], &by[lo..=hi]);
+            let (up_diag, row) = (&prev[lo..=hi + 1], &mut cur[lo + 1..=hi + 1]);
+            for (((px, py), ud), out) in bx.iter().zip(by).zip(up_diag.windows(2)).zip(row) {
+                let cost = lane_distance(ai, px, py);
+                let (diag, up) = (&ud[0], &ud[1]);
+                left = std::array::from_fn(|k| {
+                    let vertical = min_finite(up[k], diag[k]);
+                    cost[k] + min_finite(vertical, left[k])
+                });
+                *out = left;
+            }
+        }
+        if hi + 1 < m {
+            cur[hi + 2] = INFINITE;
+        }
+        std::mem::swap(&mut prev, &mut cur);
+    }
+    prev[m]
+}
+
+/// `a.min(b)` when neither is NaN: a plain compare (one `minps`).
+#[inline(always)]
+fn min_finite(a: f32, b: f32) -> f32 {
+    if a < b {
+        a
+    } else {
+        b
+    }
+}
+
+/// The recurrence of [`dtw_lanes`] (`band` already widened) for any input,
+/// NaN included: the minimum ignores a NaN as `f32::min` does.
+fn general_rows(
+    a: &[Pos],
+    bx: &[Lanes],
+    by: &[Lanes],
+    band: usize,
+    scratch: &mut LaneScratch,
+) -> Lanes {
+    let m = bx.len();
     let LaneScratch { prev, cur } = scratch;
     prev.clear();
     prev.resize(m, INFINITE);

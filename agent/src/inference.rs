@@ -360,18 +360,22 @@ fn predict_flights(
     y.clear();
     for o in track {
         let reach = speed * (o.tick - start.tick) as f32;
-        // `dist ≤ 1e-6`: the goal is where the robot started, it stays.
-        let along = |k: usize| reach.min(dist[k]) / dist[k];
+        // Every lane computed, then the stay-put ones (`dist ≤ 1e-6`: the goal
+        // is where the robot started) selected: no branch, so it runs in SIMD.
+        let along: Lanes = std::array::from_fn(|k| reach.min(dist[k]) / dist[k]);
+        let moves: [bool; LANES] = std::array::from_fn(|k| dist[k] > 1e-6);
         let px: Lanes = std::array::from_fn(|k| {
-            if dist[k] > 1e-6 {
-                start.pos.x + dx[k] * along(k)
+            let flown = start.pos.x + dx[k] * along[k];
+            if moves[k] {
+                flown
             } else {
                 start.pos.x
             }
         });
         let py: Lanes = std::array::from_fn(|k| {
-            if dist[k] > 1e-6 {
-                start.pos.y + dy[k] * along(k)
+            let flown = start.pos.y + dy[k] * along[k];
+            if moves[k] {
+                flown
             } else {
                 start.pos.y
             }
