@@ -95,7 +95,8 @@ struct Scratch {
     /// `Γ_p` of [`LANES`] goals, point by point (x and y apart).
     predicted_x: Vec<Lanes>,
     predicted_y: Vec<Lanes>,
-    walk: Vec<Pos>,
+    /// A human's walk toward [`LANES`] goals, tick by tick from its first observation.
+    walks: Vec<[Pos; LANES]>,
     log_weight: Vec<f64>,
     weight: Vec<f64>,
     dtw: LaneScratch,
@@ -297,8 +298,10 @@ impl Beliefs {
             0.5 * (lo + hi)
         };
         let span = (last.tick - first.tick) as usize + 1;
-        s.walk.clear();
-        s.walk.resize(span, first.pos);
+        s.walks.clear();
+        s.walks.resize(span, [first.pos; LANES]);
+        // Where the walker stands on the roads does not depend on its goal.
+        let start = scene.roads.nearest_road(first.pos);
         for goals in self.human_goals.chunks(LANES) {
             let cost = if n < 2 {
                 [0.0; LANES]
@@ -307,12 +310,12 @@ impl Beliefs {
                 s.predicted_x.resize(n, [first.pos.x; LANES]);
                 s.predicted_y.clear();
                 s.predicted_y.resize(n, [first.pos.y; LANES]);
-                for (k, &goal) in goals.iter().enumerate() {
-                    scene
-                        .roads
-                        .predict_walk(first.pos, goal, speed, &mut s.walk);
-                    for (j, o) in s.track.iter().enumerate() {
-                        let p = s.walk[(o.tick - first.tick) as usize];
+                scene
+                    .roads
+                    .predict_walks(&start, goals, speed, &mut s.walks);
+                for (j, o) in s.track.iter().enumerate() {
+                    let walks = &s.walks[(o.tick - first.tick) as usize];
+                    for (k, p) in walks[..goals.len()].iter().enumerate() {
                         s.predicted_x[j][k] = p.x;
                         s.predicted_y[j][k] = p.y;
                     }

@@ -26,7 +26,9 @@ pub use goal::{Goal, GoalType, TargetKind};
 pub use ids::{HumanId, RobotId, RobotSet, TargetId, MAX_ROBOTS};
 pub use reward::RewardRule;
 pub use rng::Rng;
-pub use scene::{HumanParams, RoadGraph, RoadPoint, Scene, SceneError, Target, TownParams};
+pub use scene::{
+    HumanParams, NearestRoad, RoadGraph, RoadPoint, Scene, SceneError, Target, TownParams,
+};
 pub use world::{
     EntryEvent, HumanSnapshot, HumanTruth, RestoreError, RobotSnapshot, StepOutcome, World,
     WorldSnapshot, WORLD_RNG_STREAM,

@@ -16,7 +16,7 @@ mod validate;
 mod tests;
 
 pub use generate::{generate, GeneratedTown, TownGenerateError, TownParams};
-pub use roads::{RoadGraph, RoadPoint};
+pub use roads::{NearestRoad, RoadGraph, RoadPoint};
 
 use crate::goal::TargetKind;
 use crate::ids::TargetId;

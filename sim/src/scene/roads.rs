@@ -177,8 +177,26 @@ impl RoadGraph {
     /// stands on that node. With no roads at all, the walker goes straight for
     /// `goal`.
     pub fn snap(&self, p: Pos, goal: TargetId) -> RoadPoint {
-        let Some((i, t, q)) = self.nearest(p) else {
-            return RoadPoint { pos: p, next: goal };
+        self.snap_nearest(&self.nearest_road(p), goal)
+    }
+
+    /// The nearest-road search of [`RoadGraph::snap`], which does not depend
+    /// on the goal: done once, it snaps one walker toward every goal
+    /// ([`RoadGraph::snap_nearest`]).
+    pub fn nearest_road(&self, p: Pos) -> NearestRoad {
+        NearestRoad {
+            p,
+            hit: self.nearest(p),
+        }
+    }
+
+    /// [`RoadGraph::snap`] from its nearest-road search: the same point.
+    pub fn snap_nearest(&self, near: &NearestRoad, goal: TargetId) -> RoadPoint {
+        let Some((i, t, q)) = near.hit else {
+            return RoadPoint {
+                pos: near.p,
+                next: goal,
+            };
         };
         let s = &self.segments[i];
         if t <= 0.0 {
@@ -233,10 +251,22 @@ impl RoadGraph {
     /// [`snap`]: RoadGraph::snap
     /// [`walk_toward`]: RoadGraph::walk_toward
     pub fn predict_walk(&self, start: Pos, goal: TargetId, step: f32, out: &mut [Pos]) {
+        self.predict_walk_from(&self.nearest_road(start), goal, step, out);
+    }
+
+    /// [`RoadGraph::predict_walk`] from the start's nearest-road search (one
+    /// search for every goal of the same walker): the same positions.
+    pub fn predict_walk_from(
+        &self,
+        start: &NearestRoad,
+        goal: TargetId,
+        step: f32,
+        out: &mut [Pos],
+    ) {
         let Some((first, rest)) = out.split_first_mut() else {
             return;
         };
-        let mut at = self.snap(start, goal);
+        let mut at = self.snap_nearest(start, goal);
         *first = at.pos;
         let mut arrived = false;
         for slot in rest {
@@ -246,6 +276,53 @@ impl RoadGraph {
             *slot = at.pos;
         }
     }
+}
+
+impl RoadGraph {
+    /// [`RoadGraph::predict_walk_from`] toward each of `goals` (at most `L`)
+    /// at once: `out[k][g]` is the position after `k·step` toward `goals[g]`
+    /// (lanes past `goals.len()` are left as they are). The same positions,
+    /// bit for bit; the walks are interleaved step by step because each is a
+    /// chain of dependent square roots and divisions, and independent chains
+    /// side by side keep the CPU busy where one alone waits on each result.
+    pub fn predict_walks<const L: usize>(
+        &self,
+        start: &NearestRoad,
+        goals: &[TargetId],
+        step: f32,
+        out: &mut [[Pos; L]],
+    ) {
+        assert!(goals.len() <= L, "at most {L} goals at once");
+        let Some((first, rest)) = out.split_first_mut() else {
+            return;
+        };
+        let mut at = [RoadPoint {
+            pos: start.p,
+            next: TargetId(0),
+        }; L];
+        let mut arrived = [false; L];
+        for (g, &goal) in goals.iter().enumerate() {
+            at[g] = self.snap_nearest(start, goal);
+            first[g] = at[g].pos;
+        }
+        for slot in rest {
+            for (g, &goal) in goals.iter().enumerate() {
+                if !arrived[g] {
+                    arrived[g] = self.walk_toward(&mut at[g], goal, step);
+                }
+                slot[g] = at[g].pos;
+            }
+        }
+    }
+}
+
+/// Where a point is found on the roads ([`RoadGraph::nearest_road`]), whatever
+/// the goal of whoever stands there.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NearestRoad {
+    p: Pos,
+    /// The nearest road, the parameter along it and the closest point.
+    hit: Option<(usize, f32, Pos)>,
 }
 
 #[cfg(test)]
@@ -358,6 +435,37 @@ mod tests {
         for p in &out[1..] {
             g.walk_toward(&mut at, TargetId(3), 0.9);
             assert_eq!(at.pos, *p);
+        }
+    }
+
+    #[test]
+    fn one_nearest_road_search_snaps_toward_every_goal_as_snap_does() {
+        let g = tiny();
+        for p in [Pos::new(1.0, 0.5), Pos::new(0.0, 4.0), Pos::new(6.0, -2.0)] {
+            let near = g.nearest_road(p);
+            for goal in (0..4).map(TargetId) {
+                assert_eq!(g.snap_nearest(&near, goal), g.snap(p, goal));
+                let (mut a, mut b) = ([Pos::origin(); 8], [Pos::origin(); 8]);
+                g.predict_walk(p, goal, 1.3, &mut a);
+                g.predict_walk_from(&near, goal, 1.3, &mut b);
+                assert_eq!(a, b);
+            }
+        }
+    }
+
+    #[test]
+    fn walks_toward_several_goals_at_once_are_the_single_walks() {
+        let g = tiny();
+        let goals: Vec<TargetId> = (0..4).map(TargetId).collect();
+        for p in [Pos::new(1.0, 0.5), Pos::new(0.0, 4.0), Pos::new(6.0, -2.0)] {
+            let mut all = [[Pos::new(-1.0, -1.0); 5]; 9];
+            g.predict_walks(&g.nearest_road(p), &goals, 0.7, &mut all);
+            for (k, &goal) in goals.iter().enumerate() {
+                let mut one = [Pos::origin(); 9];
+                g.predict_walk(p, goal, 0.7, &mut one);
+                assert!(one.iter().zip(&all).all(|(a, b)| *a == b[k]), "goal {k}");
+            }
+            assert!(all.iter().all(|lanes| lanes[4] == Pos::new(-1.0, -1.0)));
         }
     }
 
