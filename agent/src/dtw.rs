@@ -115,25 +115,37 @@ pub fn dtw_lanes(
         return [0.0; LANES];
     }
     let band = band.max(n.abs_diff(m));
-    if !all_finite(a, bx, by) {
-        return general_rows(a, bx, by, band, scratch);
-    }
     #[cfg(any(target_arch = "x86", target_arch = "x86_64"))]
     if std::arch::is_x86_feature_detected!("avx") {
         // SAFETY: the CPU has AVX, checked just above.
         return unsafe { rows_avx(a, bx, by, band, scratch) };
     }
-    finite_rows(a, bx, by, band, scratch)
+    rows(a, bx, by, band, scratch)
 }
 
-/// Whether every coordinate of `a`, `bx` and `by` is finite.
+/// [`finite_rows`] when every coordinate is finite, else [`general_rows`].
+#[inline(always)]
+fn rows(a: &[Pos], bx: &[Lanes], by: &[Lanes], band: usize, scratch: &mut LaneScratch) -> Lanes {
+    if all_finite(a, bx, by) {
+        finite_rows(a, bx, by, band, scratch)
+    } else {
+        general_rows(a, bx, by, band, scratch)
+    }
+}
+
+/// Whether every coordinate of `a`, `bx` and `by` is finite: `v − v` is 0
+/// for a finite `v` and NaN for an infinite or NaN one, and the sums of
+/// those stay 0 only if every term is (no branch per value, so it runs in SIMD).
+#[inline(always)]
 fn all_finite(a: &[Pos], bx: &[Lanes], by: &[Lanes]) -> bool {
-    let points = a.iter().all(|p| p.x.is_finite() && p.y.is_finite());
-    let lanes = |b: &[Lanes]| {
-        b.iter()
-            .all(|l| l.iter().fold(true, |ok, v| ok & v.is_finite()))
-    };
-    points && lanes(bx) && lanes(by)
+    let points = a
+        .iter()
+        .fold(0.0f32, |acc, p| acc + (p.x - p.x) + (p.y - p.y));
+    let mut lanes = [0.0f32; LANES];
+    for (x, y) in bx.iter().zip(by) {
+        lanes = std::array::from_fn(|k| lanes[k] + (x[k] - x[k]) + (y[k] - y[k]));
+    }
+    points == 0.0 && lanes.iter().all(|&v| v == 0.0)
 }
 
 #[cfg(any(target_arch = "x86", target_arch = "x86_64"))]
@@ -145,7 +157,7 @@ unsafe fn rows_avx(
     band: usize,
     scratch: &mut LaneScratch,
 ) -> Lanes {
-    finite_rows(a, bx, by, band, scratch)
+    rows(a, bx, by, band, scratch)
 }
 
 /// The recurrence of [`dtw_lanes`] (`band` already widened). The rows are

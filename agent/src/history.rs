@@ -162,10 +162,7 @@ impl History {
         let mut i = 0;
         while i < self.index.len() {
             let slot = self.index[i].1;
-            if self
-                .latest_in(&self.humans[slot * w..(slot + 1) * w])
-                .is_none()
-            {
+            if !self.any_in(&self.humans[slot * w..(slot + 1) * w]) {
                 self.free.push(slot);
                 self.index.remove(i);
             } else {
@@ -174,29 +171,52 @@ impl History {
         }
     }
 
+    // The reads below walk the ring slot by slot from one `%` instead of
+    // taking `tick % window` per tick: a belief update reads every ring, and
+    // a 64-bit division per entry was a good part of its cost with few agents.
+
     fn latest_in(&self, ring: &[Entry]) -> Option<Observation> {
         let now = self.now?;
         let oldest = (now + 1).saturating_sub(self.window);
-        (oldest..=now).rev().find_map(|t| {
-            let e = ring[(t % self.window) as usize];
-            (e.tick == t).then_some(Observation {
-                tick: t,
-                pos: e.pos,
-            })
-        })
+        let mut slot = (now % self.window) as usize;
+        for t in (oldest..=now).rev() {
+            let e = ring[slot];
+            if e.tick == t {
+                return Some(Observation {
+                    tick: t,
+                    pos: e.pos,
+                });
+            }
+            slot = slot.checked_sub(1).unwrap_or(ring.len() - 1);
+        }
+        None
+    }
+
+    /// Whether `ring` holds an observation inside the window: tick `τ` is
+    /// only ever stored in slot `τ mod window`, so any entry with a tick in
+    /// the window is one (an empty slot's tick, `u64::MAX`, never is).
+    fn any_in(&self, ring: &[Entry]) -> bool {
+        let Some(now) = self.now else { return false };
+        let oldest = (now + 1).saturating_sub(self.window);
+        ring.iter().any(|e| (oldest..=now).contains(&e.tick))
     }
 
     fn track_in(&self, ring: &[Entry], out: &mut Vec<Observation>) {
         out.clear();
         let Some(now) = self.now else { return };
         let oldest = (now + 1).saturating_sub(self.window);
+        let mut slot = (oldest % self.window) as usize;
         for t in oldest..=now {
-            let e = ring[(t % self.window) as usize];
+            let e = ring[slot];
             if e.tick == t {
                 out.push(Observation {
                     tick: t,
                     pos: e.pos,
                 });
+            }
+            slot += 1;
+            if slot == ring.len() {
+                slot = 0;
             }
         }
     }
@@ -215,7 +235,7 @@ impl History {
     pub fn robots(&self) -> impl Iterator<Item = RobotId> + '_ {
         (0..MAX_ROBOTS as u16)
             .map(RobotId)
-            .filter(|&r| self.latest_in(self.robot_ring(r)).is_some())
+            .filter(|&r| self.any_in(self.robot_ring(r)))
     }
 
     /// The known humans `(id, slot)`, ascending by id (call [`History::prune`]

@@ -251,31 +251,7 @@ impl Beliefs {
         let s = &mut self.scratch;
         load_observed(s);
         s.log_weight.clear();
-        let n = s.track.len();
-        for (goals, priors) in s.goal_pos.chunks(LANES).zip(s.goal_prior.chunks(LANES)) {
-            let cost = if n < 2 {
-                [0.0; LANES]
-            } else {
-                predict_flights(
-                    &s.track,
-                    goals,
-                    scene.robot_speed,
-                    &mut s.predicted_x,
-                    &mut s.predicted_y,
-                );
-                dtw_lanes(
-                    &s.observed,
-                    &s.predicted_x,
-                    &s.predicted_y,
-                    params.dtw_band,
-                    &mut s.dtw,
-                )
-            };
-            for (&prior, &cost) in priors.iter().zip(&cost) {
-                let d = mean_cost(cost, n);
-                s.log_weight.push(prior - params.inverse_temperature * d);
-            }
-        }
+        robot_log_weights(s, scene.robot_speed, params);
         normalise(&s.log_weight, &mut s.weight, &mut self.robot_belief);
     }
 
@@ -337,6 +313,54 @@ impl Beliefs {
     }
 }
 
+/// `log p(g) − β·d` of every goal in [`Scratch::goal_pos`] for the robot
+/// whose track is in the scratch, [`LANES`] goals at a time; in AVX when the
+/// CPU has it (detected at run time: the same IEEE operations on wider
+/// registers, so the same bits).
+fn robot_log_weights(s: &mut Scratch, speed: f32, params: &InferenceParams) {
+    #[cfg(any(target_arch = "x86", target_arch = "x86_64"))]
+    if std::arch::is_x86_feature_detected!("avx") {
+        // SAFETY: the CPU has AVX, checked just above.
+        return unsafe { robot_log_weights_avx(s, speed, params) };
+    }
+    robot_log_weights_in(s, speed, params)
+}
+
+#[cfg(any(target_arch = "x86", target_arch = "x86_64"))]
+#[target_feature(enable = "avx")]
+unsafe fn robot_log_weights_avx(s: &mut Scratch, speed: f32, params: &InferenceParams) {
+    robot_log_weights_in(s, speed, params)
+}
+
+#[inline(always)]
+fn robot_log_weights_in(s: &mut Scratch, speed: f32, params: &InferenceParams) {
+    let n = s.track.len();
+    for (goals, priors) in s.goal_pos.chunks(LANES).zip(s.goal_prior.chunks(LANES)) {
+        let cost = if n < 2 {
+            [0.0; LANES]
+        } else {
+            predict_flights(
+                &s.track,
+                goals,
+                speed,
+                &mut s.predicted_x,
+                &mut s.predicted_y,
+            );
+            dtw_lanes(
+                &s.observed,
+                &s.predicted_x,
+                &s.predicted_y,
+                params.dtw_band,
+                &mut s.dtw,
+            )
+        };
+        for (&prior, &cost) in priors.iter().zip(&cost) {
+            let d = mean_cost(cost, n);
+            s.log_weight.push(prior - params.inverse_temperature * d);
+        }
+    }
+}
+
 fn load_observed(s: &mut Scratch) {
     s.observed.clear();
     s.observed.extend(s.track.iter().map(|o| o.pos));
@@ -346,6 +370,7 @@ fn load_observed(s: &mut Scratch) {
 /// of `goals` (at most [`LANES`]; the lanes past them stay at the start) and
 /// stopping there, at the ticks of `track`: lane `k` of point `j` is
 /// `start + offset_k · (min(speed · Δt_j, |offset_k|) / |offset_k|)`.
+#[inline(always)]
 fn predict_flights(
     track: &[Observation],
     goals: &[Pos],
