@@ -282,9 +282,10 @@ impl RoadGraph {
     /// [`RoadGraph::predict_walk_from`] toward each of `goals` (at most `L`)
     /// at once: `out[k][g]` is the position after `k·step` toward `goals[g]`
     /// (lanes past `goals.len()` are left as they are). The same positions,
-    /// bit for bit; the walks are interleaved step by step because each is a
-    /// chain of dependent square roots and divisions, and independent chains
-    /// side by side keep the CPU busy where one alone waits on each result.
+    /// bit for bit: each lane runs [`RoadGraph::walk_toward`]'s operations in
+    /// its order. The walks go in lock step, a lane per goal, so the square
+    /// roots and divisions of a step are taken for every lane at once (SIMD)
+    /// instead of one dependent chain after another.
     pub fn predict_walks<const L: usize>(
         &self,
         start: &NearestRoad,
@@ -296,21 +297,53 @@ impl RoadGraph {
         let Some((first, rest)) = out.split_first_mut() else {
             return;
         };
-        let mut at = [RoadPoint {
-            pos: start.p,
-            next: TargetId(0),
-        }; L];
-        let mut arrived = [false; L];
-        for (g, &goal) in goals.iter().enumerate() {
-            at[g] = self.snap_nearest(start, goal);
-            first[g] = at[g].pos;
+        let (mut x, mut y) = ([0.0f32; L], [0.0f32; L]);
+        let mut next = [0usize; L];
+        let mut goal = [0usize; L];
+        // A lane walks while false: lanes past the goals never do.
+        let mut stopped = [true; L];
+        for (g, &to) in goals.iter().enumerate() {
+            let at = self.snap_nearest(start, to);
+            (x[g], y[g], next[g], goal[g]) = (at.pos.x, at.pos.y, at.next.index(), to.index());
+            stopped[g] = false;
+            first[g] = at.pos;
         }
         for slot in rest {
-            for (g, &goal) in goals.iter().enumerate() {
-                if !arrived[g] {
-                    arrived[g] = self.walk_toward(&mut at[g], goal, step);
+            let mut remaining = [step.max(0.0); L];
+            // Lanes still walking this step (past nodes until `remaining` ends).
+            let mut walking: [bool; L] = std::array::from_fn(|g| !stopped[g]);
+            while walking.contains(&true) {
+                let tx: [f32; L] = std::array::from_fn(|g| self.nodes[next[g]].x);
+                let ty: [f32; L] = std::array::from_fn(|g| self.nodes[next[g]].y);
+                let dx: [f32; L] = std::array::from_fn(|g| tx[g] - x[g]);
+                let dy: [f32; L] = std::array::from_fn(|g| ty[g] - y[g]);
+                // `(target − pos).norm()` and `remaining / d` of walk_toward.
+                let d: [f32; L] = std::array::from_fn(|g| (dx[g] * dx[g] + dy[g] * dy[g]).sqrt());
+                let r: [f32; L] = std::array::from_fn(|g| remaining[g] / d[g]);
+                for g in 0..L {
+                    if !walking[g] {
+                        continue;
+                    }
+                    if d[g] > remaining[g] {
+                        x[g] += dx[g] * r[g];
+                        y[g] += dy[g] * r[g];
+                        walking[g] = false;
+                        continue;
+                    }
+                    (x[g], y[g]) = (tx[g], ty[g]);
+                    remaining[g] -= d[g];
+                    if next[g] == goal[g] {
+                        (stopped[g], walking[g]) = (true, false);
+                        continue;
+                    }
+                    match self.next[next[g] * self.nodes.len() + goal[g]] {
+                        NO_HOP => walking[g] = false,
+                        hop => next[g] = hop as usize,
+                    }
                 }
-                slot[g] = at[g].pos;
+            }
+            for g in 0..goals.len() {
+                slot[g] = Pos::new(x[g], y[g]);
             }
         }
     }
