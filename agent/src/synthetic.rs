@@ -11,7 +11,17 @@ use std::sync::Arc;
 /// `robots − 1` other robots and `humans` humans; returns it with the tick of
 /// the last observation; `None` when the scene has no entrance or no goal.
 pub fn agent_knowing(scene: &Arc<Scene>, robots: u16, humans: u32) -> Option<(Agent, u64)> {
-    let config = AgentConfig::training(PolicyKind::Intent);
+    agent_of_kind_knowing(PolicyKind::Intent, scene, robots, humans)
+}
+
+/// [`agent_knowing`] with another policy (`Rnn`: its seeded initial W).
+pub fn agent_of_kind_knowing(
+    policy: PolicyKind,
+    scene: &Arc<Scene>,
+    robots: u16,
+    humans: u32,
+) -> Option<(Agent, u64)> {
+    let config = AgentConfig::training(policy);
     let window = config.window;
     let mut agent = Agent::new(RobotId(0), scene.clone(), config, 1);
     let mut rng = Rng::new(3);

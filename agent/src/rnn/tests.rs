@@ -30,6 +30,31 @@ fn a_forward_pass_values_every_goal_with_the_documented_shapes() {
     );
 }
 
+/// The batch (the LSTM run once, its state broadcast to every goal's head)
+/// gives each goal the value it has alone, within 1e-5 (the head's matrix
+/// products may sum in another order for a batch than for one row).
+#[test]
+fn one_batched_pass_values_every_goal_as_one_pass_per_goal() {
+    for seed in [1, 2, 3] {
+        let net = QNet::from_weights(&initial_weights(seed)).unwrap();
+        let mut rng = Rng::new(seed + 10);
+        let sequence: Vec<f32> = (0..16 * OBS_LEN).map(|_| rng.range_f32(0.0, 1.0)).collect();
+        let goals: Vec<f32> = (0..40 * GOAL_LEN)
+            .map(|_| rng.range_f32(0.0, 1.0))
+            .collect();
+        let batch = net.q(&sequence, &goals).unwrap().to_vec1::<f32>().unwrap();
+        assert_eq!(batch.len(), 40);
+        for (g, code) in goals.chunks(GOAL_LEN).enumerate() {
+            let alone = net.q(&sequence, code).unwrap().to_vec1::<f32>().unwrap()[0];
+            assert!(
+                (batch[g] - alone).abs() <= 1e-5,
+                "seed {seed} goal {g}: {} batched, {alone} alone",
+                batch[g]
+            );
+        }
+    }
+}
+
 #[test]
 fn the_initial_weights_are_seeded() {
     assert_eq!(initial_weights(3), initial_weights(3));

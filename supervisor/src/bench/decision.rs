@@ -6,6 +6,8 @@
 //! [`Agent::choose_goal`] (the utility of every candidate goal from those
 //! beliefs, eq. 5–6 and 10, and the ε-greedy choice, eq. 4).
 //!
+//! `rnn.decision_us` times the RNN-POMDP agent's decision on the 3×10 input.
+//!
 //! The criterion benches in `agent/benches/` time the same calls on the same
 //! kind of input, one function at a time.
 
@@ -13,7 +15,7 @@ use crate::results::Results;
 use crate::stats::Spread;
 use crate::Size;
 use anyhow::{Context, Result};
-use imarl_agent::Agent;
+use imarl_agent::{Agent, PolicyKind};
 use imarl_sim::Scene;
 use std::sync::Arc;
 use std::time::Instant;
@@ -66,6 +68,29 @@ pub fn measure(size: Size, results: &mut Results) -> Result<()> {
         results.set(&format!("decision_candidates.{key}"), t.candidates);
         results.set(&format!("decision_repetitions.{key}"), reps);
     }
+    rnn(&scene, size, results)
+}
+
+/// `rnn.decision_us`: one RNN-POMDP decision (the LSTM over the window, then
+/// every candidate goal's head in one batch) by an agent with the seeded
+/// initial W on the 3×10 input, learning off.
+fn rnn(scene: &Arc<Scene>, size: Size, results: &mut Results) -> Result<()> {
+    let (mut agent, tick) =
+        imarl_agent::synthetic::agent_of_kind_knowing(PolicyKind::Rnn, scene, 3, 10)
+            .with_context(|| format!("scene {} has no gate or no goal", scene.name))?;
+    let reps = size.pick(100, 500);
+    let mut us = Vec::with_capacity(reps);
+    for i in 0..reps + 5 {
+        let start = Instant::now();
+        std::hint::black_box(agent.choose_goal(tick));
+        if i >= 5 {
+            us.push(start.elapsed().as_secs_f64() * 1e6);
+        }
+    }
+    let d = Spread::of(&us).context("no rnn decision timed")?;
+    results.figure("rnn.decision_us.p50", d.p50, 1, "report (3x10)", None);
+    results.set("rnn.decision_us.p99", crate::results::number(d.p99));
+    results.set("rnn.decision_candidates", agent.values().len());
     Ok(())
 }
 
