@@ -133,17 +133,15 @@ fn rows(a: &[Pos], bx: &[Lanes], by: &[Lanes], band: usize, scratch: &mut LaneSc
     }
 }
 
-/// Whether every coordinate of `a`, `bx` and `by` is finite: `v − v` is 0
+/// Whether every coordinate of `a`, `bx` and `by` is finite: `v · 0` is ±0
 /// for a finite `v` and NaN for an infinite or NaN one, and the sums of
 /// those stay 0 only if every term is (no branch per value, so it runs in SIMD).
 #[inline(always)]
 fn all_finite(a: &[Pos], bx: &[Lanes], by: &[Lanes]) -> bool {
-    let points = a
-        .iter()
-        .fold(0.0f32, |acc, p| acc + (p.x - p.x) + (p.y - p.y));
+    let points = a.iter().fold(0.0f32, |acc, p| acc + p.x * 0.0 + p.y * 0.0);
     let mut lanes = [0.0f32; LANES];
     for (x, y) in bx.iter().zip(by) {
-        lanes = std::array::from_fn(|k| lanes[k] + (x[k] - x[k]) + (y[k] - y[k]));
+        lanes = std::array::from_fn(|k| lanes[k] + x[k] * 0.0 + y[k] * 0.0);
     }
     points == 0.0 && lanes.iter().all(|&v| v == 0.0)
 }
@@ -350,6 +348,26 @@ mod tests {
                 proptest::prop_assert_eq!(got[k].to_bits(), want.to_bits(), "lane {}", k);
             }
         }
+    }
+
+    /// An infinite coordinate sends the batch down the general path: every
+    /// lane still equals the scalar DTW.
+    #[test]
+    fn a_non_finite_coordinate_gives_the_scalar_results_too() {
+        let a = line(&[0.0, 1.0, 2.0, 3.0, 2.5]);
+        let mut bx: Vec<Lanes> = (0..5)
+            .map(|j| std::array::from_fn(|k| j as f32 + k as f32 * 0.5))
+            .collect();
+        let by = vec![[0.25; LANES]; 5];
+        bx[2][3] = f32::INFINITY;
+        assert!(!all_finite(&a, &bx, &by));
+        let got = dtw_lanes(&a, &bx, &by, 1, &mut LaneScratch::default());
+        for (k, got) in got.iter().enumerate() {
+            let b: Vec<Pos> = (0..5).map(|j| Pos::new(bx[j][k], by[j][k])).collect();
+            let want = dtw(&a, &b, 1, &mut DtwScratch::default());
+            assert_eq!(got.to_bits(), want.to_bits(), "lane {k}");
+        }
+        assert_eq!(got[3], f32::INFINITY);
     }
 
     #[test]
