@@ -95,7 +95,8 @@ struct Scratch {
     /// `Γ_p` of [`LANES`] goals, point by point (x and y apart).
     predicted_x: Vec<Lanes>,
     predicted_y: Vec<Lanes>,
-    walk: Vec<Pos>,
+    /// A human's walk toward [`LANES`] goals, tick by tick from its first observation.
+    walks: Vec<[Pos; LANES]>,
     log_weight: Vec<f64>,
     weight: Vec<f64>,
     dtw: LaneScratch,
@@ -250,31 +251,7 @@ impl Beliefs {
         let s = &mut self.scratch;
         load_observed(s);
         s.log_weight.clear();
-        let n = s.track.len();
-        for (goals, priors) in s.goal_pos.chunks(LANES).zip(s.goal_prior.chunks(LANES)) {
-            let cost = if n < 2 {
-                [0.0; LANES]
-            } else {
-                predict_flights(
-                    &s.track,
-                    goals,
-                    scene.robot_speed,
-                    &mut s.predicted_x,
-                    &mut s.predicted_y,
-                );
-                dtw_lanes(
-                    &s.observed,
-                    &s.predicted_x,
-                    &s.predicted_y,
-                    params.dtw_band,
-                    &mut s.dtw,
-                )
-            };
-            for (&prior, &cost) in priors.iter().zip(&cost) {
-                let d = mean_cost(cost, n);
-                s.log_weight.push(prior - params.inverse_temperature * d);
-            }
-        }
+        robot_log_weights(s, scene.robot_speed, params);
         normalise(&s.log_weight, &mut s.weight, &mut self.robot_belief);
     }
 
@@ -297,8 +274,10 @@ impl Beliefs {
             0.5 * (lo + hi)
         };
         let span = (last.tick - first.tick) as usize + 1;
-        s.walk.clear();
-        s.walk.resize(span, first.pos);
+        s.walks.clear();
+        s.walks.resize(span, [first.pos; LANES]);
+        // Where the walker stands on the roads does not depend on its goal.
+        let start = scene.roads.nearest_road(first.pos);
         for goals in self.human_goals.chunks(LANES) {
             let cost = if n < 2 {
                 [0.0; LANES]
@@ -307,12 +286,12 @@ impl Beliefs {
                 s.predicted_x.resize(n, [first.pos.x; LANES]);
                 s.predicted_y.clear();
                 s.predicted_y.resize(n, [first.pos.y; LANES]);
-                for (k, &goal) in goals.iter().enumerate() {
-                    scene
-                        .roads
-                        .predict_walk(first.pos, goal, speed, &mut s.walk);
-                    for (j, o) in s.track.iter().enumerate() {
-                        let p = s.walk[(o.tick - first.tick) as usize];
+                scene
+                    .roads
+                    .predict_walks(&start, goals, speed, &mut s.walks);
+                for (j, o) in s.track.iter().enumerate() {
+                    let walks = &s.walks[(o.tick - first.tick) as usize];
+                    for (k, p) in walks[..goals.len()].iter().enumerate() {
                         s.predicted_x[j][k] = p.x;
                         s.predicted_y[j][k] = p.y;
                     }
@@ -334,6 +313,54 @@ impl Beliefs {
     }
 }
 
+/// `log p(g) − β·d` of every goal in [`Scratch::goal_pos`] for the robot
+/// whose track is in the scratch, [`LANES`] goals at a time; in AVX when the
+/// CPU has it (detected at run time: the same IEEE operations on wider
+/// registers, so the same bits).
+fn robot_log_weights(s: &mut Scratch, speed: f32, params: &InferenceParams) {
+    #[cfg(any(target_arch = "x86", target_arch = "x86_64"))]
+    if std::arch::is_x86_feature_detected!("avx") {
+        // SAFETY: the CPU has AVX, checked just above.
+        return unsafe { robot_log_weights_avx(s, speed, params) };
+    }
+    robot_log_weights_in(s, speed, params)
+}
+
+#[cfg(any(target_arch = "x86", target_arch = "x86_64"))]
+#[target_feature(enable = "avx")]
+unsafe fn robot_log_weights_avx(s: &mut Scratch, speed: f32, params: &InferenceParams) {
+    robot_log_weights_in(s, speed, params)
+}
+
+#[inline(always)]
+fn robot_log_weights_in(s: &mut Scratch, speed: f32, params: &InferenceParams) {
+    let n = s.track.len();
+    for (goals, priors) in s.goal_pos.chunks(LANES).zip(s.goal_prior.chunks(LANES)) {
+        let cost = if n < 2 {
+            [0.0; LANES]
+        } else {
+            predict_flights(
+                &s.track,
+                goals,
+                speed,
+                &mut s.predicted_x,
+                &mut s.predicted_y,
+            );
+            dtw_lanes(
+                &s.observed,
+                &s.predicted_x,
+                &s.predicted_y,
+                params.dtw_band,
+                &mut s.dtw,
+            )
+        };
+        for (&prior, &cost) in priors.iter().zip(&cost) {
+            let d = mean_cost(cost, n);
+            s.log_weight.push(prior - params.inverse_temperature * d);
+        }
+    }
+}
+
 fn load_observed(s: &mut Scratch) {
     s.observed.clear();
     s.observed.extend(s.track.iter().map(|o| o.pos));
@@ -343,6 +370,7 @@ fn load_observed(s: &mut Scratch) {
 /// of `goals` (at most [`LANES`]; the lanes past them stay at the start) and
 /// stopping there, at the ticks of `track`: lane `k` of point `j` is
 /// `start + offset_k · (min(speed · Δt_j, |offset_k|) / |offset_k|)`.
+#[inline(always)]
 fn predict_flights(
     track: &[Observation],
     goals: &[Pos],
@@ -360,18 +388,22 @@ fn predict_flights(
     y.clear();
     for o in track {
         let reach = speed * (o.tick - start.tick) as f32;
-        // `dist ≤ 1e-6`: the goal is where the robot started, it stays.
-        let along = |k: usize| reach.min(dist[k]) / dist[k];
+        // Every lane computed, then the stay-put ones (`dist ≤ 1e-6`: the goal
+        // is where the robot started) selected: no branch, so it runs in SIMD.
+        let along: Lanes = std::array::from_fn(|k| reach.min(dist[k]) / dist[k]);
+        let moves: [bool; LANES] = std::array::from_fn(|k| dist[k] > 1e-6);
         let px: Lanes = std::array::from_fn(|k| {
-            if dist[k] > 1e-6 {
-                start.pos.x + dx[k] * along(k)
+            let flown = start.pos.x + dx[k] * along[k];
+            if moves[k] {
+                flown
             } else {
                 start.pos.x
             }
         });
         let py: Lanes = std::array::from_fn(|k| {
-            if dist[k] > 1e-6 {
-                start.pos.y + dy[k] * along(k)
+            let flown = start.pos.y + dy[k] * along[k];
+            if moves[k] {
+                flown
             } else {
                 start.pos.y
             }
