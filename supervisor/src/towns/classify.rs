@@ -3,8 +3,9 @@
 
 use serde::{Deserialize, Serialize};
 
-/// More goal changes than this per robot per 1000 ticks is hopping: a robot
-/// that settles changes goal a handful of times in a whole evaluation.
+/// More building-to-building goal changes than this per robot per 1000 ticks
+/// is hopping: a robot that settles changes building a handful of times in a
+/// whole evaluation (its trips to track a human and back do not count).
 pub const HOPPING_PER_1000_TICKS: f64 = 5.0;
 
 /// How a run that did not settle (or fell below the floor) failed.
@@ -13,7 +14,7 @@ pub const HOPPING_PER_1000_TICKS: f64 = 5.0;
 pub enum FailureClass {
     /// Every robot ended on one and the same target.
     AllOnOneTarget,
-    /// Goals kept changing ([`HOPPING_PER_1000_TICKS`]).
+    /// Robots kept moving from building to building ([`HOPPING_PER_1000_TICKS`]).
     Hopping,
     /// A robot ended over an entrance or a crossroad, or with no goal.
     ParkedOffBuildings,
@@ -62,11 +63,27 @@ pub fn classify(final_goals: &[String], changes_per_1000: f64) -> FailureClass {
     FailureClass::Other
 }
 
-/// Goal changes per robot per 1000 ticks in a run's `goals.jsonl` (the
-/// first `robots` changes, every robot's first goal, are not counted).
+/// Building-to-building goal changes per robot per 1000 ticks in a run's
+/// `goals.jsonl`. Only a change from one building to another is hopping: a
+/// robot that leaves its building to track a human and comes back after the
+/// entry is doing its job, and its first goal is no change at all. Lines
+/// that are not a goal change (malformed, no `robot` or `goal`) are skipped.
 pub fn goal_change_rate(goals_jsonl: &str, robots: usize, ticks: u64) -> f64 {
-    let changes = goals_jsonl.lines().filter(|l| !l.trim().is_empty()).count();
-    let changes = changes.saturating_sub(robots);
+    let mut current: std::collections::HashMap<u64, String> = std::collections::HashMap::new();
+    let mut changes = 0u64;
+    for line in goals_jsonl.lines().filter(|l| !l.trim().is_empty()) {
+        let Ok(v) = serde_json::from_str::<serde_json::Value>(line) else {
+            continue;
+        };
+        let (Some(robot), Some(goal)) = (v["robot"].as_u64(), v["goal"].as_str()) else {
+            continue;
+        };
+        let previous = current.insert(robot, goal.to_string());
+        let is_building = |g: &str| g.starts_with("building:");
+        if previous.is_some_and(|p| is_building(&p) && is_building(goal) && p != goal) {
+            changes += 1;
+        }
+    }
     changes as f64 * 1000.0 / (robots.max(1) as f64 * ticks.max(1) as f64)
 }
 
@@ -93,10 +110,26 @@ mod tests {
         assert_eq!(classify(&tracking, 1.0), FailureClass::Tracking);
     }
 
+    fn line(tick: u64, robot: u64, goal: &str) -> String {
+        format!("{{\"tick\":{tick},\"robot\":{robot},\"goal\":\"{goal}\"}}\n")
+    }
+
     #[test]
-    fn the_change_rate_leaves_out_the_first_goals() {
-        let text = "{}\n{}\n{}\n{}\n";
-        assert_eq!(goal_change_rate(text, 3, 1000), 1.0 / 3.0);
+    fn the_change_rate_counts_only_building_to_building_changes() {
+        let text: String = [
+            line(0, 0, "building:a"), // first goals: no change
+            line(0, 1, "building:b"),
+            line(5, 0, "track:3"),     // leaves to track: not hopping
+            line(9, 0, "building:a"),  // back to its building: not hopping
+            line(12, 1, "building:c"), // b → c: one hop
+            line(20, 1, "entrance:x"),
+            line(30, 1, "building:b"), // c → entrance → b: no building-to-building step
+            line(40, 0, "building:c"), // a → c: a second hop
+        ]
+        .concat();
+        // 2 hops, 2 robots, 1000 ticks: 1 per robot per 1000 ticks.
+        assert_eq!(goal_change_rate(&text, 2, 1000), 1.0);
         assert_eq!(goal_change_rate("", 3, 1000), 0.0);
+        assert_eq!(goal_change_rate("{}\nnot json\n", 3, 1000), 0.0);
     }
 }

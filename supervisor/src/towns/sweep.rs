@@ -57,6 +57,14 @@ pub struct SweepArgs {
     /// Reuse every child run whose directory already holds a summary.json.
     #[arg(long)]
     pub reuse: bool,
+    /// An agent config file for every training run (keys over the training
+    /// defaults), to compare a learner's settings across many towns.
+    #[arg(long)]
+    pub train_config: Option<PathBuf>,
+    /// An agent config file for every evaluation run (keys over the
+    /// evaluation defaults).
+    #[arg(long)]
+    pub eval_config: Option<PathBuf>,
 }
 
 /// One (town, team, seed): trained on the town, evaluated on it.
@@ -90,7 +98,7 @@ pub struct SweepRun {
     pub equilibrium_tick: Option<u64>,
     /// Share of ticks on distinct buildings from then on.
     pub distinct_fraction: Option<f64>,
-    /// Goal changes per robot per 1000 ticks in the evaluation.
+    /// Building-to-building goal changes per robot per 1000 ticks in the evaluation.
     pub goal_changes_per_1000: f64,
     /// Each robot's goal at the end of the evaluation.
     pub final_goals: Vec<String>,
@@ -185,6 +193,12 @@ pub struct Sweep {
     pub entries: u64,
     /// `processes` or `inproc`.
     pub engine: String,
+    /// The training runs' agent config file, if any (`--train-config`).
+    #[serde(default)]
+    pub train_config: Option<PathBuf>,
+    /// The evaluation runs' agent config file, if any (`--eval-config`).
+    #[serde(default)]
+    pub eval_config: Option<PathBuf>,
     /// Every run.
     pub runs: Vec<SweepRun>,
     /// Over all runs.
@@ -293,6 +307,8 @@ pub fn sweep_cmd(args: SweepArgs) -> Result<()> {
         iterations: args.iterations,
         entries: args.entries,
         engine: runner.engine().into(),
+        train_config: args.train_config.clone(),
+        eval_config: args.eval_config.clone(),
         runs,
         summary,
     };
@@ -349,7 +365,7 @@ fn one(args: &SweepArgs, out: &Path, runner: &Runner, c: &Cell) -> Result<SweepR
         seed: c.seed,
         stop: args.iterations,
         theta: None,
-        config: None,
+        config: args.train_config.clone(),
         out: train_dir.clone(),
     })?;
     let eval_dir = dir.join("eval");
@@ -362,7 +378,7 @@ fn one(args: &SweepArgs, out: &Path, runner: &Runner, c: &Cell) -> Result<SweepR
         seed: eval_seed,
         stop: args.entries,
         theta: Some(train_dir.join("theta.bin")),
-        config: None,
+        config: args.eval_config.clone(),
         out: eval_dir.clone(),
     })?;
     let goals = std::fs::read_to_string(eval_dir.join("goals.jsonl")).unwrap_or_default();

@@ -23,7 +23,7 @@ A run is a failure when it did not settle or caught less than 0.8 × fixed posts
     );
     let _ = writeln!(
         out,
-        "| town | buildings | robots | seed | capture % | fixed posts % | clairvoyant % | capture / posts | settled at tick | distinct after | goal changes / robot / 1000 ticks | failure |"
+        "| town | buildings | robots | seed | capture % | fixed posts % | clairvoyant % | capture / posts | settled at tick | distinct after | building changes / robot / 1000 ticks | failure |"
     );
     let _ = writeln!(
         out,
