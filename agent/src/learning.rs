@@ -144,9 +144,12 @@ mod tests {
         p
     }
 
+    /// α = β = 0.05, the figures the hand computations below use.
     fn config(n: usize) -> AgentConfig {
         AgentConfig {
             n_step: n,
+            alpha: 0.05,
+            beta: 0.05,
             ..AgentConfig::default()
         }
     }
