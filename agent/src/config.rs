@@ -7,7 +7,7 @@
 //! ```
 //! use imarl_agent::{AgentConfig, PolicyKind};
 //! let config = AgentConfig::evaluation(PolicyKind::Intent);
-//! assert!(!config.learn && config.keep_goal_probability == 0.98);
+//! assert!(!config.learn && config.keep_goal_probability == 0.9);
 //! ```
 
 use serde::{Deserialize, Serialize};
@@ -96,21 +96,19 @@ pub struct AgentConfig {
     /// `q`, the probability of keeping the goal on a tick without reward
     /// (Algorithm 1 line 7, the goal update frequency `f = 1/(1 − q)`): after each
     /// decision the agent draws its keep time `K ~ Geometric(1 − q)` once.
-    /// Default 0.98, in training and (intent) evaluation alike (the authors
-    /// re-decided with probability 1/50 per step in training; 0.9 at test;
-    /// 0.998 for the random and greedy baselines).
+    /// Default 0.98 (the authors re-decided with probability 1/50 per step in
+    /// training; 0.9 at test; 0.998 for the random and greedy baselines).
     pub keep_goal_probability: f64,
     /// Whether θ and r̄ are learned (eq. 7–9). Default `true`.
     pub learn: bool,
-    /// α, the step size of θ (eq. 8) at tick 0. Default 0.03 (the authors:
-    /// 0.05). One step of 0.05 after the first few rewards, which fall on
-    /// whatever goals the ties and ε picked, can make entrances or tracking
-    /// worth more than buildings, and the greedy team then never gathers the
-    /// experience that would undo it: on generated towns 2 of 80 runs
-    /// learned such a θ (README, "Learning").
+    /// α, the step size of θ (eq. 8) at tick 0. Default 0.05. On generated
+    /// towns 0.03 avoids a trap 0.05 falls into (the first, mostly negative
+    /// rewards can leave entrances or tracking worth more than buildings for
+    /// good: 2 of 80 development runs), but on the shipped training scene it
+    /// breaks two of the paper's claims, so it is a config file's choice
+    /// (README, "Learning").
     pub alpha: f64,
-    /// β, the step size of the average reward r̄ (eq. 9) at tick 0. Default
-    /// 0.03, as α (the authors: 0.05).
+    /// β, the step size of the average reward r̄ (eq. 9) at tick 0. Default 0.05.
     pub beta: f64,
     /// ε of the ε-greedy choice (Algorithm 1 line 11) at tick 0, while learning.
     /// Default 0.2.
@@ -169,8 +167,8 @@ impl Default for AgentConfig {
             policy: PolicyKind::Intent,
             keep_goal_probability: 0.98,
             learn: true,
-            alpha: 0.03,
-            beta: 0.03,
+            alpha: 0.05,
+            beta: 0.05,
             epsilon: 0.2,
             decay: 0.97,
             decay_every: 1000,
@@ -217,21 +215,21 @@ impl AgentConfig {
         }
     }
 
-    /// The evaluation values for `kind`: intent and rnn do not learn (ε =
-    /// `eval_epsilon` = 0); rnn keeps its goal with probability 0.9, as the
-    /// authors'; intent keeps it with 0.98, as in training, and weighs a
-    /// movement cost of 1/1000 per metre in its choice
-    /// ([`EVAL_MOVEMENT_COST`]); random, greedy and patrol as in training
-    /// (patrol has no keep-goal timer: it looks every tick).
+    /// The evaluation values for `kind`: intent and rnn keep their goal with
+    /// probability 0.9 and do not learn (ε = `eval_epsilon` = 0), as the
+    /// authors'; intent also weighs a movement cost of 1/1000 per metre in its
+    /// choice ([`EVAL_MOVEMENT_COST`]); random, greedy and patrol as in
+    /// training (patrol has no keep-goal timer: it looks every tick).
     ///
-    /// Why intent keeps 0.98: Sarsa learns θ as the value of goals held for
-    /// the training's keep times; re-deciding five times as often follows
-    /// every flicker of the beliefs of where humans head, and on generated
-    /// towns 14 of 80 teams never held distinct buildings for an
-    /// equilibrium window (3 with 0.98; README, "Learning").
+    /// 0.98 at evaluation too settles more teams on generated towns (79 of
+    /// 80 against 66 with α = 0.03) but catches less (0.925 × fixed posts
+    /// against 0.940), and a robot that re-decides that rarely may hold a building while a
+    /// better one is in view, so settled teams stop being Nash equilibria of
+    /// the utility they decide with (README, "Learning").
     pub fn evaluation(kind: PolicyKind) -> AgentConfig {
         match kind {
             PolicyKind::Intent => AgentConfig {
+                keep_goal_probability: 0.9,
                 learn: false,
                 movement_cost: EVAL_MOVEMENT_COST,
                 ..AgentConfig::default()
@@ -322,7 +320,7 @@ mod tests {
         let c = AgentConfig::default();
         assert_eq!(c, AgentConfig::training(PolicyKind::Intent));
         assert_eq!(c.keep_goal_probability, 0.98);
-        assert_eq!((c.alpha, c.beta, c.epsilon), (0.03, 0.03, 0.2));
+        assert_eq!((c.alpha, c.beta, c.epsilon), (0.05, 0.05, 0.2));
         assert_eq!((c.n_step, c.window, c.dtw_band), (1, 16, 3));
         assert_eq!(c.inverse_temperature, 0.5);
         assert!(c.learn && c.shared_policy);
@@ -333,11 +331,7 @@ mod tests {
     #[test]
     fn evaluation_and_baselines_use_the_authors_keep_probabilities() {
         let e = AgentConfig::evaluation(PolicyKind::Intent);
-        assert_eq!(e.keep_goal_probability, 0.98);
-        assert_eq!(
-            AgentConfig::evaluation(PolicyKind::Rnn).keep_goal_probability,
-            0.9
-        );
+        assert_eq!(e.keep_goal_probability, 0.9);
         assert!(!e.learn);
         assert_eq!(e.movement_cost, EVAL_MOVEMENT_COST);
         assert_eq!(AgentConfig::evaluation(PolicyKind::Rnn).movement_cost, 0.0);

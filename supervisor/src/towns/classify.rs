@@ -3,10 +3,16 @@
 
 use serde::{Deserialize, Serialize};
 
-/// More building-to-building goal changes than this per robot per 1000 ticks
-/// is hopping: a robot that settles changes building a handful of times in a
-/// whole evaluation (its trips to track a human and back do not count).
-pub const HOPPING_PER_1000_TICKS: f64 = 5.0;
+use crate::town::EQUILIBRIUM_WINDOW;
+
+/// Whether a team of `robots`, each changing building `changes_per_1000`
+/// times per 1000 ticks, is hopping: the team as a whole changes building
+/// more than once per [`EQUILIBRIUM_WINDOW`] on average, so the window of
+/// quiet ticks an equilibrium needs rarely comes (trips to track a human and
+/// back are no building change, [`goal_change_rate`]).
+pub fn is_hopping(robots: usize, changes_per_1000: f64) -> bool {
+    changes_per_1000 * robots as f64 * EQUILIBRIUM_WINDOW as f64 / 1000.0 > 1.0
+}
 
 /// How a run that did not settle (or fell below the floor) failed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -14,7 +20,7 @@ pub const HOPPING_PER_1000_TICKS: f64 = 5.0;
 pub enum FailureClass {
     /// Every robot ended on one and the same target.
     AllOnOneTarget,
-    /// Robots kept moving from building to building ([`HOPPING_PER_1000_TICKS`]).
+    /// Robots kept moving from building to building ([`is_hopping`]).
     Hopping,
     /// A robot ended over an entrance or a crossroad, or with no goal.
     ParkedOffBuildings,
@@ -48,7 +54,7 @@ pub fn classify(final_goals: &[String], changes_per_1000: f64) -> FailureClass {
     if final_goals.len() > 1 && distinct.len() == 1 {
         return FailureClass::AllOnOneTarget;
     }
-    if changes_per_1000 > HOPPING_PER_1000_TICKS {
+    if is_hopping(final_goals.len(), changes_per_1000) {
         return FailureClass::Hopping;
     }
     if final_goals.iter().any(|g| g.starts_with("track:")) {
@@ -101,13 +107,16 @@ mod tests {
         assert_eq!(classify(&one, 50.0), FailureClass::AllOnOneTarget);
         let spread = goals(&["building:a", "building:b", "building:c"]);
         assert_eq!(classify(&spread, 9.0), FailureClass::Hopping);
-        assert_eq!(classify(&spread, 1.0), FailureClass::Other);
+        // 3 robots × 0.8 per 1000 ticks: 1.2 changes per 500-tick window.
+        assert_eq!(classify(&spread, 0.8), FailureClass::Hopping);
+        // 3 robots × 0.6: 0.9 per window, quiet windows come.
+        assert_eq!(classify(&spread, 0.6), FailureClass::Other);
         let parked = goals(&["building:a", "crossroad:x", "building:c"]);
-        assert_eq!(classify(&parked, 1.0), FailureClass::ParkedOffBuildings);
+        assert_eq!(classify(&parked, 0.1), FailureClass::ParkedOffBuildings);
         let shared = goals(&["building:a", "building:a", "building:c"]);
-        assert_eq!(classify(&shared, 1.0), FailureClass::SharedBuilding);
+        assert_eq!(classify(&shared, 0.1), FailureClass::SharedBuilding);
         let tracking = goals(&["building:a", "track:12", "building:c"]);
-        assert_eq!(classify(&tracking, 1.0), FailureClass::Tracking);
+        assert_eq!(classify(&tracking, 0.1), FailureClass::Tracking);
     }
 
     fn line(tick: u64, robot: u64, goal: &str) -> String {
