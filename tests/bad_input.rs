@@ -32,6 +32,38 @@ fn unknown_cli_values_are_refused() {
 }
 
 #[test]
+fn a_sweep_refuses_a_bad_agent_config_before_any_run() {
+    let dir = fresh_dir("bad-sweep-config");
+    let config = dir.join("learner.toml");
+    std::fs::write(&config, "alpha = -1.0\n").unwrap();
+    let out = dir.join("sweep");
+    for flag in ["--train-config", "--eval-config"] {
+        expect_bad_input(
+            &[
+                "sweep",
+                flag,
+                config.to_str().unwrap(),
+                "--out",
+                out.to_str().unwrap(),
+            ],
+            "alpha",
+        );
+    }
+    let missing = dir.join("missing.toml");
+    expect_bad_input(
+        &[
+            "sweep",
+            "--train-config",
+            missing.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        "missing.toml",
+    );
+    assert!(!out.join("sweep.json").exists());
+}
+
+#[test]
 fn a_malformed_scene_is_refused_naming_the_file() {
     let dir = fresh_dir("bad-scene");
     let scene = dir.join("town.toml");

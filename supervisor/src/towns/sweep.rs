@@ -232,6 +232,14 @@ pub fn sweep_cmd(args: SweepArgs) -> Result<()> {
     if args.agents.iter().any(|&k| !(1..=64).contains(&k)) {
         return Err(bad_input(anyhow::anyhow!("--agents: each must be 1..=64")));
     }
+    for (flag, path) in [
+        ("--train-config", &args.train_config),
+        ("--eval-config", &args.eval_config),
+    ] {
+        if let Some(path) = path {
+            check_agent_config(flag, path).map_err(bad_input)?;
+        }
+    }
     std::fs::create_dir_all(args.out.join("towns"))
         .with_context(|| format!("cannot create the output directory {}", args.out.display()))
         .map_err(bad_input)?;
@@ -322,6 +330,18 @@ pub fn sweep_cmd(args: SweepArgs) -> Result<()> {
         Sweep::path(&out).display()
     );
     Ok(())
+}
+
+/// Refuses an agent config file before the first child run would: every
+/// run of the sweep would fail on it, one after the other.
+fn check_agent_config(flag: &str, path: &Path) -> Result<()> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("{flag}: cannot read agent config {}", path.display()))?;
+    let config: imarl_agent::AgentConfig = toml::from_str(&text)
+        .with_context(|| format!("{flag}: agent config {}", path.display()))?;
+    config
+        .validate()
+        .map_err(|problem| anyhow::anyhow!("{flag}: agent config {}: {problem}", path.display()))
 }
 
 fn town_path(out: &Path, town: u64, buildings: usize) -> PathBuf {
