@@ -118,3 +118,65 @@ fn a_world_seed_gives_the_same_entries_under_every_policy() {
         assert!(monitor > 0.0 && clairvoyant <= 1.0, "{s}");
     }
 }
+
+/// Towns 9001–9004 (no choice of the learner ever saw a town of 9001 or
+/// more), 5 buildings, teams of 3 and 4, training seeds 1–2: 16 runs of the
+/// real `imarl train` (with the town config, `agent/configs/town.toml`) and
+/// `imarl eval` (inproc engine, 1000 iterations, 200 entries), read back
+/// from `sweep.json`.
+#[test]
+fn learning_settles_and_holds_fixed_posts_on_towns_no_one_tuned_on() {
+    let dir = fresh_dir("sweep");
+    let out = dir.join("sweep");
+    let config = Path::new(env!("CARGO_MANIFEST_DIR")).join("agent/configs/town.toml");
+    run_ok(&[
+        "sweep",
+        "--train-config",
+        config.to_str().unwrap(),
+        "--first-town",
+        "9001",
+        "--towns",
+        "4",
+        "--seeds",
+        "2",
+        "--agents",
+        "3,4",
+        "--buildings",
+        "5",
+        "--engine",
+        "inproc",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let sweep = json(&out, "sweep.json");
+    let runs = sweep["runs"].as_array().unwrap();
+    assert_eq!(runs.len(), 16, "{sweep}");
+    let ratios: Vec<f64> = runs
+        .iter()
+        .map(|r| r["of_monitor"].as_f64().unwrap())
+        .collect();
+    let settled = runs.iter().filter(|r| r["settled"] == true).count();
+    eprintln!("settled {settled}/16, capture / monitor_bound {ratios:?}");
+    // Target: ≥ 95 % of runs settle; the town config settles 82 % of the
+    // development sweep's 80 runs (README, "Learning": the unsettled teams
+    // move between buildings after the humans' intents). We require ≥ 10
+    // of 16: at a settle rate of 0.82, 9 or fewer would happen 1.5 % of the time.
+    assert!(settled >= 10, "settled {settled}/16: {sweep}");
+    // Target: no run below 0.8 × monitor_bound. We require ≥ 0.75: a team
+    // that holds a uniformly drawn set of distinct buildings all run long
+    // falls below 0.8 in 1.2 % of runs by the draw alone (the development
+    // sweep's ledgers), and the bound picks its set knowing the entries.
+    let min = ratios.iter().copied().fold(f64::INFINITY, f64::min);
+    assert!(
+        min >= 0.75,
+        "lowest capture / monitor_bound {min}: {ratios:?}"
+    );
+    // Target: mean ≥ 0.95 × monitor_bound; the development sweep reached
+    // 0.951 on its 5-building towns (per-run spread 0.04, so 0.01 for a
+    // mean of 16). We require ≥ 0.92, 3 of those below what was measured.
+    let mean = ratios.iter().sum::<f64>() / ratios.len() as f64;
+    assert!(
+        mean >= 0.92,
+        "mean capture / monitor_bound {mean}: {ratios:?}"
+    );
+}

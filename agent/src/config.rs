@@ -120,7 +120,12 @@ pub struct AgentConfig {
     pub keep_goal_probability: f64,
     /// Whether θ and r̄ are learned (eq. 7–9). Default `true`.
     pub learn: bool,
-    /// α, the step size of θ (eq. 8) at tick 0. Default 0.05.
+    /// α, the step size of θ (eq. 8) at tick 0. Default 0.05. On generated
+    /// towns 0.03 avoids a trap 0.05 falls into (the first, mostly negative
+    /// rewards can leave entrances or tracking worth more than buildings for
+    /// good: 2 of 80 development runs), but on the shipped training scene it
+    /// breaks two of the paper's claims, so it is a config file's choice
+    /// (README, "Learning").
     pub alpha: f64,
     /// β, the step size of the average reward r̄ (eq. 9) at tick 0. Default 0.05.
     pub beta: f64,
@@ -234,6 +239,12 @@ impl AgentConfig {
     /// authors'; intent also weighs a movement cost of 1/1000 per metre in its
     /// choice ([`EVAL_MOVEMENT_COST`]); random, greedy and patrol as in
     /// training (patrol has no keep-goal timer: it looks every tick).
+    ///
+    /// 0.98 at evaluation too settles more teams on generated towns (79 of
+    /// 80 against 66 with α = 0.03) but catches less (0.925 × fixed posts
+    /// against 0.940), and a robot that re-decides that rarely may hold a building while a
+    /// better one is in view, so settled teams stop being Nash equilibria of
+    /// the utility they decide with (README, "Learning").
     pub fn evaluation(kind: PolicyKind) -> AgentConfig {
         match kind {
             PolicyKind::Intent => AgentConfig {

@@ -59,6 +59,14 @@ pub struct SweepArgs {
     /// Reuse every child run whose directory already holds a summary.json.
     #[arg(long)]
     pub reuse: bool,
+    /// An agent config file for every training run (keys over the training
+    /// defaults), to compare a learner's settings across many towns.
+    #[arg(long)]
+    pub train_config: Option<PathBuf>,
+    /// An agent config file for every evaluation run (keys over the
+    /// evaluation defaults).
+    #[arg(long)]
+    pub eval_config: Option<PathBuf>,
 }
 
 /// One (town, team, seed): trained on the town, evaluated on it.
@@ -92,7 +100,7 @@ pub struct SweepRun {
     pub equilibrium_tick: Option<u64>,
     /// Share of ticks on distinct buildings from then on.
     pub distinct_fraction: Option<f64>,
-    /// Goal changes per robot per 1000 ticks in the evaluation.
+    /// Building-to-building goal changes per robot per 1000 ticks in the evaluation.
     pub goal_changes_per_1000: f64,
     /// Each robot's goal at the end of the evaluation.
     pub final_goals: Vec<String>,
@@ -187,6 +195,12 @@ pub struct Sweep {
     pub entries: u64,
     /// `processes` or `inproc`.
     pub engine: EngineKind,
+    /// The training runs' agent config file, if any (`--train-config`).
+    #[serde(default)]
+    pub train_config: Option<PathBuf>,
+    /// The evaluation runs' agent config file, if any (`--eval-config`).
+    #[serde(default)]
+    pub eval_config: Option<PathBuf>,
     /// Every run.
     pub runs: Vec<SweepRun>,
     /// Over all runs.
@@ -219,6 +233,14 @@ struct Cell {
 pub fn sweep_cmd(args: SweepArgs) -> Result<()> {
     if args.agents.iter().any(|&k| !(1..=64).contains(&k)) {
         return Err(bad_input(anyhow::anyhow!("--agents: each must be 1..=64")));
+    }
+    for (flag, path) in [
+        ("--train-config", &args.train_config),
+        ("--eval-config", &args.eval_config),
+    ] {
+        if let Some(path) = path {
+            check_agent_config(flag, path).map_err(bad_input)?;
+        }
     }
     std::fs::create_dir_all(args.out.join("towns"))
         .with_context(|| format!("cannot create the output directory {}", args.out.display()))
@@ -295,6 +317,8 @@ pub fn sweep_cmd(args: SweepArgs) -> Result<()> {
         iterations: args.iterations,
         entries: args.entries,
         engine: runner.engine(),
+        train_config: args.train_config.clone(),
+        eval_config: args.eval_config.clone(),
         runs,
         summary,
     };
@@ -308,6 +332,18 @@ pub fn sweep_cmd(args: SweepArgs) -> Result<()> {
         Sweep::path(&out).display()
     );
     Ok(())
+}
+
+/// Refuses an agent config file before the first child run would: every
+/// run of the sweep would fail on it, one after the other.
+fn check_agent_config(flag: &str, path: &Path) -> Result<()> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("{flag}: cannot read agent config {}", path.display()))?;
+    let config: imarl_agent::AgentConfig = toml::from_str(&text)
+        .with_context(|| format!("{flag}: agent config {}", path.display()))?;
+    config
+        .validate()
+        .map_err(|problem| anyhow::anyhow!("{flag}: agent config {}: {problem}", path.display()))
 }
 
 fn town_path(out: &Path, town: u64, buildings: usize) -> PathBuf {
@@ -351,7 +387,7 @@ fn one(args: &SweepArgs, out: &Path, runner: &Runner, c: &Cell) -> Result<SweepR
         seed: c.seed,
         stop: args.iterations,
         theta: None,
-        config: None,
+        config: args.train_config.clone(),
         out: train_dir.clone(),
     })?;
     let eval_dir = dir.join("eval");
@@ -364,7 +400,7 @@ fn one(args: &SweepArgs, out: &Path, runner: &Runner, c: &Cell) -> Result<SweepR
         seed: eval_seed,
         stop: args.entries,
         theta: Some(train_dir.join("theta.bin")),
-        config: None,
+        config: args.eval_config.clone(),
         out: eval_dir.clone(),
     })?;
     let goals = std::fs::read_to_string(eval_dir.join("goals.jsonl")).unwrap_or_default();
