@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The performance benchmarks (issue 7): builds everything in release, then
+# The performance benchmarks: builds everything in release, then
 # runs imarl-bench, which prints a table (key, value, target, met?) and writes
 # target/bench/bench.json. Results and how to read them: BENCHMARKS.md.
 # Usage: scripts/bench.sh [--quick] [--only decision,ipc,fanout,train,scaling,rss,record]

@@ -1,4 +1,4 @@
-//! The reproduction as files (issue 6): `imarl table1` runs the real binary for
+//! The reproduction as files: `imarl table1` runs the real binary for
 //! every cell of Table I and writes table1.md, table1.json and the figures;
 //! `imarl figures` redraws them from those files.
 

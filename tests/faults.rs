@@ -298,9 +298,8 @@ fn the_restart_limit_holds() {
 fn agents_killed_while_they_start_never_hang_the_run() {
     // Robot 0's agent is killed 30 times, each incarnation 0–29 ms after it
     // appears (a fixed spread of delays), so several die while creating their
-    // iceoryx2 ports. The half-made files they leave used to hang the
-    // supervisor's dead-node cleanup forever (issue 5; before the janitor,
-    // about one such run in three hung after 20–40 kills); the janitor
+    // iceoryx2 ports. The half-made files they leave would hang the
+    // supervisor's dead-node cleanup forever without the janitor, which
     // removes them (its unit test checks the rule deterministically). The run
     // must finish, count every restart, keep its ledger whole and leave
     // nothing behind.
@@ -536,7 +535,7 @@ fn garbage<T: Copy + Default>(bytes: &[u8]) -> T {
 fn hostile_samples_on_every_service_cannot_crash_stop_or_steer_a_run() {
     use imarl_ipc::{self as ipc, qos, RunIpc};
     use imarl_schemas::{
-        services, AgentCall, AgentReport, Camera, Frame, PolicyUpdateMsg, ReportKind,
+        services, AgentCall, AgentReport, CallKind, Camera, Frame, PolicyUpdateMsg, ReportKind,
         SightingBatch, Status, SCHEMA_VERSION,
     };
     let dir = fresh_dir("garbage");
@@ -636,12 +635,12 @@ fn hostile_samples_on_every_service_cannot_crash_stop_or_steer_a_run() {
         for hostile in [
             AgentCall {
                 deciders: 1 << 3,
-                kind: 1,
+                kind: CallKind::DECIDE,
                 ..call
             }, // a decider beyond the team
             AgentCall {
                 sync_with: 1 << 63,
-                kind: 1,
+                kind: CallKind::DECIDE,
                 ..call
             },
             AgentCall {
@@ -655,17 +654,17 @@ fn hostile_samples_on_every_service_cannot_crash_stop_or_steer_a_run() {
                 ..call
             },
             AgentCall {
-                kind: 8,
+                kind: CallKind::STOP,
                 tick: u64::MAX,
                 ..call
             }, // a forged STOP far ahead
             AgentCall {
-                kind: 8,
+                kind: CallKind::STOP,
                 epoch: 7,
                 ..call
             }, // a forged STOP of an epoch never seen
             AgentCall {
-                kind: 1,
+                kind: CallKind::DECIDE,
                 owner: 1,
                 epoch: u32::MAX,
                 ..call
@@ -721,28 +720,28 @@ fn hostile_samples_on_every_service_cannot_crash_stop_or_steer_a_run() {
     };
     for hostile in [
         AgentReport {
-            kind: ReportKind::DECIDED,
+            kind: ReportKind::Decided.wire(),
             updates: 7,
             ..report
         },
         AgentReport {
-            kind: ReportKind::DECIDED,
+            kind: ReportKind::Decided.wire(),
             tick: u64::MAX,
             ..report
         },
         AgentReport { kind: 99, ..report },
         AgentReport {
-            kind: ReportKind::JOIN,
+            kind: ReportKind::Join.wire(),
             pid: 0,
             ..report
         },
         AgentReport {
-            kind: ReportKind::JOIN,
+            kind: ReportKind::Join.wire(),
             robot: 3,
             ..report
         },
         AgentReport {
-            kind: ReportKind::JOIN,
+            kind: ReportKind::Join.wire(),
             schema: 2,
             ..report
         },

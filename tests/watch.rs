@@ -1,4 +1,4 @@
-//! Issue 9, watching a run: a lockstep run recorded to MCAP (`--record`), the
+//! Watching a run: a lockstep run recorded to MCAP (`--record`), the
 //! recording read back with the mcap crate, replayed under a fresh isolation
 //! into a second recording that must equal the first message for message, and
 //! the terminal view rendered from it.
@@ -139,7 +139,7 @@ fn a_long_lockstep_recording_loses_nothing_on_any_channel() {
     // Every decision call has its robot's decision report, tick for tick.
     let reports = parse("imarl/sim/report");
     for robot in 0..3u64 {
-        let decide_calls: Vec<u64> = parse(&format!("imarl/robot/{robot}/call"))
+        let decide_calls: Vec<u64> = parse(&imarl_schemas::services::call(robot as usize))
             .into_iter()
             .filter(|c| c["kind"].as_u64().unwrap() & 1 == 1)
             .map(|c| c["tick"].as_u64().unwrap())
@@ -365,8 +365,8 @@ fn start_recorded(dir: &Path, ticks: &str, extra: &[&str]) -> (std::process::Chi
 #[test]
 fn a_stalled_recorder_holds_the_run_and_the_recording_stays_complete() {
     // The recorder is stopped (SIGSTOP) for 7 s before the run's first
-    // tick: the simulator must wait for it however long (it used to give
-    // up after 5 s without progress, and the recording then lacked the
+    // tick: the simulator must wait for it however long (a simulator that
+    // gave up on a slow recorder would leave a recording without the
     // messages that overflowed its buffers while the run still succeeded).
     let dir = fresh_dir("watch-stalled-recorder");
     let (child, recorder) = start_recorded(&dir, "3000", &[]);

@@ -2,16 +2,16 @@
 
 use iceoryx2::prelude::ZeroCopySend;
 
-/// What an [`AgentReport`] says.
-pub struct ReportKind;
-
-impl ReportKind {
-    /// A (re)started agent takes over its robot.
-    pub const JOIN: u32 = 1;
-    /// The agent decided at `tick`.
-    pub const DECIDED: u32 = 2;
-    /// The agent leaves cleanly.
-    pub const LEAVE: u32 = 3;
+wire_enum! {
+    /// What an [`AgentReport`] says (its `kind`).
+    pub enum ReportKind {
+        /// A (re)started agent takes over its robot.
+        Join = 1,
+        /// The agent decided at `tick`.
+        Decided = 2,
+        /// The agent leaves cleanly.
+        Leave = 3,
+    }
 }
 
 /// An agent's report to the simulator: join, decision or leave.

@@ -7,6 +7,35 @@
 //! `agent_to_agent.rs`, `supervisor.rs` (supervisor ↔ sim and agents).
 #![warn(missing_docs)]
 
+/// A closed set of values that travels in a `u32` field. The field stays a
+/// plain integer (a hostile sample may carry any bits, which a Rust enum in
+/// shared memory could not hold soundly); writers use `wire()`, readers
+/// `from_wire()`, which refuses whatever is not one of the values.
+macro_rules! wire_enum {
+    ($(#[$meta:meta])* pub enum $name:ident { $($(#[$vmeta:meta])* $variant:ident = $value:literal,)* }) => {
+        $(#[$meta])*
+        #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+        pub enum $name {
+            $($(#[$vmeta])* $variant = $value,)*
+        }
+
+        impl $name {
+            /// The value on the wire.
+            pub const fn wire(self) -> u32 {
+                self as u32
+            }
+
+            /// The value of a wire field, if it is one.
+            pub const fn from_wire(value: u32) -> Option<Self> {
+                match value {
+                    $($value => Some(Self::$variant),)*
+                    _ => None,
+                }
+            }
+        }
+    };
+}
+
 pub mod agent_to_agent;
 pub mod agent_to_sim;
 pub mod services;
@@ -16,8 +45,9 @@ pub mod viewer;
 
 pub use agent_to_agent::{PolicyUpdateMsg, SharedSighting, SightingBatch, PHI_BLOCK};
 pub use agent_to_sim::{AgentReport, ReportKind};
+pub use services::Topic;
 pub use sim_to_agent::{AgentCall, CallKind, Camera, Frame, HumanSeen, RobotPose};
-pub use supervisor::{Control, ControlKind, PolicySnapshot, Status, WireGoal};
+pub use supervisor::{Control, ControlKind, GoalKind, PolicySnapshot, Status, WireGoal};
 pub use viewer::{HumanTruthWire, RecorderProgress, Tape, Truth, TAPE_BYTES, TAPE_TICKS};
 
 /// Version of every message layout and of the protocol between processes.

@@ -5,25 +5,37 @@ use iceoryx2::prelude::ZeroCopySend;
 
 use crate::{MAX_ROBOTS, THETA_LEN};
 
-/// A goal on the wire. `kind`: 0 none (hover), 1 monitor target `id`, 2 track human `id`.
+/// A goal on the wire: a [`GoalKind`] and the target or human it names.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend)]
 #[type_name("imarl.WireGoal.v1")]
 pub struct WireGoal {
-    /// 0 none, 1 monitor, 2 track.
+    /// [`GoalKind`].
     pub kind: u32,
     /// Target or human id.
     pub id: u32,
 }
 
-/// What a [`Control`] message asks.
-pub struct ControlKind;
+wire_enum! {
+    /// What a [`Control`] message asks (its `kind`).
+    pub enum ControlKind {
+        /// The agent of `robot` died: stop waiting for it; its robot keeps its goal.
+        RobotDown = 1,
+        /// Stop the run now (SIGINT/SIGTERM on the supervisor): finish and write files.
+        Stop = 2,
+    }
+}
 
-impl ControlKind {
-    /// The agent of `robot` died: stop waiting for it; its robot keeps its goal.
-    pub const ROBOT_DOWN: u32 = 1;
-    /// Stop the run now (SIGINT/SIGTERM on the supervisor): finish and write files.
-    pub const STOP: u32 = 2;
+wire_enum! {
+    /// What a [`WireGoal`] is (its `kind`).
+    pub enum GoalKind {
+        /// No goal: hover.
+        None = 0,
+        /// Monitor the target `id`.
+        Monitor = 1,
+        /// Track the human `id`.
+        Track = 2,
+    }
 }
 
 /// Supervisor → simulator.

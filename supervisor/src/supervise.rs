@@ -144,7 +144,7 @@ fn supervise(
         if interrupted && !terminating {
             info!("termination requested: stopping the run");
             terminating = true;
-            send_control(&ports, ControlKind::STOP, 0)?;
+            send_control(&ports, ControlKind::Stop.wire(), 0)?;
             stop_sent_at = Some(Instant::now());
         }
         // Status first, then updates: every update of a tick before the
@@ -189,7 +189,7 @@ fn supervise(
                 Role::Agent(r) => {
                     warn!(robot = r, %status, "agent died");
                     clean_dead_nodes(ipc);
-                    send_control(&ports, ControlKind::ROBOT_DOWN, r as u32)?;
+                    send_control(&ports, ControlKind::RobotDown.wire(), r as u32)?;
                     if children[i].may_restart(spec, status) {
                         restarts += 1;
                     } else {

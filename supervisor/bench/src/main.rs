@@ -1,4 +1,4 @@
-//! `imarl-bench`: imarl's performance benchmarks (issue 7). It measures one
+//! `imarl-bench`: imarl's performance benchmarks. It measures one
 //! thing per module, prints a table (key, value, target, met?) and writes the
 //! figures as JSON. `scripts/bench.sh` builds in release and runs it.
 //!

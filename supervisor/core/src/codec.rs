@@ -3,7 +3,7 @@
 //! dropped and counted ([`Rejects`]), never trusted.
 
 use imarl_agent::{PolicyUpdate, THETA_LEN};
-use imarl_schemas::{PolicyUpdateMsg, WireGoal, PHI_BLOCK};
+use imarl_schemas::{GoalKind, PolicyUpdateMsg, WireGoal, PHI_BLOCK};
 use imarl_sim::{Goal, HumanId, Pos, RobotId, RobotSet, Scene, TargetId};
 
 const _: () = assert!(THETA_LEN == imarl_schemas::THETA_LEN);
@@ -83,24 +83,30 @@ pub fn robot(id: u32, robots: usize) -> Result<RobotId, Reject> {
 /// A goal to the wire.
 pub fn goal_to_wire(goal: Option<Goal>) -> WireGoal {
     match goal {
-        None => WireGoal { kind: 0, id: 0 },
+        None => WireGoal {
+            kind: GoalKind::None.wire(),
+            id: 0,
+        },
         Some(Goal::Monitor(t)) => WireGoal {
-            kind: 1,
+            kind: GoalKind::Monitor.wire(),
             id: t.0 as u32,
         },
-        Some(Goal::Track(h)) => WireGoal { kind: 2, id: h.0 },
+        Some(Goal::Track(h)) => WireGoal {
+            kind: GoalKind::Track.wire(),
+            id: h.0,
+        },
     }
 }
 
 /// A goal from the wire, checked against the scene's targets.
 pub fn goal_from_wire(scene: &Scene, goal: WireGoal) -> Result<Option<Goal>, Reject> {
-    match goal.kind {
-        0 => Ok(None),
-        1 if (goal.id as usize) < scene.targets.len() => {
+    match GoalKind::from_wire(goal.kind).ok_or(Reject::Field)? {
+        GoalKind::None => Ok(None),
+        GoalKind::Monitor if (goal.id as usize) < scene.targets.len() => {
             Ok(Some(Goal::Monitor(TargetId(goal.id as u16))))
         }
-        2 => Ok(Some(Goal::Track(HumanId(goal.id)))),
-        _ => Err(Reject::Field),
+        GoalKind::Track => Ok(Some(Goal::Track(HumanId(goal.id)))),
+        GoalKind::Monitor => Err(Reject::Field),
     }
 }
 
@@ -171,10 +177,10 @@ pub fn report_from_wire(
         return Err(Reject::Field);
     }
     let pid = r.pid;
-    match r.kind {
-        ReportKind::JOIN => Ok(Report::Join { robot, pid }),
-        ReportKind::LEAVE => Ok(Report::Leave { robot, pid }),
-        ReportKind::DECIDED => {
+    match ReportKind::from_wire(r.kind).ok_or(Reject::Field)? {
+        ReportKind::Join => Ok(Report::Join { robot, pid }),
+        ReportKind::Leave => Ok(Report::Leave { robot, pid }),
+        ReportKind::Decided => {
             if r.updates > 1 {
                 return Err(Reject::Field);
             }
@@ -189,7 +195,6 @@ pub fn report_from_wire(
                 updates: r.updates as usize,
             })
         }
-        _ => Err(Reject::Field),
     }
 }
 
@@ -307,10 +312,13 @@ mod tests {
         let scene = Scene::builtin("training").unwrap();
         let ok = imarl_schemas::AgentReport {
             schema: imarl_schemas::SCHEMA_VERSION,
-            kind: imarl_schemas::ReportKind::DECIDED,
+            kind: imarl_schemas::ReportKind::Decided.wire(),
             robot: 2,
             pid: 7,
-            goal: WireGoal { kind: 1, id: 0 },
+            goal: WireGoal {
+                kind: GoalKind::Monitor.wire(),
+                id: 0,
+            },
             next_decision_tick: u64::MAX, // keeps its goal for ever: valid
             ..Default::default()
         };
@@ -343,7 +351,10 @@ mod tests {
             }),
             Reject::Tick
         );
-        let unknown = WireGoal { kind: 1, id: 999 };
+        let unknown = WireGoal {
+            kind: GoalKind::Monitor.wire(),
+            id: 999,
+        };
         match report_from_wire(
             &imarl_schemas::AgentReport {
                 goal: unknown,
@@ -445,10 +456,13 @@ mod fuzz {
             // Random bytes, and a valid decision with a few bytes overwritten.
             let valid = imarl_schemas::AgentReport {
                 schema: imarl_schemas::SCHEMA_VERSION,
-                kind: imarl_schemas::ReportKind::DECIDED,
+                kind: imarl_schemas::ReportKind::Decided.wire(),
                 robot: 1,
                 pid: 7,
-                goal: WireGoal { kind: 2, id: 3 },
+                goal: WireGoal {
+                    kind: GoalKind::Track.wire(),
+                    id: 3,
+                },
                 ..Default::default()
             };
             for report in [from_bytes(&bytes), mutated(valid, &edits)] {

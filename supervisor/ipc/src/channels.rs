@@ -2,7 +2,7 @@
 //! topic (the iceoryx2 service name), its message type and its QoS.
 
 use crate::{qos, Qos};
-use imarl_schemas::services;
+use imarl_schemas::{services, Topic};
 
 /// The message type of a channel.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -108,32 +108,20 @@ impl Kind {
     /// The kind of the run service `topic` (`None` for event services and
     /// the recorder's own).
     pub fn of_topic(topic: &str) -> Option<Kind> {
-        if let Some((_, service)) = robot_service(topic) {
-            return match service {
-                "camera" => Some(Kind::Camera),
-                "call" => Some(Kind::Call),
-                _ => None,
-            };
-        }
-        Some(match topic {
-            services::FRAME => Kind::Frame,
-            services::STATUS => Kind::Status,
-            services::TRUTH => Kind::Truth,
-            services::REPORT => Kind::Report,
-            services::SIGHTINGS => Kind::Sightings,
-            services::POLICY_UPDATE => Kind::PolicyUpdate,
-            services::POLICY_SNAPSHOT => Kind::PolicySnapshot,
-            services::CONTROL => Kind::Control,
-            _ => return None,
+        Some(match topic.parse::<Topic>().ok()? {
+            Topic::Frame => Kind::Frame,
+            Topic::Status => Kind::Status,
+            Topic::Truth => Kind::Truth,
+            Topic::Report => Kind::Report,
+            Topic::Sightings => Kind::Sightings,
+            Topic::PolicyUpdate => Kind::PolicyUpdate,
+            Topic::PolicySnapshot => Kind::PolicySnapshot,
+            Topic::Control => Kind::Control,
+            Topic::Camera(_) => Kind::Camera,
+            Topic::Call(_) => Kind::Call,
+            Topic::SimWake | Topic::Wake(_) | Topic::RecorderProgress | Topic::Tape => return None,
         })
     }
-}
-
-/// The robot and the service of a robot's service name
-/// (`imarl/robot/{r}/{service}`, as `services::camera` and its kin write them).
-pub fn robot_service(topic: &str) -> Option<(usize, &str)> {
-    let (robot, service) = topic.strip_prefix("imarl/robot/")?.split_once('/')?;
-    Some((robot.parse().ok()?, service))
 }
 
 /// One recorded service.

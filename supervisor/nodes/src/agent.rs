@@ -102,7 +102,7 @@ pub fn run(dir: &Path, robot: usize, child: bool) -> Result<()> {
         inbox: Inbox::new(me, spec.agents, scene, spec.window()),
         unshared: Vec::new(),
     };
-    send_report(&ports, me, ReportKind::JOIN, 0, None, 0, 0, 0)?;
+    send_report(&ports, me, ReportKind::Join.wire(), 0, None, 0, 0, 0)?;
     info!(pid = std::process::id(), "joined");
     let mut called = false;
 
@@ -180,7 +180,7 @@ pub fn run(dir: &Path, robot: usize, child: bool) -> Result<()> {
     send_report(
         &ports,
         me,
-        ReportKind::LEAVE,
+        ReportKind::Leave.wire(),
         0,
         None,
         0,
@@ -399,7 +399,7 @@ impl Mind {
         send_report(
             ports,
             self.me,
-            ReportKind::DECIDED,
+            ReportKind::Decided.wire(),
             t,
             Some(decision.goal),
             decision.next_decision_tick,

@@ -512,8 +512,8 @@ impl Sim {
         let mut dead = RobotSet::EMPTY;
         while let Some(s) = self.ports.control.receive().map_err(|e| anyhow!("{e:?}"))? {
             let c = *s.payload();
-            match c.kind {
-                ControlKind::ROBOT_DOWN => match codec::robot(c.robot, self.spec.agents) {
+            match ControlKind::from_wire(c.kind) {
+                Some(ControlKind::RobotDown) => match codec::robot(c.robot, self.spec.agents) {
                     Ok(robot) => {
                         info!(robot = robot.0, "agent down; its robot keeps its goal");
                         self.town.leave(robot);
@@ -525,8 +525,8 @@ impl Sim {
                     }
                     Err(e) => self.rejects.count(e),
                 },
-                ControlKind::STOP => self.stop_requested = true,
-                _ => self.rejects.count(codec::Reject::Field),
+                Some(ControlKind::Stop) => self.stop_requested = true,
+                None => self.rejects.count(codec::Reject::Field),
             }
         }
         Ok(dead)

@@ -252,8 +252,8 @@ impl TapeTap {
         };
         let outs = &mut self.outs;
         let robot = || {
-            imarl_ipc::channels::robot_service(&channel.topic)
-                .map(|(r, _)| r)
+            (channel.topic.parse::<w::Topic>().ok())
+                .and_then(w::Topic::robot)
                 .filter(|&r| r < outs.cameras.len())
                 .ok_or_else(|| anyhow!("not a service of a robot of this run: {}", channel.topic))
         };

@@ -132,11 +132,13 @@ impl ViewState {
     }
 
     fn goal_label(&self, g: WireGoal) -> String {
-        match g.kind {
-            0 => "hover (no goal)".into(),
-            1 => format!("monitor {}", self.target_label(g.id)),
-            2 => format!("track human {}", g.id),
-            k => format!("goal kind {k}?"),
+        match imarl_schemas::GoalKind::from_wire(g.kind) {
+            Some(imarl_schemas::GoalKind::None) => "hover (no goal)".into(),
+            Some(imarl_schemas::GoalKind::Monitor) => {
+                format!("monitor {}", self.target_label(g.id))
+            }
+            Some(imarl_schemas::GoalKind::Track) => format!("track human {}", g.id),
+            None => format!("goal kind {}?", g.kind),
         }
     }
 }
@@ -470,6 +472,13 @@ pub fn default_run_dir() -> PathBuf {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn codec_goal(kind: imarl_schemas::GoalKind, id: u32) -> WireGoal {
+        WireGoal {
+            kind: kind.wire(),
+            id,
+        }
+    }
     use imarl_schemas::{HumanTruthWire, RobotPose};
 
     #[test]
@@ -496,8 +505,8 @@ mod tests {
             live: 0b01,
             ..Status::default()
         };
-        status.goals[0] = WireGoal { kind: 1, id: 0 };
-        status.goals[1] = WireGoal { kind: 2, id: 7 };
+        status.goals[0] = codec_goal(imarl_schemas::GoalKind::Monitor, 0);
+        status.goals[1] = codec_goal(imarl_schemas::GoalKind::Track, 7);
         let mut truth = Truth {
             tick: 42,
             count: 1,
