@@ -34,17 +34,9 @@ pub const FORMAT_VERSION: u32 = 1;
 /// The payload kind of θ checkpoints.
 pub const THETA_KIND: &str = "intent-theta";
 
-/// FNV-1a, 64 bits: the payload checksum (and the layout hash).
-pub const fn fnv1a64(bytes: &[u8]) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    let mut i = 0;
-    while i < bytes.len() {
-        h ^= bytes[i] as u64;
-        h = h.wrapping_mul(0x0000_0100_0000_01b3);
-        i += 1;
-    }
-    h
-}
+/// FNV-1a, 64 bits: the payload checksum (and the layout hash), the world's
+/// own hash (scene fingerprints).
+pub use imarl_sim::fnv1a64;
 
 /// Why a checkpoint could not be written.
 #[derive(Debug, thiserror::Error)]
@@ -174,13 +166,27 @@ pub fn save<T: Serialize>(
     bytes.extend_from_slice(&(payload.len() as u64).to_le_bytes());
     bytes.extend_from_slice(&fnv1a64(&payload).to_le_bytes());
     bytes.extend_from_slice(&payload);
-    write_atomically(path, &bytes).map_err(|source| CheckpointSaveError::Io {
+    write_atomic(path, &bytes, Durability::Fsync).map_err(|source| CheckpointSaveError::Io {
         path: path.to_owned(),
         source,
     })
 }
 
-fn write_atomically(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+/// What an atomic write must survive.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Durability {
+    /// A crash of the writer: readers see the old file or the new one,
+    /// never half of one (temp file, then rename).
+    Rename,
+    /// Also a power loss: the data and the rename reach the disk before the
+    /// call returns (fsync of file and directory, about 10 ms here; what a
+    /// learned θ is worth, not a snapshot rewritten every few thousand ticks).
+    Fsync,
+}
+
+/// Writes `bytes` to `path` atomically: a temp file in the same directory,
+/// then rename, with the [`Durability`] asked for.
+pub fn write_atomic(path: &Path, bytes: &[u8], durability: Durability) -> std::io::Result<()> {
     let dir = match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d.to_owned(),
         _ => PathBuf::from("."),
@@ -193,7 +199,9 @@ fn write_atomically(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     let result = (|| {
         let mut file = std::fs::File::create(&tmp)?;
         file.write_all(bytes)?;
-        file.sync_all()?;
+        if durability == Durability::Fsync {
+            file.sync_all()?;
+        }
         drop(file);
         std::fs::rename(&tmp, path)
     })();
@@ -201,8 +209,10 @@ fn write_atomically(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
         let _ = std::fs::remove_file(&tmp);
     }
     result?;
-    if let Ok(d) = std::fs::File::open(&dir) {
-        let _ = d.sync_all();
+    if durability == Durability::Fsync {
+        if let Ok(d) = std::fs::File::open(&dir) {
+            let _ = d.sync_all();
+        }
     }
     Ok(())
 }

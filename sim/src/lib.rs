@@ -27,7 +27,7 @@ pub use ids::{HumanId, RobotId, RobotSet, TargetId, MAX_ROBOTS};
 pub use reward::RewardRule;
 pub use rng::Rng;
 pub use scene::{
-    HumanParams, NearestRoad, RoadGraph, RoadPoint, Scene, SceneError, Target, TownParams,
+    fnv1a64, HumanParams, NearestRoad, RoadGraph, RoadPoint, Scene, SceneError, Target, TownParams,
 };
 pub use world::{
     EntryEvent, HumanSnapshot, HumanTruth, RestoreError, RobotSnapshot, StepOutcome, World,

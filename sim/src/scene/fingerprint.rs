@@ -10,17 +10,31 @@ use crate::goal::TargetKind;
 /// Bumped whenever the hashed layout below changes.
 const TAG: &str = "imarl-scene-v1";
 
+const OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
+const PRIME: u64 = 0x0000_0100_0000_01b3;
+
+/// FNV-1a, 64 bits, of `bytes`: the one FNV of imarl (scene fingerprints
+/// here, checkpoint checksums and layout ids in the agent).
+pub const fn fnv1a64(bytes: &[u8]) -> u64 {
+    fnv1a64_from(OFFSET, bytes)
+}
+
+/// FNV-1a continued from the state `h`.
+const fn fnv1a64_from(mut h: u64, bytes: &[u8]) -> u64 {
+    let mut i = 0;
+    while i < bytes.len() {
+        h ^= bytes[i] as u64;
+        h = h.wrapping_mul(PRIME);
+        i += 1;
+    }
+    h
+}
+
 struct Fnv1a(u64);
 
 impl Fnv1a {
-    const OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
-    const PRIME: u64 = 0x0000_0100_0000_01b3;
-
     fn bytes(&mut self, bytes: &[u8]) {
-        for &b in bytes {
-            self.0 ^= u64::from(b);
-            self.0 = self.0.wrapping_mul(Self::PRIME);
-        }
+        self.0 = fnv1a64_from(self.0, bytes);
     }
     fn u64(&mut self, v: u64) {
         self.bytes(&v.to_le_bytes());
@@ -39,7 +53,7 @@ impl Fnv1a {
 
 /// The fingerprint of `scene`.
 pub(super) fn of(scene: &Scene) -> u64 {
-    let mut h = Fnv1a(Fnv1a::OFFSET);
+    let mut h = Fnv1a(OFFSET);
     h.str(TAG);
     h.str(&scene.name);
     h.f32(scene.width);

@@ -7,6 +7,7 @@
 
 mod file;
 mod fingerprint;
+pub use fingerprint::fnv1a64;
 pub mod generate;
 mod roads;
 pub mod rules;

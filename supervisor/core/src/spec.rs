@@ -278,17 +278,13 @@ pub fn parse_json<T: serde::de::DeserializeOwned>(
     })
 }
 
-/// Writes `bytes` to `path` atomically: a temp file in the same directory, then rename.
+/// Writes `bytes` to `path` atomically: a temp file in the same directory,
+/// then rename (a run file is rewritten often and need only survive a crash
+/// of its writer: [`imarl_agent::checkpoint::Durability::Rename`]).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let dir = path.parent().unwrap_or(Path::new("."));
-    let tmp = dir.join(format!(
-        ".{}.tmp-{}",
-        path.file_name().and_then(|n| n.to_str()).unwrap_or("file"),
-        std::process::id()
-    ));
-    std::fs::write(&tmp, bytes).with_context(|| format!("cannot write {}", tmp.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("cannot write {}", path.display()))?;
-    Ok(())
+    use imarl_agent::checkpoint::{write_atomic, Durability};
+    write_atomic(path, bytes, Durability::Rename)
+        .with_context(|| format!("cannot write {}", path.display()))
 }
 
 /// Writes a value as pretty JSON, atomically.

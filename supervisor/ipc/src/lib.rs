@@ -1,6 +1,12 @@
-//! iceoryx2 plumbing shared by every process of a run: the run's isolated
-//! config (own prefix and root), nodes, and services opened with the run's
-//! quality of service and the schema version as a required attribute.
+//! imarl's iceoryx2 plumbing, shared by every process of a run: the run's
+//! isolated config (own prefix and root), nodes, services opened with the
+//! run's quality of service and the schema version as a required attribute,
+//! the one table of a run's channels, the janitor of dead processes'
+//! half-made files, and what a run leaves behind.
+//!
+//! Knows the run core only for a run's isolation; it may not use the process
+//! shells, the view, plotting or recording (they depend on it).
+#![warn(missing_docs)]
 
 pub mod channels;
 pub mod janitor;
@@ -91,6 +97,8 @@ pub trait Isolation {
     fn config(&self) -> Result<Config>;
     /// A node of this run, named for logs (`sim`, `agent-2`, `supervisor`).
     fn node(&self, name: &str) -> Result<Node<Svc>>;
+    /// Nodes at most on any service: every robot, the simulator, the
+    /// supervisor, and a few viewers or recorders.
     fn max_nodes(&self) -> usize;
 }
 
