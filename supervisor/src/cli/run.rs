@@ -1,0 +1,163 @@
+//! `imarl train` and `imarl eval`: resolve the spec, run it on the chosen
+//! engine (recorded if asked), write the run's files.
+
+use anyhow::{bail, Context, Result};
+use imarl_agent::PolicyKind;
+use imarl_core::engine::inproc::Engine;
+use imarl_core::errors::bad_input;
+use imarl_core::report::{RunEnd, Summary, WorldEnd};
+use imarl_core::spec::{write_json, EngineKind, Mode, RunSpec};
+use imarl_core::town::StopAt;
+use imarl_sim::Scene;
+use indicatif::{ProgressBar, ProgressStyle};
+use std::io::Write;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::Instant;
+
+use super::args::{EvalArgs, TrainArgs};
+use super::spec::{build_spec, policy_kind};
+
+/// `imarl train`.
+pub(super) fn train(a: TrainArgs) -> Result<()> {
+    let theta_in = a.theta.clone();
+    let stop = a
+        .common
+        .ticks
+        .map_or(StopAt::Iterations(a.iterations), StopAt::Ticks);
+    let spec = build_spec(Mode::Train, &a.common, stop, a.out, theta_in)?;
+    let engine = a.common.engine;
+    let record = a.common.record_options();
+    imarl_watch::record::around(spec, record, engine, execute)
+}
+
+/// `imarl eval`.
+pub(super) fn eval(a: EvalArgs) -> Result<()> {
+    let policy = policy_kind(a.common.policy);
+    let theta = match (a.theta.clone(), policy) {
+        (Some(t), _) => Some(t),
+        (None, PolicyKind::Intent) => {
+            let default = PathBuf::from("runs/train/theta.bin");
+            if !default.exists() {
+                return Err(bad_input(anyhow::anyhow!(
+                        "eval --policy intent needs --theta FILE (no runs/train/theta.bin; run `imarl train` first)"
+                    )));
+            }
+            Some(default)
+        }
+        (None, PolicyKind::Rnn) => {
+            let default = PathBuf::from("runs/train/rnn-0.bin");
+            if !default.exists() {
+                return Err(bad_input(anyhow::anyhow!(
+                        "eval --policy rnn needs --theta FILE (no runs/train/rnn-0.bin; run `imarl train --policy rnn` first)"
+                    )));
+            }
+            Some(default)
+        }
+        (None, _) => None,
+    };
+    let spec = build_spec(
+        Mode::Eval,
+        &a.common,
+        a.common
+            .ticks
+            .map_or(StopAt::Entries(a.entries), StopAt::Ticks),
+        a.out,
+        theta,
+    )?;
+    let engine = a.common.engine;
+    let record = a.common.record_options();
+    imarl_watch::record::around(spec, record, engine, execute)
+}
+
+/// Runs a resolved spec with the chosen engine, writes the run's files and
+/// prints the human summary.
+fn execute(spec: RunSpec, engine: EngineKind) -> Result<()> {
+    // A run directory holds one run: drop what an earlier run left.
+    for stale in [
+        "joins.jsonl",
+        "world.json",
+        "sim.snapshot.json",
+        "summary.json",
+        "processes.json",
+    ] {
+        std::fs::remove_file(spec.out.join(stale)).ok();
+    }
+    write_json(&RunSpec::path(&spec.out), &spec)?;
+    let initial = imarl_nodes::agent::initial_policy(&spec).map_err(bad_input)?;
+    let target = match spec.stop {
+        StopAt::Iterations(k) | StopAt::Entries(k) | StopAt::Ticks(k) => k,
+    };
+    let bar = ProgressBar::new(target);
+    bar.set_style(
+        ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} {msg} ({elapsed})")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    bar.set_prefix(match spec.stop {
+        StopAt::Iterations(_) => "iterations",
+        StopAt::Entries(_) => "entries",
+        StopAt::Ticks(_) => "ticks",
+    });
+    let position = |iterations: u64, entered: u64, tick: u64| match spec.stop {
+        StopAt::Iterations(_) => iterations,
+        StopAt::Entries(_) => entered,
+        StopAt::Ticks(_) => tick,
+    };
+    let (summary, policy) = if engine == EngineKind::Inproc {
+        let started = Instant::now();
+        let cpu = imarl_core::report::CpuSince::now(false);
+        let scene = Arc::new(Scene::load(&spec.scene).map_err(bad_input)?);
+        let mut e = Engine::new(&spec, scene, initial, true)?;
+        e.run(|town| {
+            let w = town.world();
+            if w.tick() % 256 == 0 {
+                bar.set_position(position(town.stats().iterations, w.entered(), w.tick()));
+            }
+        })?;
+        for agent in e.agents() {
+            agent.save_rnn().context("cannot write the RNN's W")?;
+        }
+        let world = WorldEnd::of(e.town(), spec.agents, 0);
+        write_json(&WorldEnd::path(&spec.out), &world)?;
+        let end = RunEnd {
+            world,
+            restarts: 0,
+            average_reward: Some(e.policy().average_reward),
+            rejected: 0,
+            wall_s: started.elapsed().as_secs_f64(),
+            run_cpu_s: cpu.seconds(),
+        };
+        (
+            Summary::of(&spec, EngineKind::Inproc, &end)?,
+            e.policy().clone(),
+        )
+    } else {
+        crate::supervise::run(&spec, initial, &|s| {
+            bar.set_position(position(s.iterations, s.entered, s.tick));
+        })?
+    };
+    bar.finish_and_clear();
+    if spec.mode == Mode::Train && spec.policy == PolicyKind::Intent {
+        imarl_agent::checkpoint::save_policy(&spec.out.join("theta.bin"), &policy)
+            .context("cannot write theta.bin")?;
+    }
+    summary.write(&spec.out)?;
+    if summary.stalled {
+        let waited = match spec.stop {
+            StopAt::Iterations(_) => "reward iteration",
+            StopAt::Entries(_) | StopAt::Ticks(_) => "building entry",
+        };
+        bail!(
+            "the run stalled: no {waited} for {} ticks (--stall-ticks), stopped at tick {} short of its goal; {}; summary in {}",
+            spec.stall_ticks,
+            summary.ticks,
+            summary.human(),
+            spec.out.join("summary.json").display()
+        );
+    }
+    let mut out = std::io::stdout().lock();
+    writeln!(out, "{}", summary.human())?;
+    writeln!(out, "run directory: {}", spec.out.display())?;
+    out.flush()?;
+    Ok(())
+}
