@@ -198,6 +198,20 @@ fn a_corrupt_simulator_snapshot_is_refused_naming_the_field() {
         sim(&dir, true),
         &["sim.snapshot.json", "robot 1 has a non-finite position"],
     );
+    let dir = spoiled_snapshot("snap-lag", |s| {
+        s["lateness"] = json!({ "late_ticks": 0, "max_lag_ms": -1.0 });
+    });
+    refused(
+        sim(&dir, true),
+        &["sim.snapshot.json", "lateness.max_lag_ms: -1"],
+    );
+    let dir = spoiled_snapshot("snap-late", |s| {
+        s["lateness"] = json!({ "late_ticks": u64::MAX, "max_lag_ms": 0.0 });
+    });
+    refused(
+        sim(&dir, true),
+        &["sim.snapshot.json", "lateness.late_ticks"],
+    );
 }
 
 #[test]

@@ -23,6 +23,12 @@ fn a_lockstep_run_equals_the_in_process_engine() {
         ]);
     }
     assert_eq!(comparable_summary(&multi), comparable_summary(&inproc));
+    // No tick of a lockstep run has a deadline: no lateness to report.
+    let s = json(&multi, "summary.json");
+    assert!(
+        s.get("late_ticks").is_none() && s.get("max_lag_ms").is_none(),
+        "{s}"
+    );
     for file in ["ledger.jsonl", "goals.jsonl", "theta.bin"] {
         let a = std::fs::read(multi.join(file)).unwrap();
         let b = std::fs::read(inproc.join(file)).unwrap();
@@ -149,6 +155,40 @@ fn a_realtime_run_works() {
     let s = json(&dir, "summary.json");
     assert_eq!(s["clock"], "realtime");
     assert!(s["iterations"].as_u64().unwrap() >= 10);
+    // Lateness is reported; how much depends on the machine's load.
+    let (ticks, late) = (s["ticks"].as_u64().unwrap(), s["late_ticks"].as_u64());
+    assert!(late.is_some_and(|late| late <= ticks), "{s}");
+    let lag = s["max_lag_ms"].as_f64().unwrap();
+    assert!(lag.is_finite() && lag >= 0.0, "{s}");
+    assert_no_leftovers(&dir);
+}
+
+#[test]
+fn a_realtime_run_that_cannot_keep_up_reports_its_late_ticks() {
+    // 100 kHz: a tick is due every 10 µs and late beyond 1 µs; one wake-up
+    // from a timed sleep takes longer than that on any machine, and the
+    // schedule does not slip, so a loop that cannot keep up is late on
+    // every tick after its first miss.
+    let dir = fresh_dir("realtime-late");
+    run_ok(&[
+        "train",
+        "--clock",
+        "realtime",
+        "--tick-hz",
+        "100000",
+        "--ticks",
+        "2000",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    let s = json(&dir, "summary.json");
+    let (ticks, late) = (
+        s["ticks"].as_u64().unwrap(),
+        s["late_ticks"].as_u64().unwrap(),
+    );
+    assert!(late > 0 && late <= ticks, "{s}");
+    // At least one tick started a period (0.01 ms) after it was due.
+    assert!(s["max_lag_ms"].as_f64().unwrap() > 0.01, "{s}");
     assert_no_leftovers(&dir);
 }
 

@@ -14,6 +14,7 @@ pub mod engine;
 pub mod errors;
 pub mod heap;
 pub mod isolation;
+pub mod lateness;
 pub mod lockstep;
 pub mod report;
 pub mod spec;

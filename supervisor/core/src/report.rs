@@ -270,6 +270,16 @@ pub struct Summary {
     /// recorder or viewer is not counted); inproc: of the one process.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub run_cpu_s: Option<f64>,
+    /// Realtime runs of the processes: ticks that started after their
+    /// deadline ([`crate::lateness::Lateness`] says what the deadline is),
+    /// every simulator incarnation. Absent in lockstep, where no tick has a
+    /// deadline, and in-process, whose engine runs as fast as it can.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub late_ticks: Option<u64>,
+    /// Realtime runs of the processes: the most a tick started after it was
+    /// due, milliseconds.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_lag_ms: Option<f64>,
 }
 
 /// The simulator's account of a run's end (written by the simulator process
@@ -313,6 +323,12 @@ pub struct WorldEnd {
     /// on a shared machine (`record_overhead.sim_cpu_ratio`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub sim_cpu_s: Option<f64>,
+    /// Realtime runs of the processes: see [`Summary::late_ticks`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub late_ticks: Option<u64>,
+    /// Realtime runs of the processes: see [`Summary::max_lag_ms`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_lag_ms: Option<f64>,
 }
 
 impl WorldEnd {
@@ -338,6 +354,8 @@ impl WorldEnd {
             recorder_held_s: None,
             recorder_gone: None,
             sim_cpu_s: None,
+            late_ticks: None,
+            max_lag_ms: None,
         }
     }
 
@@ -446,6 +464,8 @@ impl Summary {
             stalled: world.stalled,
             stall_ticks: spec.stall_ticks,
             run_cpu_s: end.run_cpu_s,
+            late_ticks: world.late_ticks,
+            max_lag_ms: world.max_lag_ms,
         })
     }
 

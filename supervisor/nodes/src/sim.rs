@@ -13,6 +13,7 @@ use iceoryx2::prelude::*;
 use iceoryx2::waitset::WaitSetRunResult;
 use imarl_core::codec::{self, Rejects};
 use imarl_core::errors::bad_input;
+use imarl_core::lateness::Lateness;
 use imarl_core::lockstep::Calls;
 use imarl_core::report::{GoalLog, LedgerWriter, WorldEnd};
 use imarl_core::spec::{write_json, Clock, RunSpec};
@@ -38,6 +39,10 @@ pub struct SimSnapshot {
     pub epoch: u32,
     /// The town.
     pub town: TownSnapshot,
+    /// Realtime runs: how late the ticks up to this snapshot started, so a
+    /// restarted simulator's summary counts every incarnation's.
+    #[serde(default)]
+    pub lateness: Lateness,
 }
 
 /// Where the simulator keeps its latest snapshot.
@@ -68,6 +73,8 @@ struct Sim {
     goals: GoalLog,
     rejects: Rejects,
     stop_requested: bool,
+    /// Realtime: how late ticks started, the snapshot's on a resume.
+    lateness: Lateness,
 }
 
 /// Runs the simulator of the run in `dir`; `resume`: continue from its
@@ -84,8 +91,8 @@ pub fn run(dir: &Path, resume: bool, child: bool, open_tap: OpenTap) -> Result<(
     let window = spec.window();
     let n = spec.agents;
     let resume = resume && snapshot_path(dir).exists();
-    let (town, epoch, ledger, goals) = if resume {
-        let (last_epoch, ledger_len, mut town) = restore(dir, &spec, &scene)?;
+    let (town, epoch, ledger, goals, lateness) = if resume {
+        let (last_epoch, ledger_len, mut town, lateness) = restore(dir, &spec, &scene)?;
         let ledger = LedgerWriter::resume(dir, ledger_len)?;
         // Agents that live on keep their robots; they decide at the next tick.
         for r in 0..n {
@@ -93,7 +100,7 @@ pub fn run(dir: &Path, resume: bool, child: bool, open_tap: OpenTap) -> Result<(
         }
         let epoch = last_epoch + 1;
         info!(tick = town.world().tick(), epoch, "resumed from snapshot");
-        (town, epoch, ledger, GoalLog::open(dir, true)?)
+        (town, epoch, ledger, GoalLog::open(dir, true)?, lateness)
     } else {
         // A simulator that died before its first snapshot starts over, in a
         // new epoch if agents already knew the old one.
@@ -104,6 +111,7 @@ pub fn run(dir: &Path, resume: bool, child: bool, open_tap: OpenTap) -> Result<(
             epoch,
             LedgerWriter::create(dir)?,
             GoalLog::open(dir, false)?,
+            Lateness::default(),
         )
     };
     let ipc = &spec.ipc;
@@ -143,6 +151,7 @@ pub fn run(dir: &Path, resume: bool, child: bool, open_tap: OpenTap) -> Result<(
         goals,
         rejects: Rejects::default(),
         stop_requested: false,
+        lateness,
     };
     sim.run(&waitset, &listener, resume)?;
     Ok(())
@@ -158,8 +167,8 @@ pub(crate) fn load_scene(spec: &RunSpec) -> Result<Scene> {
 /// Reads and checks the snapshot a restarted simulator resumes from: a
 /// truncated, mistyped or inconsistent file is bad input (exit 2) naming it
 /// and what is wrong, never a panic later. Returns the snapshot's epoch and
-/// ledger length with the town.
-fn restore(dir: &Path, spec: &RunSpec, scene: &Arc<Scene>) -> Result<(u32, u64, Town)> {
+/// ledger length with the town and the lateness so far.
+fn restore(dir: &Path, spec: &RunSpec, scene: &Arc<Scene>) -> Result<(u32, u64, Town, Lateness)> {
     let path = snapshot_path(dir);
     let name = path.display();
     let text = std::fs::read_to_string(&path)
@@ -177,10 +186,23 @@ fn restore(dir: &Path, spec: &RunSpec, scene: &Arc<Scene>) -> Result<(u32, u64, 
             spec.agents
         )));
     }
-    let (epoch, ledger_len) = (snap.epoch, snap.town.ledger_len);
+    let (epoch, ledger_len, lateness) = (snap.epoch, snap.town.ledger_len, snap.lateness);
+    if !(lateness.max_lag_ms.is_finite() && lateness.max_lag_ms >= 0.0) {
+        return Err(bad(format!(
+            "lateness.max_lag_ms: {}, not a duration",
+            lateness.max_lag_ms
+        )));
+    }
     let town = Town::restore(scene.clone(), snap.town, spec.window(), spec.end_rule())
         .map_err(|e| bad(format!("town.world: {e}")))?;
-    Ok((epoch, ledger_len, town))
+    let tick = town.world().tick();
+    if lateness.late_ticks > tick {
+        return Err(bad(format!(
+            "lateness.late_ticks: {}, more than the {tick} ticks simulated",
+            lateness.late_ticks
+        )));
+    }
+    Ok((epoch, ledger_len, town, lateness))
 }
 
 impl Sim {
@@ -218,6 +240,11 @@ impl Sim {
             if !lockstep {
                 next_tick_at += tick_period;
                 loop {
+                    // Drain before looking at the time: a simulator that has
+                    // fallen behind never sleeps, and must still apply
+                    // decisions and hear a stop.
+                    self.drain_reports(None, &mut RobotSet::EMPTY.clone())?;
+                    self.drain_control(None)?;
                     let left = next_tick_at.saturating_duration_since(Instant::now());
                     if left.is_zero() {
                         break;
@@ -226,12 +253,13 @@ impl Sim {
                     if matches!(r, WaitSetRunResult::TerminationRequest) {
                         self.stop_requested = true;
                     }
-                    self.drain_reports(None, &mut RobotSet::EMPTY.clone())?;
-                    self.drain_control(None)?;
                 }
                 if self.stop_requested {
                     break;
                 }
+                // The tick starts now: how long after it was due.
+                let lag = Instant::now().saturating_duration_since(next_tick_at);
+                self.lateness.tick_started(tick_period, lag);
             }
             calls = self.town.advance();
             self.publish_tick()?;
@@ -548,6 +576,7 @@ impl Sim {
         let snap = SimSnapshot {
             epoch: self.epoch,
             town: self.town.snapshot(self.ledger.len()),
+            lateness: self.lateness,
         };
         write_json(&snapshot_path(&self.spec.out), &snap)
     }
@@ -573,6 +602,10 @@ impl Sim {
         let mut end = WorldEnd::of(&self.town, self.spec.agents, self.rejects.total());
         self.ports.tap.finish(&mut end);
         end.sim_cpu_s = imarl_core::report::cpu_seconds(false);
+        if !matches!(self.spec.clock, Clock::Lockstep) {
+            end.late_ticks = Some(self.lateness.late_ticks);
+            end.max_lag_ms = Some(self.lateness.max_lag_ms);
+        }
         write_json(&WorldEnd::path(&self.spec.out), &end)?;
         info!(
             tick = end.ticks,
