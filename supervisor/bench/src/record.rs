@@ -33,6 +33,8 @@ pub fn measure(size: Size, imarl: &Path, results: &mut Results) -> Result<()> {
                 agents: 3,
                 iterations: None,
                 record,
+                realtime_hz: None,
+                ticks: None,
                 cap: Duration::from_secs(size.pick(20, 60)),
             };
             let dir = scratch.run_dir(&format!("{}-{i}", if record { "record" } else { "plain" }));

@@ -55,6 +55,8 @@ pub fn measure(size: Size, imarl: &Path, results: &mut Results) -> Result<()> {
         agents: 3,
         iterations: Some(4000),
         record: false,
+        realtime_hz: None,
+        ticks: None,
         cap: Duration::from_secs(size.pick(5, 30)),
     };
     let mut peak: BTreeMap<&'static str, Memory> = BTreeMap::new();

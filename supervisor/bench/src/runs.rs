@@ -30,6 +30,10 @@ pub struct Train<'a> {
     pub iterations: Option<u64>,
     /// `--record` (write DIR/run.mcap).
     pub record: bool,
+    /// `--clock realtime --tick-hz F`; `None`: lockstep.
+    pub realtime_hz: Option<f64>,
+    /// `--ticks T` (stop after T ticks instead of the iterations).
+    pub ticks: Option<u64>,
     /// Terminated (SIGTERM, then SIGKILL 10 s later) after this long.
     pub cap: Duration,
 }
@@ -50,6 +54,10 @@ pub struct Outcome {
     pub warnings: usize,
     /// Of them, agents' decisions taken after waiting out a teammate's batch.
     pub batch_timeouts: usize,
+    /// `summary.json`'s `late_ticks` (realtime runs).
+    pub late_ticks: Option<u64>,
+    /// `summary.json`'s `max_lag_ms` (realtime runs).
+    pub max_lag_ms: Option<f64>,
 }
 
 /// Runs `run` with its files in `out` (emptied first); `hook(out, pid)` runs
@@ -68,6 +76,12 @@ pub fn train(run: &Train, out: &Path, hook: &mut dyn FnMut(&Path, u32)) -> Resul
     }
     if run.record {
         cmd.arg("--record");
+    }
+    if let Some(hz) = run.realtime_hz {
+        cmd.args(["--clock", "realtime", "--tick-hz", &hz.to_string()]);
+    }
+    if let Some(t) = run.ticks {
+        cmd.args(["--ticks", &t.to_string()]);
     }
     let start = Instant::now();
     let mut child = cmd
@@ -136,6 +150,8 @@ pub fn train(run: &Train, out: &Path, hook: &mut dyn FnMut(&Path, u32)) -> Resul
         summary_wall_s: summary.as_ref().and_then(|s| s["wall_s"].as_f64()),
         warnings,
         batch_timeouts,
+        late_ticks: summary.as_ref().and_then(|s| s["late_ticks"].as_u64()),
+        max_lag_ms: summary.as_ref().and_then(|s| s["max_lag_ms"].as_f64()),
     })
 }
 

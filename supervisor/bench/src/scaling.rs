@@ -1,7 +1,9 @@
 //! `scaling_ticks_per_s`: lockstep ticks per second of `imarl train` as
 //! processes with N agents, and the cost of one agent-tick (wall / (ticks ·
 //! N)). The target holds when that cost grows at most linearly with N: the
-//! slope of log(cost) against log(N) is at most 1.
+//! slope of log(cost) against log(N) is at most 1. Then a realtime run at
+//! [`REALTIME_HZ`] with the most agents: the share of its ticks that started
+//! late (`summary.json`'s `late_ticks`), which should stay at most 1 %.
 
 use crate::results::{number, Results};
 use crate::runs::{self, Scratch, Train};
@@ -11,24 +13,37 @@ use std::path::Path;
 use std::time::Duration;
 
 /// Agent counts measured.
-pub const AGENTS: [u16; 5] = [1, 3, 8, 16, 32];
+pub const AGENTS: [u16; 6] = [1, 3, 8, 16, 32, 64];
+
+/// The realtime run's tick rate: the paper's robots decide at a few hertz,
+/// the world a realtime run simulates at 20 Hz is the rate a viewer watches.
+pub const REALTIME_HZ: f64 = 20.0;
 
 /// Iterations per run (fewer for many agents: each tick costs more).
 fn iterations(size: Size, agents: u16) -> u64 {
     match (size.quick, agents) {
         (true, 0..=8) => 200,
         (true, 9..=16) => 100,
-        (true, _) => 50,
+        (true, 17..=32) => 50,
+        (true, _) => 10,
         (false, 0..=3) => 1000,
         (false, 4..=8) => 500,
         (false, 9..=16) => 300,
-        (false, _) => 200,
+        (false, 17..=32) => 200,
+        (false, _) => 50,
     }
+}
+
+/// The cap of one lockstep run: 64 agents take seconds only to start.
+fn cap(size: Size, agents: u16) -> Duration {
+    Duration::from_secs(match agents {
+        0..=32 => size.pick(6, 60),
+        _ => size.pick(20, 120),
+    })
 }
 
 /// Runs and records `scaling_*`.
 pub fn measure(size: Size, imarl: &Path, results: &mut Results) -> Result<()> {
-    let cap = Duration::from_secs(size.pick(6, 60));
     let scratch = Scratch::new("scaling")?;
     let mut points = Vec::new();
     for n in AGENTS {
@@ -38,7 +53,9 @@ pub fn measure(size: Size, imarl: &Path, results: &mut Results) -> Result<()> {
             agents: n,
             iterations: Some(iterations(size, n)),
             record: false,
-            cap,
+            realtime_hz: None,
+            ticks: None,
+            cap: cap(size, n),
         };
         let o = runs::train(&run, &scratch.run_dir(&format!("n{n}")), &mut |_, _| {})
             .with_context(|| format!("{n} agents"))?;
@@ -51,7 +68,7 @@ pub fn measure(size: Size, imarl: &Path, results: &mut Results) -> Result<()> {
             if o.timed_out { " (hit the cap)" } else { "" }
         );
         let note = if o.timed_out {
-            format!("capped at {:.0} s", cap.as_secs_f64())
+            format!("capped at {:.0} s", cap(size, n).as_secs_f64())
         } else {
             format!("{} iterations", iterations(size, n))
         };
@@ -79,7 +96,62 @@ pub fn measure(size: Size, imarl: &Path, results: &mut Results) -> Result<()> {
         ),
         None => results.set("scaling_cost_slope", number(f64::NAN)),
     }
+    realtime(size, imarl, &scratch, results)
+}
+
+/// `scaling_realtime_late_share.N`: a realtime run with the most agents,
+/// start-up included (a realtime simulator ticks while its agents join).
+fn realtime(size: Size, imarl: &Path, scratch: &Scratch, results: &mut Results) -> Result<()> {
+    let n = AGENTS[AGENTS.len() - 1];
+    let ticks = size.pick(200, 600);
+    let run = Train {
+        imarl,
+        engine: "processes",
+        agents: n,
+        iterations: None,
+        record: false,
+        realtime_hz: Some(REALTIME_HZ),
+        ticks: Some(ticks),
+        // The run's own length and a start-up's slack.
+        cap: Duration::from_secs_f64(ticks as f64 / REALTIME_HZ + 30.0),
+    };
+    let o = runs::train(
+        &run,
+        &scratch.run_dir(&format!("realtime-n{n}")),
+        &mut |_, _| {},
+    )
+    .with_context(|| format!("realtime, {n} agents"))?;
+    let done = o.ticks.unwrap_or(0);
+    let late = o
+        .late_ticks
+        .context("the realtime run reported no late_ticks")?;
+    let share = late_share(late, done);
+    eprintln!(
+        "  realtime {REALTIME_HZ} Hz, {n} agents: {late} of {done} ticks late, max lag {:.1} ms{}",
+        o.max_lag_ms.unwrap_or(f64::NAN),
+        if o.timed_out { " (hit the cap)" } else { "" }
+    );
+    let note = format!("{done} ticks at {REALTIME_HZ} Hz; ≤ 0.01");
+    let key = format!("scaling_realtime_late_share.{n}");
+    results.figure(&key, share, 3, &note, Some(share <= 0.01));
+    results.figure(
+        &format!("scaling_realtime_max_lag_ms.{n}"),
+        o.max_lag_ms.unwrap_or(f64::NAN),
+        1,
+        "",
+        None,
+    );
+    results.set(&format!("scaling_realtime_capped.{n}"), o.timed_out);
     Ok(())
+}
+
+/// Late ticks as a share of the ticks run (1 when none ran: nothing kept time).
+pub fn late_share(late: u64, ticks: u64) -> f64 {
+    if ticks == 0 {
+        1.0
+    } else {
+        late as f64 / ticks as f64
+    }
 }
 
 /// Least-squares slope of ln(y) on ln(x); `None` with fewer than 2 points.
@@ -108,5 +180,12 @@ mod tests {
         let flat: Vec<_> = [1.0, 4.0].iter().map(|&x| (x, 5.0)).collect();
         assert!(loglog_slope(&flat).unwrap().abs() < 1e-9);
         assert_eq!(loglog_slope(&[(1.0, 1.0)]), None);
+    }
+
+    #[test]
+    fn the_late_share_is_late_ticks_over_ticks_and_a_run_without_ticks_kept_no_time() {
+        assert_eq!(late_share(6, 600), 0.01);
+        assert_eq!(late_share(0, 600), 0.0);
+        assert_eq!(late_share(0, 0), 1.0);
     }
 }

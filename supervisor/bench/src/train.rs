@@ -28,6 +28,8 @@ pub fn measure(size: Size, imarl: &Path, results: &mut Results) -> Result<()> {
                 agents: 3,
                 iterations: None,
                 record: false,
+                realtime_hz: None,
+                ticks: None,
                 cap,
             };
             let o = runs::train(
@@ -56,6 +58,8 @@ pub fn measure(size: Size, imarl: &Path, results: &mut Results) -> Result<()> {
             agents: 3,
             iterations: None,
             record: false,
+            realtime_hz: None,
+            ticks: None,
             cap: Duration::from_secs(120),
         };
         let o = runs::train(
