@@ -33,12 +33,13 @@ impl Lateness {
         (period / 10).min(Duration::from_millis(1))
     }
 
-    /// Counts one tick of `period` that started `lag` after it was due.
-    pub fn tick_started(&mut self, period: Duration, lag: Duration) {
-        if lag > Self::tolerance(period) {
-            self.late_ticks += 1;
-        }
+    /// Counts one tick of `period` that started `lag` after it was due;
+    /// returns whether it was late.
+    pub fn tick_started(&mut self, period: Duration, lag: Duration) -> bool {
+        let late = lag > Self::tolerance(period);
+        self.late_ticks += u64::from(late);
         self.max_lag_ms = self.max_lag_ms.max(lag.as_secs_f64() * 1e3);
+        late
     }
 }
 
@@ -64,8 +65,8 @@ mod tests {
     #[test]
     fn a_tick_within_the_tolerance_is_on_time_and_still_sets_the_lag() {
         let mut l = Lateness::default();
-        l.tick_started(HZ20, Duration::ZERO);
-        l.tick_started(HZ20, Duration::from_micros(1000));
+        assert!(!l.tick_started(HZ20, Duration::ZERO));
+        assert!(!l.tick_started(HZ20, Duration::from_micros(1000)));
         assert_eq!(l.late_ticks, 0);
         assert!((l.max_lag_ms - 1.0).abs() < 1e-9, "{}", l.max_lag_ms);
     }
@@ -73,9 +74,10 @@ mod tests {
     #[test]
     fn ticks_beyond_the_tolerance_are_counted_and_the_worst_lag_kept() {
         let mut l = Lateness::default();
-        for lag_us in [1001, 30_000, 0, 7_000] {
-            l.tick_started(HZ20, Duration::from_micros(lag_us));
-        }
+        let late: Vec<bool> = [1001, 30_000, 0, 7_000]
+            .map(|us| l.tick_started(HZ20, Duration::from_micros(us)))
+            .into();
+        assert_eq!(late, [true, true, false, true]);
         assert_eq!(l.late_ticks, 3);
         assert!((l.max_lag_ms - 30.0).abs() < 1e-9, "{}", l.max_lag_ms);
     }

@@ -30,7 +30,7 @@ use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
-use tracing::{info, warn};
+use tracing::{debug, info, warn};
 
 /// The simulator's snapshot file: the town plus its incarnation.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -249,9 +249,18 @@ impl Sim {
                     if left.is_zero() {
                         break;
                     }
-                    let r = ipc::sleep_on(waitset, listener, left)?;
+                    // The waitset's epoll counts whole milliseconds and
+                    // rounds up, which started a 20 Hz tick 0-1 ms late every
+                    // time (a third of 64-agent ticks beyond the tolerance):
+                    // wait whole milliseconds on it, and sleep the last
+                    // fraction of one precisely after a look at it.
+                    let whole_ms = Duration::from_millis(left.as_millis() as u64);
+                    let r = ipc::sleep_on(waitset, listener, whole_ms)?;
                     if matches!(r, WaitSetRunResult::TerminationRequest) {
                         self.stop_requested = true;
+                    }
+                    if whole_ms.is_zero() {
+                        std::thread::sleep(left);
                     }
                 }
                 if self.stop_requested {
@@ -259,7 +268,16 @@ impl Sim {
                 }
                 // The tick starts now: how long after it was due.
                 let lag = Instant::now().saturating_duration_since(next_tick_at);
-                self.lateness.tick_started(tick_period, lag);
+                if self.lateness.tick_started(tick_period, lag) {
+                    let tick = tick + 1;
+                    let live = self.town.live().len();
+                    debug!(
+                        tick,
+                        lag_ms = lag.as_secs_f64() * 1e3,
+                        live,
+                        "tick started late"
+                    );
+                }
             }
             calls = self.town.advance();
             self.publish_tick()?;
