@@ -15,9 +15,10 @@ use std::time::Duration;
 /// 1 ms. The cap keeps a 20 Hz tick (50 ms) that starts 1 ms late, an
 /// unnoticeable 2 % of its period, from hiding a real stall; the floor of a
 /// tenth of a period leaves room for the timer's wake-up and the scheduler's
-/// jitter (tens of microseconds on this 2-core machine) at the rates agents
-/// run at (200 Hz: 0.5 ms of room), while at a rate the loop cannot hold at
-/// all (thousands of hertz) almost every tick is still late.
+/// jitter at the rates agents run at (200 Hz: 0.5 ms of room; 3 agents at
+/// 200 Hz on the shared 2-core machine: 5 of 1000 ticks beyond it), while at
+/// a rate the loop cannot hold at all (thousands of hertz) almost every tick
+/// is still late.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct Lateness {
     /// Ticks that started more than the tolerance after they were due.
