@@ -7,7 +7,7 @@
 
 use anyhow::{bail, Context, Result};
 use imarl_core::errors::bad_input;
-use imarl_core::report::{read_ledger, ProcessEntry, ProcessRole, Processes, WorldEnd};
+use imarl_core::report::{read_ledger, ProcessRole, Processes, WorldEnd};
 use imarl_core::spec::RestartPolicy;
 use imarl_sim::Rng;
 use serde::Serialize;
@@ -120,10 +120,6 @@ pub fn check(drill: &Drill) -> Result<()> {
     Ok(())
 }
 
-fn children(dir: &Path) -> Vec<ProcessEntry> {
-    Processes::children_of(dir)
-}
-
 /// The pids that joined as agents (`joins.jsonl`).
 fn joined(dir: &Path) -> Vec<u32> {
     std::fs::read_to_string(dir.join("joins.jsonl"))
@@ -226,7 +222,7 @@ type Watched = (Vec<(Kill, u64)>, Option<f64>);
 fn kill_and_watch(drill: &Drill, max_restarts: Option<u32>) -> Result<Watched> {
     let started = Instant::now();
     let mut rng = Rng::new(drill.seed ^ 0xC4A05);
-    while children(&drill.out).len() < 2 || joined(&drill.out).is_empty() {
+    while Processes::children_of(&drill.out).len() < 2 || joined(&drill.out).is_empty() {
         if started.elapsed() > Duration::from_secs(30) {
             bail!("the run did not start within 30 s");
         }
@@ -243,7 +239,7 @@ fn kill_and_watch(drill: &Drill, max_restarts: Option<u32>) -> Result<Watched> {
         if wait > 0.0 {
             std::thread::sleep(Duration::from_secs_f64(wait));
         }
-        let procs = children(&drill.out);
+        let procs = Processes::children_of(&drill.out);
         let pick_sim = drill.sim && rng.chance(0.25);
         let role = if pick_sim {
             ProcessRole::Sim
@@ -275,7 +271,7 @@ fn kill_and_watch(drill: &Drill, max_restarts: Option<u32>) -> Result<Watched> {
                     }
                 );
             }
-            let new_pid = children(&drill.out)
+            let new_pid = Processes::children_of(&drill.out)
                 .iter()
                 .find(|c| c.role == role && c.robot == robot && c.pid != pid)
                 .map(|c| c.pid);
@@ -311,7 +307,7 @@ fn kill_and_watch(drill: &Drill, max_restarts: Option<u32>) -> Result<Watched> {
 /// seen (polled every 50 ms: an upper bound by up to that).
 fn settle(drill: &Drill) -> Option<f64> {
     let last_kill = Instant::now();
-    let agents = children(&drill.out)
+    let agents = Processes::children_of(&drill.out)
         .iter()
         .filter(|c| c.role == ProcessRole::Agent)
         .count();
@@ -377,7 +373,7 @@ fn median(xs: &[f64]) -> f64 {
 /// whole equilibrium window after `tick` (goal-based: positions are not logged).
 pub fn reformed_after(dir: &Path, tick: u64) -> Result<bool> {
     let text = std::fs::read_to_string(dir.join("goals.jsonl")).unwrap_or_default();
-    let agents = children(dir)
+    let agents = Processes::children_of(dir)
         .iter()
         .filter(|c| c.role == ProcessRole::Agent)
         .count();
