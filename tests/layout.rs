@@ -1,9 +1,19 @@
 //! The crate split as the binaries see it: the agent binary holds the agent's
-//! code and nothing of the view, plotting or recording crates. Read from the
+//! code and nothing of the view, plotting, recording or zenoh crates. Read from the
 //! binaries' own line tables (the release profile keeps them), with the
 //! `imarl` binary, which links every crate, as the control.
 
-const NOT_IN_AN_AGENT: [&str; 5] = ["ratatui", "crossterm", "mcap", "plotters", "indicatif"];
+/// Crates an agent never runs: the view, plotting, recording, and zenoh
+/// (only the `imarl` binary relays between hosts; `imarl join` starts the
+/// same `imarl-agent` on a robot host).
+const NOT_IN_AN_AGENT: [&str; 6] = [
+    "ratatui",
+    "crossterm",
+    "mcap",
+    "plotters",
+    "indicatif",
+    "zenoh",
+];
 
 /// Whether the binary's bytes name a source file of the crate `name`
 /// (`…/name-1.2.3/src/…` in cargo's registry).

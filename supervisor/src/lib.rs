@@ -9,4 +9,6 @@
 
 pub mod chaos;
 pub mod cli;
+mod hosts;
+pub mod join;
 pub mod supervise;

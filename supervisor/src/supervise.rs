@@ -23,19 +23,21 @@ use std::process::{Child, Command, ExitStatus};
 use std::time::{Duration, Instant};
 use tracing::{info, warn};
 
+use crate::hosts::Remote;
+
 /// One supervised child.
-struct Supervised {
-    role: Role,
-    child: Option<Child>,
-    pid: u32,
+pub(crate) struct Supervised {
+    pub(crate) role: Role,
+    pub(crate) child: Option<Child>,
+    pub(crate) pid: u32,
     restarts: u32,
     recent: Vec<Instant>,
-    restart_at: Option<Instant>,
+    pub(crate) restart_at: Option<Instant>,
     /// When the current incarnation started.
     started: Option<Instant>,
     /// Restarts in a row of incarnations that died young (the delay's exponent).
     backoff: u32,
-    done: bool,
+    pub(crate) done: bool,
 }
 
 /// An incarnation that lived this long was not crash-looping: its restart
@@ -44,7 +46,7 @@ struct Supervised {
 const HEALTHY_AFTER: Duration = Duration::from_secs(1);
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Role {
+pub(crate) enum Role {
     Sim,
     Agent(usize),
 }
@@ -57,11 +59,13 @@ struct Ports {
     status: Subscriber<Svc, Status, ()>,
 }
 
-/// Runs a whole town as processes and returns its summary.
+/// Runs a whole town as processes and returns its summary; with `hosts`,
+/// the agents of its remote robots run on another host (`imarl join`).
 pub fn run(
     spec: &RunSpec,
     initial: Policy,
     progress: &dyn Fn(&Status),
+    hosts: Option<&imarl_relay::RunHosts>,
 ) -> Result<(Summary, Policy)> {
     let started = Instant::now();
     let cpu = imarl_core::report::CpuSince::now(true);
@@ -72,7 +76,7 @@ pub fn run(
         std::process::id().to_string(),
     )?;
     let janitor = imarl_ipc::janitor::Janitor::start(&spec.ipc);
-    let result = supervise(spec, initial, progress, started, cpu);
+    let result = supervise(spec, initial, progress, started, cpu, hosts);
     if janitor.removed() > 0 {
         warn!(
             files = janitor.removed(),
@@ -95,8 +99,10 @@ fn supervise(
     progress: &dyn Fn(&Status),
     started: Instant,
     cpu: imarl_core::report::CpuSince,
+    hosts: Option<&imarl_relay::RunHosts>,
 ) -> Result<(Summary, Policy)> {
     let ipc = &spec.ipc;
+    let mut remote = Remote::start(hosts, spec)?;
     let node = ipc.node("supervisor")?;
     let n = spec.agents;
     let ports = Ports {
@@ -127,7 +133,11 @@ fn supervise(
     publish_snapshot(&ports, &replica)?;
 
     let mut children = vec![Supervised::new(Role::Sim)];
-    children.extend((0..n).map(|r| Supervised::new(Role::Agent(r))));
+    children.extend(
+        (0..n)
+            .filter(|&r| !Remote::has(&remote, r))
+            .map(|r| Supervised::new(Role::Agent(r))),
+    );
     for c in children.iter_mut() {
         c.spawn(spec, false)?;
     }
@@ -152,6 +162,12 @@ fn supervise(
         drain_status(&ports, &mut watermark, &mut rejects, n, progress)?;
         drain_updates(&ports, &mut replica, &mut rejects, n)?;
         replica.apply_before(watermark);
+        if let Some(link) = remote.as_mut() {
+            let lost = link.lost(spec).inspect_err(|_| kill_all(&mut children))?;
+            for r in lost.into_iter().filter(|_| !sim_finished && !terminating) {
+                send_control(&ports, ControlKind::RobotDown.wire(), r as u32)?;
+            }
+        }
         // Deliver the snapshot's history to (re)started agents as they subscribe.
         ports.snapshot.update_connections().ok();
         if replica.policy().updates_applied != applied {
@@ -227,6 +243,7 @@ fn supervise(
             break;
         }
     }
+    let relay_gaps = remote.map(Remote::finish).transpose()?;
     drain_updates(&ports, &mut replica, &mut rejects, n)?;
     replica.flush();
     let world: WorldEnd = {
@@ -247,7 +264,8 @@ fn supervise(
         // caller and ends later).
         run_cpu_s: cpu.seconds(),
     };
-    let summary = Summary::of(spec, imarl_core::spec::EngineKind::Processes, &end)?;
+    let mut summary = Summary::of(spec, imarl_core::spec::EngineKind::Processes, &end)?;
+    summary.relay_gaps = relay_gaps;
     Ok((summary, replica.policy().clone()))
 }
 
@@ -313,7 +331,7 @@ fn send_control(ports: &Ports, kind: u32, robot: u32) -> Result<()> {
     Ok(())
 }
 
-fn kill_all(children: &mut [Supervised]) {
+pub(crate) fn kill_all(children: &mut [Supervised]) {
     for c in children.iter_mut() {
         if let Some(child) = c.child.as_mut() {
             child.kill().ok();
@@ -324,7 +342,7 @@ fn kill_all(children: &mut [Supervised]) {
     }
 }
 
-fn write_processes_file(spec: &RunSpec, children: &[Supervised]) -> Result<()> {
+pub(crate) fn write_processes_file(spec: &RunSpec, children: &[Supervised]) -> Result<()> {
     let entries: Vec<ProcessEntry> = children
         .iter()
         .map(|c| ProcessEntry {
@@ -364,7 +382,7 @@ fn agent_command(exe: &Path) -> Command {
 }
 
 impl Supervised {
-    fn new(role: Role) -> Self {
+    pub(crate) fn new(role: Role) -> Self {
         Supervised {
             role,
             child: None,
@@ -378,7 +396,7 @@ impl Supervised {
         }
     }
 
-    fn spawn(&mut self, spec: &RunSpec, resume: bool) -> Result<()> {
+    pub(crate) fn spawn(&mut self, spec: &RunSpec, resume: bool) -> Result<()> {
         let exe = std::env::current_exe().context("cannot find the imarl executable")?;
         let mut cmd;
         match self.role {
@@ -408,7 +426,7 @@ impl Supervised {
         Ok(())
     }
 
-    fn try_wait(&mut self) -> Result<Option<ExitStatus>> {
+    pub(crate) fn try_wait(&mut self) -> Result<Option<ExitStatus>> {
         let Some(child) = self.child.as_mut() else {
             return Ok(None);
         };
@@ -422,7 +440,7 @@ impl Supervised {
     }
 
     /// Applies the restart policy; schedules a restart and returns true when allowed.
-    fn may_restart(&mut self, spec: &RunSpec, status: ExitStatus) -> bool {
+    pub(crate) fn may_restart(&mut self, spec: &RunSpec, status: ExitStatus) -> bool {
         let policy = spec.restart;
         let wanted = match policy.restart {
             Restart::Never => false,
@@ -457,7 +475,7 @@ impl Supervised {
 
 /// Frees the iceoryx2 resources of dead nodes of this run (one process, the
 /// supervisor, does this, so cleanups never race; iceoryx2 issue #1880).
-fn clean_dead_nodes(ipc: &RunIpc) {
+pub(crate) fn clean_dead_nodes(ipc: &RunIpc) {
     let Ok(config) = ipc.config() else { return };
     let mut dead = Vec::new();
     let _ = Node::<Svc>::list(&config, |state| {

@@ -280,6 +280,11 @@ pub struct Summary {
     /// due, milliseconds.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub max_lag_ms: Option<f64>,
+    /// Runs with robots on other hosts: messages the host→run streams
+    /// skipped, by their sequence numbers (0 while the link is up). Absent
+    /// when every robot ran on the run's host.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub relay_gaps: Option<u64>,
 }
 
 /// The simulator's account of a run's end (written by the simulator process
@@ -466,6 +471,7 @@ impl Summary {
             run_cpu_s: end.run_cpu_s,
             late_ticks: world.late_ticks,
             max_lag_ms: world.max_lag_ms,
+            relay_gaps: None,
         })
     }
 

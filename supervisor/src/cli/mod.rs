@@ -42,6 +42,9 @@ enum Command {
     /// A bounded fault drill: SIGKILL random agents (and with --sim the
     /// simulator) during a realtime evaluation; report what survived.
     Chaos(ChaosArgs),
+    /// Run some robots' agents on this host for a run on another host
+    /// (its `--listen`/`--remote-robots`), relaying over zenoh.
+    Join(crate::join::JoinArgs),
     /// Print a θ checkpoint as the labelled table of section IV-B.
     Explain {
         /// The checkpoint.
@@ -98,6 +101,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::View(a) => imarl_watch::view_cmd(a),
         Command::Top(a) => imarl_watch::top_cmd(a),
         Command::Chaos(a) => chaos::chaos(a),
+        Command::Join(a) => crate::join::join(a),
         Command::Explain { theta } => {
             let policy = imarl_agent::checkpoint::load_policy(&theta).map_err(bad_input)?;
             let text = imarl_agent::explain::markdown(&policy.theta, 0.01);

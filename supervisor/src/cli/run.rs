@@ -15,7 +15,7 @@ use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::Instant;
 
-use super::args::{EvalArgs, TrainArgs};
+use super::args::{EvalArgs, HostsArgs, TrainArgs};
 use super::spec::{build_spec, policy_kind};
 
 /// `imarl train`.
@@ -27,8 +27,11 @@ pub(super) fn train(a: TrainArgs) -> Result<()> {
         .map_or(StopAt::Iterations(a.iterations), StopAt::Ticks);
     let spec = build_spec(Mode::Train, &a.common, stop, a.out, theta_in)?;
     let engine = a.common.engine;
+    let hosts = remote_hosts(&a.common.hosts, &spec, engine)?;
     let record = a.common.record_options();
-    imarl_watch::record::around(spec, record, engine, execute)
+    imarl_watch::record::around(spec, record, engine, |spec, engine| {
+        execute(spec, engine, hosts.as_ref())
+    })
 }
 
 /// `imarl eval`.
@@ -66,13 +69,59 @@ pub(super) fn eval(a: EvalArgs) -> Result<()> {
         theta,
     )?;
     let engine = a.common.engine;
+    let hosts = remote_hosts(&a.common.hosts, &spec, engine)?;
     let record = a.common.record_options();
-    imarl_watch::record::around(spec, record, engine, execute)
+    imarl_watch::record::around(spec, record, engine, |spec, engine| {
+        execute(spec, engine, hosts.as_ref())
+    })
+}
+
+/// The run's remote robots, checked: a robot of the run, each once, on the
+/// processes engine, a join timeout the simulator waits for.
+fn remote_hosts(
+    h: &HostsArgs,
+    spec: &RunSpec,
+    engine: EngineKind,
+) -> Result<Option<imarl_relay::RunHosts>> {
+    let Some(listen) = &h.listen else {
+        return Ok(None);
+    };
+    let bad = |what: String| Err(bad_input(anyhow::anyhow!(what)));
+    imarl_relay::session::check_endpoint(listen).map_err(|e| bad_input(e.context("--listen")))?;
+    if engine != EngineKind::Processes {
+        return bad("--listen: robots on other hosts need --engine processes".into());
+    }
+    let mut remote = h.remote_robots.clone();
+    remote.sort_unstable();
+    remote.dedup();
+    if remote.len() != h.remote_robots.len() {
+        return bad(format!(
+            "--remote-robots: {:?} names a robot twice",
+            h.remote_robots
+        ));
+    }
+    if let Some(r) = remote.iter().find(|&&r| r >= spec.agents) {
+        return bad(format!(
+            "--remote-robots: robot {r} does not exist: the run has {} robots",
+            spec.agents
+        ));
+    }
+    if !(h.join_timeout > 0.0 && h.join_timeout <= 50.0) {
+        return bad(format!(
+            "--join-timeout: {}, must be in (0, 50] s",
+            h.join_timeout
+        ));
+    }
+    Ok(Some(imarl_relay::RunHosts {
+        listen: listen.clone(),
+        remote,
+        join_timeout_s: h.join_timeout,
+    }))
 }
 
 /// Runs a resolved spec with the chosen engine, writes the run's files and
 /// prints the human summary.
-fn execute(spec: RunSpec, engine: EngineKind) -> Result<()> {
+fn execute(spec: RunSpec, engine: EngineKind, hosts: Option<&imarl_relay::RunHosts>) -> Result<()> {
     // A run directory holds one run: drop what an earlier run left.
     for stale in [
         "joins.jsonl",
@@ -80,6 +129,7 @@ fn execute(spec: RunSpec, engine: EngineKind) -> Result<()> {
         "sim.snapshot.json",
         "summary.json",
         "processes.json",
+        "join.token",
     ] {
         std::fs::remove_file(spec.out.join(stale)).ok();
     }
@@ -132,9 +182,14 @@ fn execute(spec: RunSpec, engine: EngineKind) -> Result<()> {
             e.policy().clone(),
         )
     } else {
-        crate::supervise::run(&spec, initial, &|s| {
-            bar.set_position(position(s.iterations, s.entered, s.tick));
-        })?
+        crate::supervise::run(
+            &spec,
+            initial,
+            &|s| {
+                bar.set_position(position(s.iterations, s.entered, s.tick));
+            },
+            hosts,
+        )?
     };
     bar.finish_and_clear();
     if spec.mode == Mode::Train && spec.policy == PolicyKind::Intent {

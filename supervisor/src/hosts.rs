@@ -1,0 +1,99 @@
+//! Robots on other hosts, from the run's side: the supervisor spawns no
+//! agent for them, waits (bounded) for a host to bring them, and treats a
+//! lost host as it treats a dead agent: robot down, the run goes on, the
+//! robots come back when a host rejoins.
+
+use anyhow::{bail, Result};
+use imarl_core::spec::RunSpec;
+use imarl_relay::{LinkEvent, RunHosts, RunLink};
+use std::time::{Duration, Instant};
+use tracing::{info, warn};
+
+/// How long the end of a run waits for the host to stop its agents and
+/// leave, so that it hears the simulator's stop before the link closes.
+const LEAVE_TIMEOUT: Duration = Duration::from_secs(3);
+
+/// The run's link to the host of its remote robots.
+pub(crate) struct Remote {
+    link: RunLink,
+    robots: Vec<usize>,
+    listen: String,
+    timeout_s: f64,
+    join_by: Option<Instant>,
+    present: bool,
+}
+
+/// The run id of a spec: what names its iceoryx2 prefix (`imarl_<run>_`).
+pub(crate) fn run_id(spec: &RunSpec) -> &str {
+    spec.ipc
+        .prefix
+        .trim_start_matches("imarl_")
+        .trim_end_matches('_')
+}
+
+impl Remote {
+    /// Listens for the host when the run has remote robots.
+    pub(crate) fn start(hosts: Option<&RunHosts>, spec: &RunSpec) -> Result<Option<Remote>> {
+        let Some(h) = hosts else { return Ok(None) };
+        let link = RunLink::listen(h, spec, run_id(spec))?;
+        Ok(Some(Remote {
+            link,
+            robots: h.remote.clone(),
+            listen: h.listen.clone(),
+            timeout_s: h.join_timeout_s,
+            join_by: Some(Instant::now() + Duration::from_secs_f64(h.join_timeout_s)),
+            present: false,
+        }))
+    }
+
+    /// Whether robot `r` runs on another host.
+    pub(crate) fn has(remote: &Option<Remote>, r: usize) -> bool {
+        remote.as_ref().is_some_and(|m| m.robots.contains(&r))
+    }
+
+    /// The robots whose host was lost since the last call; an error when
+    /// no host joined in time.
+    pub(crate) fn lost(&mut self, spec: &RunSpec) -> Result<Vec<usize>> {
+        let mut lost = Vec::new();
+        for event in self.link.poll()? {
+            match event {
+                LinkEvent::Joined(robots) => {
+                    info!(?robots, "robots joined from another host");
+                    self.join_by = None;
+                    self.present = true;
+                }
+                LinkEvent::Lost(robots) => {
+                    warn!(?robots, "lost the host of these robots");
+                    self.present = false;
+                    lost.extend(robots);
+                }
+            }
+        }
+        if self.join_by.is_some_and(|t| Instant::now() > t) {
+            let list: Vec<String> = self.robots.iter().map(usize::to_string).collect();
+            bail!(
+                "no host joined within {} s (--join-timeout) to run robots {}: start `imarl join --connect {} --robots {} --token-file {}` on it",
+                self.timeout_s,
+                list.join(","),
+                self.listen,
+                list.join(","),
+                imarl_relay::token_path(spec).display()
+            );
+        }
+        Ok(lost)
+    }
+
+    /// Ends the link once the host left (or a short wait passed); returns
+    /// the messages its streams skipped.
+    pub(crate) fn finish(mut self) -> Result<u64> {
+        if self.present && !self.link.await_leave(LEAVE_TIMEOUT) {
+            warn!(
+                "the host did not leave within {} s of the run's end",
+                LEAVE_TIMEOUT.as_secs()
+            );
+        }
+        let gaps = self.link.gaps();
+        self.link.close()?;
+        Ok(gaps)
+    }
+}
