@@ -313,3 +313,173 @@ fn without_listen_a_run_opens_no_socket_and_no_relay_thread() {
         "relay threads without --listen: {threads:?}"
     );
 }
+
+/// A ledger's lines.
+fn ledger(dir: &Path) -> Vec<serde_json::Value> {
+    std::fs::read_to_string(dir.join("ledger.jsonl"))
+        .unwrap_or_default()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect()
+}
+
+/// Every entry is in the ledger once, and the summary counts the ledger.
+fn assert_ledger_whole(dir: &Path) {
+    let lines = ledger(dir);
+    let summary = json(dir, "summary.json");
+    assert_eq!(summary["entered"].as_u64(), Some(lines.len() as u64));
+    let captured = lines.iter().filter(|l| l["captured"] == true).count() as u64;
+    assert_eq!(summary["captured"].as_u64(), Some(captured));
+    let mut humans: Vec<u64> = lines.iter().map(|l| l["human"].as_u64().unwrap()).collect();
+    humans.sort_unstable();
+    humans.dedup();
+    assert_eq!(humans.len(), lines.len(), "a human entered twice");
+}
+
+/// Waits (bounded) until `cond` holds: a watchdog, not a timing assertion.
+fn wait_until(what: &str, mut cond: impl FnMut() -> bool) {
+    let deadline = Instant::now() + Duration::from_secs(120);
+    while !cond() {
+        assert!(Instant::now() < deadline, "timed out waiting for {what}");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+/// The pid of child `index` in a directory's processes.json.
+fn pid_of(dir: &Path, index: usize) -> Option<u32> {
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("processes.json")).ok()?).ok()?;
+    v["children"][index]["pid"].as_u64().map(|p| p as u32)
+}
+
+fn kill9(pid: u32) {
+    // SAFETY: signalling a process of this test.
+    unsafe { libc::kill(pid as i32, libc::SIGKILL) };
+}
+
+/// The lines of a directory's joins.jsonl for `robot`.
+fn joins_of(dir: &Path, robot: u64) -> Vec<serde_json::Value> {
+    std::fs::read_to_string(dir.join("joins.jsonl"))
+        .unwrap_or_default()
+        .lines()
+        .map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap())
+        .filter(|j| j["robot"] == robot)
+        .collect()
+}
+
+/// Starts a 3-robot lockstep train of `iterations` with robot 1 remote, and
+/// its host; returns (run dir, endpoint, run, host dir, host).
+fn start_with_robot_1_remote(
+    name: &str,
+    iterations: &str,
+) -> (PathBuf, String, Child, PathBuf, Child) {
+    let run = fresh_dir(&format!("{name}-run"));
+    let host = fresh_dir(&format!("{name}-host"));
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let runner = spawn(
+        &[
+            "train",
+            "--iterations",
+            iterations,
+            "--out",
+            run.to_str().unwrap(),
+            "--listen",
+            &endpoint,
+            "--remote-robots",
+            "1",
+        ],
+        &run.join("stderr.log"),
+    );
+    await_file(&run.join("join.token"));
+    let joiner = join_host(&endpoint, &run, &host);
+    (run, endpoint, runner, host, joiner)
+}
+
+/// `imarl join` robot 1 of the run in `run` into `host`.
+fn join_host(endpoint: &str, run: &Path, host: &Path) -> Child {
+    spawn(
+        &[
+            "join",
+            "--connect",
+            endpoint,
+            "--robots",
+            "1",
+            "--token-file",
+            run.join("join.token").to_str().unwrap(),
+            "--dir",
+            host.to_str().unwrap(),
+        ],
+        &host.join("stderr.log"),
+    )
+}
+
+#[test]
+fn a_remote_agent_killed_is_restarted_by_its_host_and_nothing_is_lost() {
+    let (run, _, runner, host, joiner) = start_with_robot_1_remote("hosts-kill-agent", "2000");
+    wait_until("training under way", || ledger(&run).len() >= 150);
+    let victim = pid_of(&host, 0).expect("the host's processes.json");
+    kill9(victim);
+    wait_until("a new agent for robot 1 on its host", || {
+        pid_of(&host, 0).is_some_and(|p| p != victim)
+    });
+    let (status, log) = finish(runner, &run.join("stderr.log"));
+    assert!(status.success(), "run: {status}\n{log}");
+    let (status, log) = finish(joiner, &host.join("stderr.log"));
+    assert!(status.success(), "join: {status}\n{log}");
+    let summary = json(&run, "summary.json");
+    assert_eq!(summary["iterations"], 2000);
+    assert_eq!(summary["relay_gaps"], 0);
+    assert_ledger_whole(&run);
+    // Restarted by its host from the team's θ, not from zero.
+    let starts = joins_of(&host, 1);
+    assert_eq!(starts.len(), 2, "{starts:?}");
+    assert!(
+        starts[1]["updates_applied"].as_u64().unwrap() > 0,
+        "{starts:?}"
+    );
+    assert_no_leftovers(&run);
+    assert_no_leftovers(&host);
+}
+
+#[test]
+fn a_lost_host_is_a_robot_down_the_run_goes_on_and_a_rejoin_is_taken_back() {
+    let (run, endpoint, runner, host, joiner) = start_with_robot_1_remote("hosts-lost", "3000");
+    wait_until("training under way", || ledger(&run).len() >= 150);
+    kill9(joiner.id());
+    let (status, _) = finish(joiner, &host.join("stderr.log"));
+    assert!(!status.success());
+    // Robot-down: the lockstep run goes on without robot 1.
+    let before = ledger(&run).len();
+    wait_until("the run going on without the host", || {
+        ledger(&run).len() >= before + 100
+    });
+    let back_at = ledger(&run).last().unwrap()["tick"].as_u64().unwrap();
+    let again = fresh_dir("hosts-lost-rejoin");
+    let rejoined = join_host(&endpoint, &run, &again);
+    let (status, log) = finish(runner, &run.join("stderr.log"));
+    assert!(status.success(), "run: {status}\n{log}");
+    let (status, rejoin_log) = finish(rejoined, &again.join("stderr.log"));
+    assert!(status.success(), "rejoin: {status}\n{rejoin_log}");
+    let summary = json(&run, "summary.json");
+    assert_eq!(summary["iterations"], 3000);
+    assert_eq!(summary["relay_gaps"], 0);
+    assert_ledger_whole(&run);
+    // The lockstep run went on (it waits for a live robot's report): the
+    // supervisor declared robot 1 down on losing its host.
+    assert!(log.contains("lost the host of these robots"), "{log}");
+    // Taken back: robot 1 decided again after the rejoin, from the team's θ.
+    let decided_after: usize = std::fs::read_to_string(run.join("goals.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap())
+        .filter(|g| g["robot"] == 1 && g["tick"].as_u64().unwrap() > back_at)
+        .count();
+    assert!(decided_after > 0, "robot 1 never decided after the rejoin");
+    let starts = joins_of(&again, 1);
+    assert_eq!(starts.len(), 1, "{starts:?}");
+    assert!(
+        starts[0]["updates_applied"].as_u64().unwrap() > 0,
+        "{starts:?}"
+    );
+    assert_no_leftovers(&run);
+}
