@@ -7,7 +7,7 @@
 mod cli;
 pub use cli::{main, AgentArgs};
 
-use crate::inbox::{Inbox, Verdict};
+use crate::inbox::{Inbox, Interim, Verdict};
 use anyhow::{anyhow, bail, Context, Result};
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
@@ -101,6 +101,7 @@ pub fn run(dir: &Path, robot: usize, child: bool) -> Result<()> {
         realtime: matches!(spec.clock, Clock::Realtime { .. }),
         inbox: Inbox::new(me, spec.agents, scene, spec.window()),
         unshared: Vec::new(),
+        pending: None,
     };
     send_report(&ports, me, ReportKind::Join.wire(), 0, None, 0, 0, 0)?;
     info!(pid = std::process::id(), "joined");
@@ -128,16 +129,9 @@ pub fn run(dir: &Path, robot: usize, child: bool) -> Result<()> {
             break;
         }
         let mut stop = false;
-        while let Some(call) = ports
-            .calls
-            .receive()
-            .map_err(|e| anyhow!("receive: {e:?}"))?
-        {
-            let call = *call.payload();
+        while let Some(verdict) = mind.next_call(&ports)? {
             called = true;
-            // The frames of the call's tick came before it: drain them first.
-            mind.drain(&ports)?;
-            match mind.inbox.call(&call, std::process::id()) {
+            match verdict {
                 Verdict::Handle { call, new_epoch } => {
                     if new_epoch {
                         // A restarted simulator resumed from a snapshot: ticks go back.
@@ -328,16 +322,36 @@ struct Mind {
     realtime: bool,
     inbox: Inbox,
     unshared: Vec<Sighting>,
+    /// A call that ended a wait for teammates' batches, to obey next.
+    pending: Option<Verdict>,
 }
 
 impl Mind {
+    /// The next call to obey: one a wait handed back, else the next one
+    /// received, checked after draining the frames that came before it.
+    fn next_call(&mut self, ports: &Ports) -> Result<Option<Verdict>> {
+        if let Some(verdict) = self.pending.take() {
+            return Ok(Some(verdict));
+        }
+        let Some(call) = ports
+            .calls
+            .receive()
+            .map_err(|e| anyhow!("receive: {e:?}"))?
+        else {
+            return Ok(None);
+        };
+        let call = *call.payload();
+        self.drain(ports)?;
+        Ok(Some(self.inbox.call(&call, std::process::id())))
+    }
+
     /// Handles a call [`Inbox::call`] let through.
     fn handle(
         &mut self,
         ports: &Ports,
         listener: &iceoryx2::port::listener::Listener<Svc>,
         waitset: &WaitSet<Svc>,
-        mut call: AgentCall,
+        call: AgentCall,
     ) -> Result<()> {
         if let Err(e) = self.agent.reached_iterations(call.iterations as u64) {
             warn!("cannot write an RNN checkpoint: {e}");
@@ -372,22 +386,29 @@ impl Mind {
                 // Sleep until a sharer wakes us (its notify is latched if it came first).
                 ipc::sleep_on(waitset, listener, left)?;
                 self.drain(ports)?;
-                // An amended call for this tick (a sharer died) narrows the wait.
                 while let Some(c) = ports.calls.receive().map_err(|e| anyhow!("{e:?}"))? {
-                    let c = *c.payload();
-                    if let Verdict::Handle { call: c, .. } = self.inbox.call(&c, std::process::id())
+                    match self
+                        .inbox
+                        .call_while_deciding(c.payload(), std::process::id(), t)
                     {
-                        if c.tick == t && c.epoch == call.epoch {
-                            call = c;
+                        // A sharer died: wait for fewer.
+                        Interim::Amend(c) => {
                             sync_with = RobotSet(c.sync_with);
                             sync_with.remove(self.me);
                         }
+                        Interim::Abandon(verdict) => {
+                            debug!(tick = t, "decision abandoned: {verdict:?}");
+                            self.pending = Some(verdict);
+                            return Ok(());
+                        }
+                        Interim::Ignore => {}
                     }
                 }
             }
         }
         self.inbox.batches_at(t, sync_with, &mut self.agent);
         let decision = self.agent.decide(t);
+        self.inbox.decided(t);
         let mut updates = 0;
         if let Some(update) = &decision.update {
             ports

@@ -36,8 +36,22 @@ pub enum Verdict {
     Stop,
     /// Another agent (this pid) owns the robot now.
     TakenOver(u32),
-    /// Dropped (invalid and counted, or of a replaced simulator).
+    /// Dropped (invalid and counted, or of a replaced simulator, or a
+    /// repeat of a call already decided).
     Drop,
+}
+
+/// What a call that arrives while the agent waits for its teammates'
+/// batches does to that wait.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Interim {
+    /// This tick's call again, amended (a sharer died): wait for fewer.
+    Amend(AgentCall),
+    /// A restarted simulator's call, a stop or a take-over: nobody waits
+    /// for this decision any more. Abandon it and handle the verdict.
+    Abandon(Verdict),
+    /// Dropped, as [`Inbox::call`] drops.
+    Ignore,
 }
 
 /// The staged, validated samples of one agent process.
@@ -55,6 +69,9 @@ pub struct Inbox {
     newest_frame: BTreeMap<u32, u64>,
     /// The tick of the last call handled in this epoch (calls never go back).
     last_call: Option<u64>,
+    /// The tick this epoch's last decision was made at: a decide call for it
+    /// again (amended while the decision was on its way) is a repeat.
+    decided: Option<u64>,
     /// Staged samples by (epoch, tick): this epoch's, and a later one's
     /// whose frames came (a restarted simulator's, before its first call).
     frames: Vec<Staged<RobotId>>,
@@ -81,6 +98,7 @@ impl Inbox {
             epoch: 0,
             newest_frame: BTreeMap::new(),
             last_call: None,
+            decided: None,
             frames: Vec::new(),
             cameras: Vec::new(),
             batches: Vec::new(),
@@ -229,11 +247,16 @@ impl Inbox {
         if new_epoch {
             self.epoch = c.epoch;
             self.last_call = None;
+            self.decided = None;
             let epoch = self.epoch;
             self.frames.retain(|s| s.0 == epoch);
             self.cameras.retain(|s| s.0 == epoch);
             self.batches.retain(|s| s.0 == epoch);
             self.newest_frame.retain(|&e, _| e >= epoch);
+        }
+        if c.kind & CallKind::DECIDE != 0 && self.decided == Some(c.tick) {
+            self.stale += 1;
+            return Verdict::Drop;
         }
         self.last_call = Some(c.tick);
         if c.kind & CallKind::STOP != 0 {
@@ -246,6 +269,28 @@ impl Inbox {
             call: *c,
             new_epoch,
         }
+    }
+
+    /// Checks a call that arrived while the agent decides at `tick` and
+    /// waits for its teammates' batches. Only that tick's call of the same
+    /// simulator amends the wait; whatever else passes [`Inbox::call`] ends
+    /// it, so that no call is lost to the wait (a restarted simulator's first
+    /// call, swallowed here, would leave both sides waiting for each other).
+    pub fn call_while_deciding(&mut self, c: &AgentCall, pid: u32, tick: u64) -> Interim {
+        let epoch = self.epoch;
+        match self.call(c, pid) {
+            Verdict::Handle {
+                call,
+                new_epoch: false,
+            } if call.tick == tick && epoch == call.epoch => Interim::Amend(call),
+            Verdict::Drop => Interim::Ignore,
+            other => Interim::Abandon(other),
+        }
+    }
+
+    /// Notes that the agent decided at `tick` of this epoch.
+    pub fn decided(&mut self, tick: u64) {
+        self.decided = Some(tick);
     }
 
     fn check_call(&self, c: &AgentCall) -> Result<(), Reject> {

@@ -452,3 +452,57 @@ fn forged_epochs_cannot_stage_without_bound() {
     assert!(inbox.newest_frame.len() <= EPOCHS_AHEAD);
     assert!(inbox.frames.len() <= EPOCHS_AHEAD && inbox.cameras.len() <= EPOCHS_AHEAD);
 }
+
+#[test]
+fn a_restarted_simulators_call_ends_a_wait_instead_of_being_lost() {
+    let (mut inbox, _) = primed();
+    // Deciding at tick 10 of epoch 0, waiting for a teammate's batch.
+    let mut amended = call(0, 10);
+    amended.sync_with = 0b001;
+    assert_eq!(
+        inbox.call_while_deciding(&amended, PID, 10),
+        Interim::Amend(amended)
+    );
+    // The simulator died; its successor publishes a frame, then calls.
+    inbox.frame(&frame(1, 4));
+    match inbox.call_while_deciding(&call(1, 4), PID, 10) {
+        Interim::Abandon(Verdict::Handle { call, new_epoch }) => {
+            assert!(new_epoch);
+            assert_eq!((call.epoch, call.tick), (1, 4));
+        }
+        other => panic!("the new epoch's call must end the wait: {other:?}"),
+    }
+    assert_eq!(inbox.epoch, 1);
+    let mut stop = call(1, 4);
+    stop.kind = CallKind::STOP;
+    assert_eq!(
+        inbox.call_while_deciding(&stop, PID, 4),
+        Interim::Abandon(Verdict::Stop)
+    );
+}
+
+#[test]
+fn a_decide_call_repeated_after_the_decision_is_dropped_as_stale() {
+    let (mut inbox, _) = primed();
+    assert!(matches!(
+        inbox.call(&call(0, 10), PID),
+        Verdict::Handle { .. }
+    ));
+    inbox.decided(10);
+    let before = counts(&inbox);
+    // Amended after the decision had left: deciding twice would apply the
+    // tick's update twice everywhere.
+    assert_eq!(inbox.call(&call(0, 10), PID), Verdict::Drop);
+    assert_eq!(
+        counts(&inbox),
+        (before.0, before.1 + 1),
+        "stale, not invalid"
+    );
+    let mut stop = call(0, 10);
+    stop.kind = CallKind::STOP;
+    assert_eq!(
+        inbox.call(&stop, PID),
+        Verdict::Stop,
+        "a stop at that tick still stops"
+    );
+}
