@@ -81,8 +81,9 @@ pub struct ChaosReport {
     /// Whether the robots held pairwise different buildings for an
     /// equilibrium window after the last kill.
     pub equilibrium_reformed: bool,
-    /// Seconds from the last kill until the team held pairwise different
-    /// buildings (then kept for a window); `None`: not within the bound.
+    /// World seconds (ticks / tick rate) from the last kill until the team
+    /// held pairwise different buildings, then kept for a window; `None`:
+    /// not within the bound.
     pub settled_after_s: Option<f64>,
     /// Capture rate over the drill.
     pub capture_rate: f64,
@@ -251,7 +252,7 @@ fn kill_and_watch(drill: &Drill, max_restarts: Option<u32>) -> Result<Watched> {
         let Some((robot, pid)) = candidates.get(pick).map(|c| (c.robot, c.pid)) else {
             bail!("kill {}: no {role} process to kill", k + 1);
         };
-        let tick = read_ledger(&drill.out)?.last().map_or(0, |l| l.tick);
+        let tick = world_tick(&drill.out);
         let epoch = sim_epoch(&drill.out);
         let at_s = started.elapsed().as_secs_f64();
         // SAFETY: sending a signal to a child pid read from processes.json.
@@ -298,54 +299,24 @@ fn kill_and_watch(drill: &Drill, max_restarts: Option<u32>) -> Result<Watched> {
             tick,
         ));
     }
-    Ok((kills, settle(drill)))
+    let last_tick = kills.last().map_or(0, |k: &(Kill, u64)| k.1);
+    Ok((kills, settle(drill, last_tick)?))
 }
 
 /// Waits (at most [`SETTLE_LIMIT_S`]) until the team has held pairwise
-/// different buildings for an equilibrium window, as `goals.jsonl` shows;
-/// returns the seconds from the last kill until that assignment was first
-/// seen (polled every 50 ms: an upper bound by up to that).
-fn settle(drill: &Drill) -> Option<f64> {
+/// different buildings for an equilibrium window of world ticks after the
+/// last kill (at world tick `kill_tick`), by the rule the report's
+/// `equilibrium_reformed` applies at the end; returns the world seconds from
+/// the last kill to the start of that window (polled every 50 ms).
+fn settle(drill: &Drill, kill_tick: u64) -> Result<Option<f64>> {
     let last_kill = Instant::now();
-    let agents = Processes::children_of(&drill.out)
-        .iter()
-        .filter(|c| c.role == ProcessRole::Agent)
-        .count();
-    let hold = Duration::from_secs_f64(imarl_core::town::EQUILIBRIUM_WINDOW as f64 / drill.tick_hz);
-    let mut seen: Option<(Vec<String>, Instant)> = None;
     while last_kill.elapsed().as_secs_f64() < SETTLE_LIMIT_S {
-        let goals = current_goals(&drill.out, agents);
-        if distinct_buildings(&goals) {
-            match &seen {
-                Some((g, at)) if *g == goals => {
-                    if at.elapsed() >= hold {
-                        return Some(at.duration_since(last_kill).as_secs_f64());
-                    }
-                }
-                _ => seen = Some((goals, Instant::now())),
-            }
-        } else {
-            seen = None;
+        if let Some(start) = settled_since(&drill.out, kill_tick, world_tick(&drill.out))? {
+            return Ok(Some((start - kill_tick) as f64 / drill.tick_hz));
         }
         std::thread::sleep(Duration::from_millis(50));
     }
-    None
-}
-
-/// Each robot's latest goal in the timeline.
-fn current_goals(dir: &Path, agents: usize) -> Vec<String> {
-    let text = std::fs::read_to_string(dir.join("goals.jsonl")).unwrap_or_default();
-    let mut goals = vec![String::new(); agents];
-    for v in text
-        .lines()
-        .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
-    {
-        let r = v["robot"].as_u64().unwrap_or(u64::MAX) as usize;
-        if r < goals.len() {
-            goals[r] = v["goal"].as_str().unwrap_or("").to_string();
-        }
-    }
-    goals
+    Ok(None)
 }
 
 fn distinct_buildings(goals: &[String]) -> bool {
@@ -370,8 +341,19 @@ fn median(xs: &[f64]) -> f64 {
 }
 
 /// Whether the goal timeline shows every robot on its own building for a
-/// whole equilibrium window after `tick` (goal-based: positions are not logged).
+/// whole equilibrium window after `tick` by the run's end.
 pub fn reformed_after(dir: &Path, tick: u64) -> Result<bool> {
+    let end = std::fs::read_to_string(WorldEnd::path(dir))
+        .ok()
+        .and_then(|t| serde_json::from_str::<WorldEnd>(&t).ok())
+        .map_or(0, |w| w.ticks);
+    Ok(settled_since(dir, tick, end)?.is_some())
+}
+
+/// The tick from which the goal timeline shows every robot on its own
+/// building for a whole equilibrium window after `tick`, by world tick
+/// `now`; `None` when it does not (yet). Goal-based: positions are not logged.
+fn settled_since(dir: &Path, tick: u64, now: u64) -> Result<Option<u64>> {
     let text = std::fs::read_to_string(dir.join("goals.jsonl")).unwrap_or_default();
     let agents = Processes::children_of(dir)
         .iter()
@@ -380,13 +362,18 @@ pub fn reformed_after(dir: &Path, tick: u64) -> Result<bool> {
     let mut goals: Vec<String> = vec![String::new(); agents];
     let mut since: Option<u64> = None;
     let window = imarl_core::town::EQUILIBRIUM_WINDOW;
+    let held = |since: Option<u64>, until: u64| {
+        since
+            .map(|s| s.max(tick))
+            .filter(|&start| until.saturating_sub(start) >= window)
+    };
     for line in text.lines() {
         let v: serde_json::Value = serde_json::from_str(line)?;
         let t = v["tick"].as_u64().unwrap_or(0);
         let r = v["robot"].as_u64().unwrap_or(0) as usize;
-        if let (Some(s), true) = (since, t > tick) {
-            if t.saturating_sub(s.max(tick)) >= window {
-                return Ok(true);
+        if t > tick {
+            if let Some(start) = held(since, t) {
+                return Ok(Some(start));
             }
         }
         if r < goals.len() {
@@ -398,12 +385,29 @@ pub fn reformed_after(dir: &Path, tick: u64) -> Result<bool> {
             None
         };
     }
-    // The last assignment lasts until the end of the run.
-    let end = std::fs::read_to_string(WorldEnd::path(dir))
+    // The last assignment lasts until now.
+    Ok(held(since, now))
+}
+
+/// A lower bound of the world's tick now, from what the run has written:
+/// the simulator's snapshot, the ledger and the goal timeline.
+fn world_tick(dir: &Path) -> u64 {
+    let snapshot = std::fs::read_to_string(imarl_nodes::sim::snapshot_path(dir))
         .ok()
-        .and_then(|t| serde_json::from_str::<WorldEnd>(&t).ok())
-        .map_or(0, |w| w.ticks);
-    Ok(since.is_some_and(|s| end.saturating_sub(s.max(tick)) >= window))
+        .and_then(|t| serde_json::from_str::<imarl_nodes::sim::SimSnapshot>(&t).ok())
+        .map_or(0, |s| s.town.world.tick);
+    let ledger = read_ledger(dir)
+        .ok()
+        .and_then(|l| l.last().map(|e| e.tick))
+        .unwrap_or(0);
+    let goals = std::fs::read_to_string(dir.join("goals.jsonl"))
+        .unwrap_or_default()
+        .lines()
+        .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
+        .filter_map(|v| v["tick"].as_u64())
+        .max()
+        .unwrap_or(0);
+    snapshot.max(ledger).max(goals)
 }
 
 /// The report as a short table (the command's output).
@@ -429,7 +433,7 @@ pub fn table(report: &ChaosReport) -> String {
     );
     let settled = report.settled_after_s.map_or_else(
         || format!("not within {SETTLE_LIMIT_S:.0} s"),
-        |s| format!("{s:.2} s after the last kill"),
+        |s| format!("{s:.2} s of world time after the last kill"),
     );
     let _ = writeln!(t, "  team settled again     {settled}");
     let _ = writeln!(
