@@ -325,6 +325,7 @@ fn agents_killed_while_they_start_never_hang_the_run() {
     ]);
     wait_until("the run under way", || pid_of(&dir, 1).is_some());
     let mut last = None;
+    let mut victims = Vec::new();
     for i in 0..30u64 {
         wait_until("a new agent for robot 0", || {
             pid_of(&dir, 1).is_some_and(|p| Some(p) != last)
@@ -332,11 +333,24 @@ fn agents_killed_while_they_start_never_hang_the_run() {
         let victim = pid_of(&dir, 1).unwrap();
         std::thread::sleep(Duration::from_millis((i * 7) % 30));
         kill9(victim);
+        victims.push(victim);
         last = Some(victim);
     }
     finish_within(child, Duration::from_secs(120));
     let summary = json(&dir, "summary.json");
     assert_eq!(summary["restarts"], 30, "{summary}");
+    // The kills landed during start-up: most incarnations never joined
+    // (exec, scene, iceoryx2 ports and the policy snapshot take 0.1-0.3 s
+    // here; each was killed 0-29 ms after it appeared).
+    let joined: Vec<u64> = joins(&dir)
+        .iter()
+        .filter_map(|j| j["pid"].as_u64())
+        .collect();
+    let unjoined = victims
+        .iter()
+        .filter(|&&v| !joined.contains(&(v as u64)))
+        .count();
+    assert!(unjoined >= 10, "only {unjoined} of 30 kills hit a start-up");
     assert_ledger_whole(&dir);
     assert_no_leftovers(&dir);
 }
@@ -477,6 +491,10 @@ fn sigterm_on_the_supervisor_stops_cleanly_and_writes_the_summary() {
 
 #[test]
 fn an_agent_started_by_hand_takes_over_its_robot() {
+    // Event-driven: the run goes on until the hand-started agent has joined
+    // with the team's policy and the run has gone on with it; then it is
+    // stopped, and the hand agent must leave on the simulator's stop call
+    // (obeyed only from a call that passes every check: it was following).
     let dir = fresh_dir("takeover");
     let child = start(&[
         "train",
@@ -485,7 +503,7 @@ fn an_agent_started_by_hand_takes_over_its_robot() {
         "--tick-hz",
         "3000",
         "--iterations",
-        "150",
+        "100000",
         "--restart",
         "never",
         "--out",
@@ -501,6 +519,16 @@ fn an_agent_started_by_hand_takes_over_its_robot() {
         .spawn()
         .unwrap();
     let hand_pid = by_hand.id() as u64;
+    wait_until("the hand agent joined", || {
+        joins(&dir)
+            .iter()
+            .any(|j| j["pid"].as_u64() == Some(hand_pid))
+    });
+    let joined_at = ledger_lines(&dir).len();
+    wait_until("the run went on with it", || {
+        ledger_lines(&dir).len() >= joined_at + 20
+    });
+    unsafe { libc::kill(child.id() as i32, libc::SIGTERM) };
     finish(child);
     let out = by_hand.wait_with_output().unwrap();
     assert!(

@@ -270,6 +270,9 @@ fn the_view_renders_the_end_of_a_recorded_run() {
 
 #[test]
 fn a_viewer_and_top_attach_to_a_running_town_and_leave_it_undisturbed() {
+    // Event-driven: the run lasts until the viewer and top have been there
+    // (a run of fixed length ended first on a busy machine); then it is
+    // stopped and must end cleanly, having rejected nothing.
     let dir = fresh_dir("watch-live");
     let mut run = support::imarl()
         .args([
@@ -283,7 +286,7 @@ fn a_viewer_and_top_attach_to_a_running_town_and_leave_it_undisturbed() {
             "--tick-hz",
             "1000",
             "--ticks",
-            "4000",
+            "100000000",
             "--out",
             dir.to_str().unwrap(),
         ])
@@ -307,6 +310,7 @@ fn a_viewer_and_top_attach_to_a_running_town_and_leave_it_undisturbed() {
         snap.to_str().unwrap(),
     ]);
     let top = run_ok(&["top", "--run", dir.to_str().unwrap(), "--once"]);
+    unsafe { libc::kill(run.id() as i32, libc::SIGTERM) };
     let status = run.wait().unwrap();
     assert!(status.success(), "the run failed: {status}");
     let text = std::fs::read_to_string(&snap).unwrap();
@@ -317,8 +321,13 @@ fn a_viewer_and_top_attach_to_a_running_town_and_leave_it_undisturbed() {
     for needle in ["tick rate", "imarl/frame", "sim", "agent 0", "MB"] {
         assert!(top.contains(needle), "no {needle:?} in\n{top}");
     }
-    // The run saw all of its ticks.
-    assert_eq!(support::json(&dir, "summary.json")["ticks"], 4000);
+    // Undisturbed: stopped by the signal, not by a fault, nothing rejected.
+    let summary = support::json(&dir, "summary.json");
+    assert!(
+        summary["ticks"].as_u64().unwrap() < 100_000_000,
+        "{summary}"
+    );
+    assert_eq!(summary["rejected_samples"], 0, "{summary}");
     // Once it is over, nobody attaches to it (that would leave an iceoryx2 root behind).
     let late = support::imarl()
         .args(["top", "--run", dir.to_str().unwrap(), "--once"])
@@ -368,39 +377,52 @@ fn a_stalled_recorder_holds_the_run_and_the_recording_stays_complete() {
     // tick: the simulator must wait for it however long (a simulator that
     // gave up on a slow recorder would leave a recording without the
     // messages that overflowed its buffers while the run still succeeded).
-    let dir = fresh_dir("watch-stalled-recorder");
-    let (child, recorder) = start_recorded(&dir, "3000", &[]);
-    unsafe { libc::kill(recorder, libc::SIGSTOP) };
-    std::thread::sleep(std::time::Duration::from_secs(7));
-    assert!(
-        !dir.join("summary.json").exists(),
-        "the run went on without its recorder"
-    );
-    unsafe { libc::kill(recorder, libc::SIGCONT) };
-    let out = child.wait_with_output().unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    assert_no_leftovers(&dir);
-    let recording = dir.join("run.mcap");
-    assert_eq!(recording_stats(&recording)["complete"], "true");
-    let ticks: Vec<u64> = messages(&recording)["imarl/frame"]
-        .iter()
-        .map(|m| {
-            serde_json::from_slice::<serde_json::Value>(m).unwrap()["tick"]
-                .as_u64()
-                .unwrap()
-        })
-        .collect();
-    assert_same_ticks("frame", &ticks, &(0..=3000).collect::<Vec<u64>>());
-    let world = support::json(&dir, "world.json");
-    assert!(
-        world["recorder_held_s"].as_f64().unwrap() > 5.0,
-        "the simulator did not wait: {world}"
-    );
-    assert_eq!(world["recorder_gone"], false);
+    // 300 ticks are fewer than the gate lets the simulator run ahead: that
+    // run is held only at its end, before the agents leave (a run that ended
+    // first left the recorder publishers it could no longer connect to: an
+    // idle recorder on a busy machine lost their messages).
+    for ticks in [300u64, 3000] {
+        let dir = fresh_dir("watch-stalled-recorder");
+        let (child, recorder) = start_recorded(&dir, &ticks.to_string(), &[]);
+        unsafe { libc::kill(recorder, libc::SIGSTOP) };
+        std::thread::sleep(std::time::Duration::from_secs(7));
+        assert!(
+            !dir.join("summary.json").exists(),
+            "{ticks} ticks: the run went on without its recorder"
+        );
+        unsafe { libc::kill(recorder, libc::SIGCONT) };
+        let out = child.wait_with_output().unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        assert_no_leftovers(&dir);
+        let recording = dir.join("run.mcap");
+        assert_eq!(recording_stats(&recording)["complete"], "true");
+        let all = messages(&recording);
+        let ticks_seen: Vec<u64> = all["imarl/frame"]
+            .iter()
+            .map(|m| {
+                serde_json::from_slice::<serde_json::Value>(m).unwrap()["tick"]
+                    .as_u64()
+                    .unwrap()
+            })
+            .collect();
+        assert_same_ticks("frame", &ticks_seen, &(0..=ticks).collect::<Vec<u64>>());
+        // Every agent's leaving is in it: the recorder met them all.
+        let leaves = all["imarl/sim/report"]
+            .iter()
+            .filter(|m| serde_json::from_slice::<serde_json::Value>(m).unwrap()["kind"] == 3)
+            .count();
+        assert_eq!(leaves, 3, "{ticks} ticks: the agents' leaving reports");
+        let world = support::json(&dir, "world.json");
+        assert!(
+            world["recorder_held_s"].as_f64().unwrap() > 5.0,
+            "the simulator did not wait: {world}"
+        );
+        assert_eq!(world["recorder_gone"], false);
+    }
 }
 
 #[test]

@@ -600,6 +600,9 @@ impl Sim {
     }
 
     fn finish(&mut self) -> Result<()> {
+        self.ports
+            .tap
+            .settle(self.epoch, self.town.world().tick())?;
         for r in 0..self.spec.agents {
             let robot = RobotId(r as u16);
             let call = AgentCall {

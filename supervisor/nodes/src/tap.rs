@@ -14,7 +14,7 @@ use imarl_sim::World;
 /// The simulator's tap, called in this order each tick: [`Tap::before_tick`],
 /// then [`Tap::frame`] and [`Tap::camera`] while [`Tap::watched`], then
 /// [`Tap::end_tick`]; [`Tap::status`] and [`Tap::call`] whenever those are
-/// sent; [`Tap::flush`] and [`Tap::finish`] once at the end.
+/// sent; [`Tap::settle`], [`Tap::flush`] and [`Tap::finish`] once at the end.
 pub trait Tap {
     /// Before tick `tick` is published: may hold the simulator back while a
     /// recorded run's recorder lags.
@@ -31,6 +31,10 @@ pub trait Tap {
     fn status(&mut self, status: &Status) -> Result<()>;
     /// A call to an agent, as sent.
     fn call(&mut self, call: &AgentCall) -> Result<()>;
+    /// The world has ended at `tick`, before the agents are stopped: hand
+    /// over what is held back, and let a recorded run's recorder catch up
+    /// while every process of the run still lives.
+    fn settle(&mut self, epoch: u32, tick: u64) -> Result<()>;
     /// The run ends: hand over whatever is held back.
     fn flush(&mut self) -> Result<()>;
     /// What the tap has to say in `world.json` (how long it held the run).

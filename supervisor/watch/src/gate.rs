@@ -91,10 +91,31 @@ impl Gate {
         if self.start.is_none_or(|(e, _)| e != epoch) {
             self.start = Some((epoch, tick));
         }
-        if self.given_up || !tick.is_multiple_of(CHECK_EVERY) {
+        if !tick.is_multiple_of(CHECK_EVERY) {
             return Ok(());
         }
-        if !self.behind(epoch, tick, tapes)? {
+        self.wait_while_behind(epoch, tick, tapes, (LAG, TAPE_LAG))
+    }
+
+    /// Before the run's end is announced (tick `tick`, its tapes handed
+    /// over): naps until the recorder has written every frame and read every
+    /// tape, for as long as it lives. A short run never got [`LAG`] ahead,
+    /// so an idle recorder on a busy machine may not have run at all yet;
+    /// its drain now, while every process of the run still lives, connects
+    /// it to every publisher (one that has left by then cannot be connected
+    /// to, and its messages would be lost).
+    pub fn settle(&mut self, epoch: u32, tick: u64, tapes: u64) -> Result<()> {
+        self.wait_while_behind(epoch, tick, tapes, (0, 0))
+    }
+
+    fn wait_while_behind(
+        &mut self,
+        epoch: u32,
+        tick: u64,
+        tapes: u64,
+        lag: (u64, u64),
+    ) -> Result<()> {
+        if self.given_up || !self.behind(epoch, tick, tapes, lag)? {
             return Ok(());
         }
         let began = Instant::now();
@@ -103,7 +124,7 @@ impl Gate {
         self.holds += 1;
         loop {
             std::thread::sleep(NAP);
-            if !self.behind(epoch, tick, tapes)? {
+            if !self.behind(epoch, tick, tapes, lag)? {
                 break;
             }
             if self.latest != last_progress.1 {
@@ -143,9 +164,9 @@ impl Gate {
         Ok(())
     }
 
-    /// Whether the recorder's newest written frame is more than [`LAG`]
-    /// ticks before `tick`, or its tapes more than [`TAPE_LAG`] behind `tapes`.
-    fn behind(&mut self, epoch: u32, tick: u64, tapes: u64) -> Result<bool> {
+    /// Whether the recorder's newest written frame is more than `lag.0`
+    /// ticks before `tick`, or its tapes more than `lag.1` behind `tapes`.
+    fn behind(&mut self, epoch: u32, tick: u64, tapes: u64, lag: (u64, u64)) -> Result<bool> {
         while let Some(sample) = self.progress.receive().map_err(|e| anyhow!("{e:?}"))? {
             self.latest = Some(*sample.payload());
         }
@@ -154,7 +175,7 @@ impl Gate {
             (_, Some((_, first))) => (first, 0),
             (_, None) => (tick, tapes),
         };
-        Ok(tick.saturating_sub(written) > LAG || tapes.saturating_sub(tapes_written) > TAPE_LAG)
+        Ok(tick.saturating_sub(written) > lag.0 || tapes.saturating_sub(tapes_written) > lag.1)
     }
 }
 

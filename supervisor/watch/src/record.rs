@@ -397,6 +397,9 @@ pub fn run(
         } else if recorder.node.wait(period).is_err() {
             interrupted_at = Some(Instant::now());
         }
+        // Looked at before the drain: once the run's processes have all
+        // left, this drain gets the last of what they sent.
+        let left = child && interrupted_at.is_some() && !run_processes_alive(&spec.ipc);
         recorder.drain_all()?;
         if let Some(progress) = &mut progress {
             let written = recorder.frames_written();
@@ -413,9 +416,11 @@ pub fn run(
             // recorder (iceoryx2 then warned that their storage was already
             // removed), and it has what the agents said while leaving too. A
             // Ctrl-C at the terminal reaches it with the supervisor, which
-            // stops the run cleanly: it records the end, unless that takes
-            // more than 2 s or the supervisor is gone.
-            (true, Some(at)) => recorder.finished_seen() || at.elapsed() > Duration::from_secs(2),
+            // stops the run cleanly. Either way it ends with a drain after
+            // the simulator and the agents have left, however long an idle
+            // recorder on a busy machine takes to get there (a deadline in
+            // wall time cut recordings short before the run's last status).
+            (true, Some(_)) => left,
             (true, None) => false,
         };
         if done || (child && !imarl_ipc::lifeline::parent_alive(spec.supervisor_pid)) {
@@ -426,6 +431,27 @@ pub fn run(
     recorder.finish()?;
     std::fs::remove_file(ready_path(dir)).ok();
     Ok(())
+}
+
+/// Whether the simulator or an agent of the run still has a live node
+/// (viewers and other recorders do not count: they may stay).
+fn run_processes_alive(ipc: &imarl_ipc::RunIpc) -> bool {
+    use iceoryx2::node::{NodeState, NodeView};
+    let Ok(config) = ipc.config() else {
+        return false;
+    };
+    let mut alive = false;
+    let _ = iceoryx2::node::Node::<Svc>::list(&config, |state| {
+        if let NodeState::Alive(view) = state {
+            let name = view.details().as_ref().map(|d| d.name().as_str());
+            if name.is_some_and(|n| n == "sim" || n.starts_with("agent-")) {
+                alive = true;
+                return iceoryx2::prelude::CallbackProgression::Stop;
+            }
+        }
+        iceoryx2::prelude::CallbackProgression::Continue
+    });
+    alive
 }
 
 /// Moves this process to `SCHED_IDLE`: it runs only on a core nothing else wants.

@@ -76,6 +76,14 @@ impl Tap for SimTap {
         self.tape.offer(call)
     }
 
+    fn settle(&mut self, epoch: u32, tick: u64) -> Result<()> {
+        self.tape.flush()?;
+        match &mut self.gate {
+            Some(gate) => gate.settle(epoch, tick, self.tape.sent),
+            None => Ok(()),
+        }
+    }
+
     fn flush(&mut self) -> Result<()> {
         self.tape.flush()
     }
