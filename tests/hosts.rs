@@ -138,6 +138,11 @@ fn assert_equals_inproc(run: &Path, seed: &str) {
         .unwrap()
         .remove("relay_gaps")
         .expect("summary.json has relay_gaps");
+    let bytes = across.as_object_mut().unwrap().remove("relay_bytes");
+    assert!(
+        bytes.and_then(|b| b.as_u64()).is_some_and(|b| b > 0),
+        "summary.json counts the bytes relayed"
+    );
     assert_eq!(gaps, 0, "the link skipped messages while up");
     assert_eq!(across, comparable_summary(&inproc));
     for file in ["ledger.jsonl", "goals.jsonl", "theta.bin"] {

@@ -28,7 +28,7 @@ fn names_crate(binary: &[u8], name: &str) -> bool {
 }
 
 #[test]
-fn the_agent_binary_links_no_view_plotting_or_recording_crate() {
+fn the_agent_binary_links_no_view_plotting_recording_or_zenoh_crate() {
     let agent = std::fs::read(env!("CARGO_BIN_EXE_imarl-agent")).unwrap();
     let imarl = std::fs::read(env!("CARGO_BIN_EXE_imarl")).unwrap();
     // The control: the full binary names them all, and the agent names the

@@ -84,16 +84,16 @@ impl Remote {
     }
 
     /// Ends the link once the host left (or a short wait passed); returns
-    /// the messages its streams skipped.
-    pub(crate) fn finish(mut self) -> Result<u64> {
+    /// the messages its streams skipped and the bytes relayed.
+    pub(crate) fn finish(mut self) -> Result<(u64, u64)> {
         if self.present && !self.link.await_leave(LEAVE_TIMEOUT) {
             warn!(
                 "the host did not leave within {} s of the run's end",
                 LEAVE_TIMEOUT.as_secs()
             );
         }
-        let gaps = self.link.gaps();
+        let (gaps, bytes) = (self.link.gaps(), self.link.bytes());
         self.link.close()?;
-        Ok(gaps)
+        Ok((gaps, bytes))
     }
 }

@@ -82,6 +82,13 @@ pub fn join(a: JoinArgs) -> Result<()> {
     clean_stale_runs();
     std::fs::create_dir_all(&spec.ipc.root)
         .with_context(|| format!("cannot create {}", spec.ipc.root.display()))?;
+    // A host supervisor killed with SIGKILL cannot clean up: the next run or
+    // join on this host does it once this pid and its children are dead.
+    std::fs::write(
+        spec.ipc.root.join("supervisor.pid"),
+        std::process::id().to_string(),
+    )
+    .with_context(|| format!("cannot write {}", spec.ipc.root.display()))?;
     let janitor = imarl_ipc::janitor::Janitor::start(&spec.ipc);
     let result = supervise_host(&zenoh, &greeting, &spec, &robots);
     drop(janitor);

@@ -243,7 +243,7 @@ fn supervise(
             break;
         }
     }
-    let relay_gaps = remote.map(Remote::finish).transpose()?;
+    let relayed = remote.map(Remote::finish).transpose()?;
     drain_updates(&ports, &mut replica, &mut rejects, n)?;
     replica.flush();
     let world: WorldEnd = {
@@ -265,7 +265,8 @@ fn supervise(
         run_cpu_s: cpu.seconds(),
     };
     let mut summary = Summary::of(spec, imarl_core::spec::EngineKind::Processes, &end)?;
-    summary.relay_gaps = relay_gaps;
+    summary.relay_gaps = relayed.map(|(gaps, _)| gaps);
+    summary.relay_bytes = relayed.map(|(_, bytes)| bytes);
     Ok((summary, replica.policy().clone()))
 }
 

@@ -285,6 +285,11 @@ pub struct Summary {
     /// when every robot ran on the run's host.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub relay_gaps: Option<u64>,
+    /// Runs with robots on other hosts: bytes of relayed messages the run
+    /// sent to and received from them (sequence numbers included, zenoh's
+    /// own framing not). Absent when every robot ran on the run's host.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub relay_bytes: Option<u64>,
 }
 
 /// The simulator's account of a run's end (written by the simulator process
@@ -472,6 +477,7 @@ impl Summary {
             late_ticks: world.late_ticks,
             max_lag_ms: world.max_lag_ms,
             relay_gaps: None,
+            relay_bytes: None,
         })
     }
 

@@ -40,6 +40,8 @@ pub struct Counters {
     pub bytes_sent: AtomicU64,
     /// Messages received.
     pub received: AtomicU64,
+    /// Bytes received (sequence numbers included).
+    pub bytes_received: AtomicU64,
     /// Messages the incoming stream skipped (by sequence number).
     pub gaps: AtomicU64,
     /// Received messages of the wrong size for their service (dropped).
@@ -266,6 +268,9 @@ fn inbound(
         };
         counters.received.fetch_add(1, Ordering::Relaxed);
         let bytes = sample.payload().to_bytes();
+        counters
+            .bytes_received
+            .fetch_add(bytes.len() as u64, Ordering::Relaxed);
         let Some((seq, body)) = wire::unframe(&bytes) else {
             counters.malformed.fetch_add(1, Ordering::Relaxed);
             continue;

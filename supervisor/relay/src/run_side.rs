@@ -132,8 +132,9 @@ impl RunLink {
         self.gaps.load(Ordering::Relaxed)
     }
 
-    /// Bytes the run sent to hosts so far.
-    pub fn bytes_sent(&self) -> u64 {
+    /// Bytes the run sent to hosts and received from them so far (relayed
+    /// messages with their sequence numbers, not zenoh's own framing).
+    pub fn bytes(&self) -> u64 {
         self.bytes.load(Ordering::Relaxed)
     }
 
@@ -154,6 +155,12 @@ impl Drop for RunLink {
         // A run that failed still stops its relay thread.
         self.stop.store(true, Ordering::Relaxed);
     }
+}
+
+/// Bytes one relay sent and received.
+fn link_bytes(pump: &Pump) -> u64 {
+    pump.counters.bytes_sent.load(Ordering::Relaxed)
+        + pump.counters.bytes_received.load(Ordering::Relaxed)
 }
 
 /// One host the run relays for.
@@ -216,10 +223,7 @@ fn manage(
                 gaps_before + h.pump.counters.gaps.load(Ordering::Relaxed),
                 Ordering::Relaxed,
             );
-            bytes.store(
-                bytes_before + h.pump.counters.bytes_sent.load(Ordering::Relaxed),
-                Ordering::Relaxed,
-            );
+            bytes.store(bytes_before + link_bytes(&h.pump), Ordering::Relaxed);
         }
         let Some(sample) = hosts
             .recv_timeout(Duration::from_millis(10))
@@ -262,7 +266,7 @@ fn manage(
             SampleKind::Delete if hosted.as_ref().is_some_and(|h| h.robots == theirs) => {
                 if let Some(h) = hosted.take() {
                     gaps_before += h.pump.counters.gaps.load(Ordering::Relaxed);
-                    bytes_before += h.pump.counters.bytes_sent.load(Ordering::Relaxed);
+                    bytes_before += link_bytes(&h.pump);
                     gaps.store(gaps_before, Ordering::Relaxed);
                     bytes.store(bytes_before, Ordering::Relaxed);
                     if let Err(e) = h.pump.stop() {
