@@ -15,6 +15,7 @@ mod decision;
 mod fanout_ice;
 mod fanout_uds;
 mod frame;
+mod hosts;
 mod ipc_event;
 mod ipc_poll;
 mod ipc_uds;
@@ -72,6 +73,9 @@ enum Group {
     Rss,
     /// `record_overhead` (the `imarl` binary with and without `--record`).
     Record,
+    /// `hosts.*`: robots on another host (the `imarl` binary, `imarl join`
+    /// and the relay over zenoh on loopback).
+    Hosts,
 }
 
 /// How big the run is.
@@ -143,9 +147,15 @@ fn run(cli: &Cli) -> Result<Exit> {
     };
     let mut results = Results::new(machine::Machine::probe(), cli.quick);
     let wanted = |g: Group| cli.only.is_empty() || cli.only.contains(&g);
-    if [Group::Train, Group::Scaling, Group::Rss, Group::Record]
-        .into_iter()
-        .any(wanted)
+    if [
+        Group::Train,
+        Group::Scaling,
+        Group::Rss,
+        Group::Record,
+        Group::Hosts,
+    ]
+    .into_iter()
+    .any(wanted)
         && !imarl.is_file()
     {
         eprintln!(
@@ -167,6 +177,7 @@ fn run(cli: &Cli) -> Result<Exit> {
         Group::Scaling,
         Group::Rss,
         Group::Record,
+        Group::Hosts,
     ];
     let mut ok = true;
     for group in groups {
@@ -187,6 +198,7 @@ fn run(cli: &Cli) -> Result<Exit> {
             Group::Scaling => scaling::measure(size, &imarl, &mut results),
             Group::Rss => rss::measure(size, &imarl, &mut results),
             Group::Record => record::measure(size, &imarl, &mut results),
+            Group::Hosts => hosts::measure(size, &imarl, &mut results),
         };
         if let Err(e) = outcome {
             eprintln!("imarl-bench: {name} failed: {e:#}");
