@@ -111,11 +111,60 @@ fn train_across_hosts(name: &str, remote: &str, seed: &str) -> PathBuf {
     );
     let (status, log) = finish(runner, &run_log);
     assert!(status.success(), "run: {status}\n{log}");
+    // A run that went as planned says nothing at RUST_LOG=warn, zenoh included.
+    assert!(!log.contains("WARN"), "run warned:\n{log}");
     let (status, log) = finish(joiner, &host_log);
     assert!(status.success(), "join: {status}\n{log}");
+    assert!(!log.contains("WARN"), "join warned:\n{log}");
     assert_no_leftovers(&run);
     assert_no_leftovers(&host);
     run
+}
+
+#[test]
+fn a_realtime_run_works_across_hosts() {
+    let run = fresh_dir("hosts-realtime-run");
+    let host = fresh_dir("hosts-realtime-host");
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let runner = spawn(
+        &[
+            "train",
+            "--clock",
+            "realtime",
+            "--tick-hz",
+            "100",
+            "--ticks",
+            "300",
+            "--out",
+            run.to_str().unwrap(),
+            "--listen",
+            &endpoint,
+            "--remote-robots",
+            "1",
+        ],
+        &run.join("stderr.log"),
+    );
+    await_file(&run.join("join.token"));
+    let joiner = join_host(&endpoint, &run, &host);
+    let (status, log) = finish(runner, &run.join("stderr.log"));
+    assert!(status.success(), "run: {status}\n{log}");
+    let (status, log) = finish(joiner, &host.join("stderr.log"));
+    assert!(status.success(), "join: {status}\n{log}");
+    let summary = json(&run, "summary.json");
+    assert_eq!(summary["ticks"], 300);
+    assert_eq!(summary["relay_gaps"], 0);
+    // The remote robot took part: it chose goals, from its host.
+    let goals = std::fs::read_to_string(run.join("goals.jsonl")).unwrap();
+    assert!(
+        goals
+            .lines()
+            .map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap())
+            .any(|g| g["robot"] == 1),
+        "robot 1 never chose a goal"
+    );
+    assert_eq!(joins_of(&host, 1).len(), 1);
+    assert_no_leftovers(&run);
+    assert_no_leftovers(&host);
 }
 
 /// Asserts a run equals the in-process engine on the same arguments.

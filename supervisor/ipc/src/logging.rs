@@ -5,7 +5,17 @@
 /// config up quietly.
 pub fn init_process() {
     let filter = tracing_subscriber::EnvFilter::try_from_default_env()
-        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn"));
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn"))
+        // A run that listens for robot hosts is a zenoh peer with gossip off,
+        // and zenoh warns at every start that it then cannot de-duplicate
+        // data crossing between peer regions. Robot hosts are the run's
+        // clients, never peers of each other, so there is one path and
+        // nothing to de-duplicate: the warning says nothing about the run.
+        .add_directive(
+            "zenoh::net::routing::hat::peer=error"
+                .parse()
+                .expect("a valid log directive"),
+        );
     tracing_subscriber::fmt()
         .with_env_filter(filter)
         .with_writer(std::io::stderr)
