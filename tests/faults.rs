@@ -3,6 +3,7 @@
 
 mod support;
 
+use imarl_core::report::read_goals;
 use imarl_ipc::Isolation as _;
 use serde_json::Value;
 use std::mem::size_of;
@@ -816,11 +817,15 @@ fn hostile_samples_on_every_service_cannot_crash_stop_or_steer_a_run() {
 }
 
 #[test]
-fn the_equilibrium_re_forms_after_an_agent_restart() {
+fn the_equilibrium_survives_an_agent_restart() {
     // A hand-made θ that values buildings and dislikes sharing one (so the
     // equilibrium forms whatever learning does; this test is about the
-    // runtime): three robots settle on three buildings; one is killed; its
-    // restarted agent rejoins and the three-building assignment re-forms.
+    // runtime): three robots settle on three buildings; one agent is
+    // killed; its robot keeps its goal while the agent is down, and the
+    // restarted agent rejoins and holds the three-building assignment (it
+    // does not break it: `the_equilibrium_re_forms_after_a_restart_that_
+    // breaks_it` shows re-forming). Fails if the agent never comes back or
+    // the team does not hold distinct buildings for a window after the kill.
     let dir = fresh_dir("eq-restart");
     let theta_path = hand_theta(&dir.join("hand-theta.bin"), -1.0);
     let out = dir.join("run");
@@ -852,6 +857,81 @@ fn the_equilibrium_re_forms_after_an_agent_restart() {
         "the three-building assignment did not re-form after tick {kill_tick}"
     );
     assert_ledger_whole(&out);
+}
+
+#[test]
+fn the_equilibrium_re_forms_after_a_restart_that_breaks_it() {
+    // The claim: a team whose assignment is broken by a restart settles on
+    // distinct buildings again by its agents' own decisions. The break is
+    // made certain: the simulator is killed after the team settled, and its
+    // only snapshot is the first one (tick 0), so the world resumes with every
+    // robot at the launch point and no goal; the agents live on (θ and state
+    // kept) and start over from their empty histories. Fails if the resumed
+    // world kept a goal or a position, if the goal timeline kept the ticks the
+    // world lost (ticks going back), if no equilibrium forms after the
+    // restart, or if an entry is lost.
+    let dir = fresh_dir("eq-broken");
+    let theta_path = hand_theta(&dir.join("hand-theta.bin"), -1.0);
+    let out = dir.join("run");
+    let child = start(&[
+        "eval",
+        "--theta",
+        theta_path.to_str().unwrap(),
+        "--entries",
+        "4000",
+        "--snapshot-every",
+        "1000000000",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    wait_until("the team settled", || {
+        imarl_supervisor::chaos::settled_after(&out, 0)
+            .ok()
+            .flatten()
+            .is_some()
+    });
+    let snapshot = json(&out, "sim.snapshot.json");
+    let world = &snapshot["town"]["world"];
+    assert_eq!(world["tick"], 0, "the snapshot the simulator resumes from");
+    let robots = world["robots"].as_array().unwrap();
+    assert_eq!(robots.len(), 3);
+    for (i, r) in robots.iter().enumerate() {
+        assert!(
+            r["goal"].is_null(),
+            "robot {i} resumes with goal {}",
+            r["goal"]
+        );
+        assert_eq!(
+            r["pos"], robots[0]["pos"],
+            "robot {i} is not at the launch point"
+        );
+    }
+    let settled_goals = read_goals(&out).unwrap().len();
+    assert!(
+        settled_goals >= 3,
+        "the settled team set {settled_goals} goals"
+    );
+    kill9(pid_of(&out, 0).unwrap());
+    finish(child);
+    let s = json(&out, "summary.json");
+    assert_eq!(s["restarts"], 1);
+    let goals = read_goals(&out).unwrap();
+    assert!(
+        goals.windows(2).all(|w| w[0].tick <= w[1].tick),
+        "goals.jsonl goes back in time: it kept the ticks the world replayed"
+    );
+    let robots_deciding: std::collections::BTreeSet<u16> = goals.iter().map(|g| g.robot).collect();
+    assert_eq!(
+        robots_deciding.len(),
+        3,
+        "robots that chose a goal after the restart"
+    );
+    assert!(
+        imarl_supervisor::chaos::reformed_after(&out, 0).unwrap(),
+        "no equilibrium after the restart: {goals:?}"
+    );
+    assert_ledger_whole(&out);
+    assert_ledger_equals_an_uninterrupted_run(&out);
 }
 
 #[test]

@@ -249,6 +249,41 @@ fn a_ledger_cut_or_corrupt_before_the_snapshot_is_refused() {
 }
 
 #[test]
+fn a_goal_timeline_cut_or_corrupt_before_the_snapshot_is_refused() {
+    let dir = spoiled_snapshot("goals-short", |s| {
+        let len = s["town"]["goals_len"].as_u64().unwrap();
+        s["town"]["goals_len"] = json!(len + 5);
+    });
+    refused(sim(&dir, true), &["goals.jsonl", "goals_len"]);
+
+    let dir = copy_of_run("goals-corrupt");
+    let path = dir.join("goals.jsonl");
+    let text = std::fs::read_to_string(&path).unwrap();
+    std::fs::write(&path, format!("{{\"tick\": -1}}\n{text}")).unwrap();
+    refused(
+        sim(&dir, true),
+        &["goals.jsonl:1", "malformed goal timeline line"],
+    );
+
+    // What follows the snapshot is dropped: the resumed simulator decides
+    // those ticks again, and the timeline's ticks never go back.
+    let dir = copy_of_run("goals-tail");
+    let path = dir.join("goals.jsonl");
+    let mut text = std::fs::read_to_string(&path).unwrap();
+    text.push_str("{\"tick\": 999999, \"robot\": 0, \"goal\": \"none\"}\n{\"tick\": 12, \"ro");
+    std::fs::write(&path, &text).unwrap();
+    let keep = json(&dir, "sim.snapshot.json")["town"]["goals_len"]
+        .as_u64()
+        .unwrap();
+    let kept = imarl_core::report::GoalLog::resume(&dir, keep).unwrap();
+    assert_eq!(kept.len(), keep);
+    assert_eq!(
+        imarl_core::report::read_goals(&dir).unwrap().len() as u64,
+        keep
+    );
+}
+
+#[test]
 fn a_theta_checkpoint_with_a_nan_is_refused_naming_the_entry() {
     let dir = fresh_dir("theta-nan");
     let mut policy = imarl_agent::Policy::default();

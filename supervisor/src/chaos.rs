@@ -7,7 +7,7 @@
 
 use anyhow::{bail, Context, Result};
 use imarl_core::errors::bad_input;
-use imarl_core::report::{read_ledger, ProcessRole, Processes, WorldEnd};
+use imarl_core::report::{read_goals, read_ledger, ProcessRole, Processes, WorldEnd};
 use imarl_core::spec::RestartPolicy;
 use imarl_sim::Rng;
 use serde::Serialize;
@@ -311,7 +311,7 @@ fn kill_and_watch(drill: &Drill, max_restarts: Option<u32>) -> Result<Watched> {
 fn settle(drill: &Drill, kill_tick: u64) -> Result<Option<f64>> {
     let last_kill = Instant::now();
     while last_kill.elapsed().as_secs_f64() < SETTLE_LIMIT_S {
-        if let Some(start) = settled_since(&drill.out, kill_tick, world_tick(&drill.out))? {
+        if let Some(start) = settled_after(&drill.out, kill_tick)? {
             return Ok(Some((start - kill_tick) as f64 / drill.tick_hz));
         }
         std::thread::sleep(Duration::from_millis(50));
@@ -350,11 +350,18 @@ pub fn reformed_after(dir: &Path, tick: u64) -> Result<bool> {
     Ok(settled_since(dir, tick, end)?.is_some())
 }
 
+/// While a run goes on: the tick from which the goal timeline shows every
+/// robot on its own building for a whole equilibrium window after `tick`, by
+/// the world's tick as far as the run's files tell.
+pub fn settled_after(dir: &Path, tick: u64) -> Result<Option<u64>> {
+    settled_since(dir, tick, world_tick(dir))
+}
+
 /// The tick from which the goal timeline shows every robot on its own
 /// building for a whole equilibrium window after `tick`, by world tick
 /// `now`; `None` when it does not (yet). Goal-based: positions are not logged.
 fn settled_since(dir: &Path, tick: u64, now: u64) -> Result<Option<u64>> {
-    let text = std::fs::read_to_string(dir.join("goals.jsonl")).unwrap_or_default();
+    let lines = read_goals(dir)?;
     let agents = Processes::children_of(dir)
         .iter()
         .filter(|c| c.role == ProcessRole::Agent)
@@ -367,17 +374,15 @@ fn settled_since(dir: &Path, tick: u64, now: u64) -> Result<Option<u64>> {
             .map(|s| s.max(tick))
             .filter(|&start| until.saturating_sub(start) >= window)
     };
-    for line in text.lines() {
-        let v: serde_json::Value = serde_json::from_str(line)?;
-        let t = v["tick"].as_u64().unwrap_or(0);
-        let r = v["robot"].as_u64().unwrap_or(0) as usize;
+    for line in lines {
+        let (t, r) = (line.tick, line.robot as usize);
         if t > tick {
             if let Some(start) = held(since, t) {
                 return Ok(Some(start));
             }
         }
         if r < goals.len() {
-            goals[r] = v["goal"].as_str().unwrap_or("").to_string();
+            goals[r] = line.goal;
         }
         since = if distinct_buildings(&goals) {
             since.or(Some(t))
@@ -400,12 +405,9 @@ fn world_tick(dir: &Path) -> u64 {
         .ok()
         .and_then(|l| l.last().map(|e| e.tick))
         .unwrap_or(0);
-    let goals = std::fs::read_to_string(dir.join("goals.jsonl"))
-        .unwrap_or_default()
-        .lines()
-        .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
-        .filter_map(|v| v["tick"].as_u64())
-        .max()
+    let goals = read_goals(dir)
+        .ok()
+        .and_then(|g| g.iter().map(|l| l.tick).max())
         .unwrap_or(0);
     snapshot.max(ledger).max(goals)
 }

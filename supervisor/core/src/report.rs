@@ -10,11 +10,12 @@ use imarl_sim::{EntryEvent, Goal, RobotSet, Scene};
 use serde::Serialize;
 use std::fs::{File, OpenOptions};
 use std::io::{BufRead, BufReader, Write};
+use std::marker::PhantomData;
 use std::path::{Path, PathBuf};
 
 /// The ledger file of a run directory.
 pub fn ledger_path(dir: &Path) -> PathBuf {
-    dir.join("ledger.jsonl")
+    dir.join(LedgerLine::FILE)
 }
 
 /// One ledger line: every building entry of the run, with who saw it and what
@@ -56,29 +57,90 @@ impl LedgerLine {
     }
 }
 
-/// Appends ledger lines, one flushed line per entry, so a crash loses nothing
-/// that was paid.
-pub struct LedgerWriter {
-    file: File,
-    len: u64,
+/// A line of one of the run's JSONL files, made from what the town reports.
+pub trait RunLine: Serialize + serde::de::DeserializeOwned {
+    /// What a line is made from.
+    type Event;
+    /// The file's name in a run directory.
+    const FILE: &'static str;
+    /// What a line is, in messages ("malformed {WHAT} line").
+    const WHAT: &'static str;
+    /// The simulator snapshot's count of these lines.
+    const SNAPSHOT_FIELD: &'static str;
+    /// The line of `event`.
+    fn of(scene: &Scene, event: &Self::Event) -> Self;
 }
 
-impl LedgerWriter {
-    /// Creates (truncates) the ledger of a fresh run.
+impl RunLine for LedgerLine {
+    type Event = EntryEvent;
+    const FILE: &'static str = "ledger.jsonl";
+    const WHAT: &'static str = "ledger";
+    const SNAPSHOT_FIELD: &'static str = "ledger_len";
+    fn of(scene: &Scene, e: &EntryEvent) -> Self {
+        LedgerLine::of(scene, e)
+    }
+}
+
+/// One line of `goals.jsonl`: a robot's goal changed.
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
+pub struct GoalLine {
+    /// Tick of the change.
+    pub tick: u64,
+    /// Robot.
+    pub robot: u16,
+    /// The new goal as users read it ([`goal_label`]).
+    pub goal: String,
+}
+
+impl RunLine for GoalLine {
+    type Event = GoalChange;
+    const FILE: &'static str = "goals.jsonl";
+    const WHAT: &'static str = "goal timeline";
+    const SNAPSHOT_FIELD: &'static str = "goals_len";
+    fn of(scene: &Scene, change: &GoalChange) -> Self {
+        GoalLine {
+            tick: change.tick,
+            robot: change.robot.0,
+            goal: goal_label(scene, Some(change.goal)),
+        }
+    }
+}
+
+/// Appends lines to one of a run's JSONL files, each written whole at once,
+/// so a crash loses nothing that was written.
+pub struct RunLog<L: RunLine> {
+    file: File,
+    len: u64,
+    line: PhantomData<L>,
+}
+
+/// The reward ledger: every building entry, who saw it, what each was paid.
+pub type LedgerWriter = RunLog<LedgerLine>;
+/// The goal timeline (the Fig. 8 timeline).
+pub type GoalLog = RunLog<GoalLine>;
+
+impl<L: RunLine> RunLog<L> {
+    /// Creates (truncates) the file of a fresh run.
     pub fn create(dir: &Path) -> Result<Self> {
-        let path = ledger_path(dir);
+        let path = dir.join(L::FILE);
         let file =
             File::create(&path).with_context(|| format!("cannot create {}", path.display()))?;
-        Ok(LedgerWriter { file, len: 0 })
+        Ok(RunLog {
+            file,
+            len: 0,
+            line: PhantomData,
+        })
     }
 
-    /// Reopens a ledger keeping its first `keep` lines (a simulator resuming
-    /// from a snapshot drops the entries of the ticks it will replay). The
-    /// kept lines must all be there and parse: a ledger cut or corrupted
-    /// before them is bad input (exit 2) naming the file and the line; what
-    /// follows them is dropped unread (a line cut by the kill included).
+    /// Reopens the file keeping its first `keep` lines: a simulator resuming
+    /// from a snapshot replays the ticks since, so what they wrote is dropped
+    /// (and the file's ticks never go back). The kept lines must all be there
+    /// and parse: a file cut or corrupted before them is bad input (exit 2)
+    /// naming the file, the line and the snapshot's field; what follows them
+    /// is dropped unread (a line cut by the kill included). Rewritten by
+    /// rename, so a second kill loses nothing kept.
     pub fn resume(dir: &Path, keep: u64) -> Result<Self> {
-        let path = ledger_path(dir);
+        let path = dir.join(L::FILE);
         let text = match std::fs::read_to_string(&path) {
             Ok(t) => t,
             Err(e) if e.kind() == std::io::ErrorKind::NotFound && keep == 0 => String::new(),
@@ -97,8 +159,10 @@ impl LedgerWriter {
             if line.trim().is_empty() {
                 continue;
             }
-            let parsed: LedgerLine = serde_json::from_str(line)
-                .with_context(|| format!("{}:{}: malformed ledger line", path.display(), i + 1))
+            let parsed: L = serde_json::from_str(line)
+                .with_context(|| {
+                    format!("{}:{}: malformed {} line", path.display(), i + 1, L::WHAT)
+                })
                 .map_err(bad_input)?;
             kept.push_str(&serde_json::to_string(&parsed)?);
             kept.push('\n');
@@ -106,8 +170,9 @@ impl LedgerWriter {
         }
         if len < keep {
             return Err(bad_input(anyhow::anyhow!(
-                "{}: {len} entries, the simulator snapshot's ledger_len is {keep} (the ledger was cut)",
-                path.display()
+                "{}: {len} lines, the simulator snapshot's {} is {keep} (the file was cut)",
+                path.display(),
+                L::SNAPSHOT_FIELD
             )));
         }
         crate::spec::write_atomic(&path, kept.as_bytes())?;
@@ -115,16 +180,20 @@ impl LedgerWriter {
             .append(true)
             .open(&path)
             .with_context(|| format!("cannot open {}", path.display()))?;
-        Ok(LedgerWriter { file, len })
+        Ok(RunLog {
+            file,
+            len,
+            line: PhantomData,
+        })
     }
 
-    /// Appends one entry.
-    pub fn append(&mut self, scene: &Scene, e: &EntryEvent) -> Result<()> {
-        let mut line = serde_json::to_string(&LedgerLine::of(scene, e))?;
+    /// Appends the line of `event`.
+    pub fn append(&mut self, scene: &Scene, event: &L::Event) -> Result<()> {
+        let mut line = serde_json::to_string(&L::of(scene, event))?;
         line.push('\n');
         self.file
             .write_all(line.as_bytes())
-            .context("cannot append to the ledger")?;
+            .with_context(|| format!("cannot append to {}", L::FILE))?;
         self.len += 1;
         Ok(())
     }
@@ -142,7 +211,17 @@ impl LedgerWriter {
 
 /// Reads a run's ledger.
 pub fn read_ledger(dir: &Path) -> Result<Vec<LedgerLine>> {
-    let path = ledger_path(dir);
+    read_lines(dir)
+}
+
+/// Reads a run's goal timeline.
+pub fn read_goals(dir: &Path) -> Result<Vec<GoalLine>> {
+    read_lines(dir)
+}
+
+/// The lines of a run's file of `L` (none when it does not exist yet).
+pub fn read_lines<L: RunLine>(dir: &Path) -> Result<Vec<L>> {
+    let path = dir.join(L::FILE);
     let file = match File::open(&path) {
         Ok(f) => f,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
@@ -154,42 +233,16 @@ pub fn read_ledger(dir: &Path) -> Result<Vec<LedgerLine>> {
         if line.trim().is_empty() {
             continue;
         }
-        lines.push(
-            serde_json::from_str(&line)
-                .with_context(|| format!("{}:{}: malformed ledger line", path.display(), i + 1))?,
-        );
+        lines.push(serde_json::from_str(&line).with_context(|| {
+            format!("{}:{}: malformed {} line", path.display(), i + 1, L::WHAT)
+        })?);
     }
     Ok(lines)
 }
 
-/// Appends goal changes to `goals.jsonl` (the Fig. 8 timeline).
-pub struct GoalLog {
-    file: File,
-}
-
-impl GoalLog {
-    /// Creates or, when `append`, continues the goal timeline of a run.
-    pub fn open(dir: &Path, append: bool) -> Result<Self> {
-        let path = dir.join("goals.jsonl");
-        let file = OpenOptions::new()
-            .create(true)
-            .append(append)
-            .write(true)
-            .truncate(!append)
-            .open(&path)
-            .with_context(|| format!("cannot open {}", path.display()))?;
-        Ok(GoalLog { file })
-    }
-
-    /// Appends one change.
-    pub fn append(&mut self, scene: &Scene, change: &GoalChange) -> Result<()> {
-        let line = serde_json::json!({
-            "tick": change.tick,
-            "robot": change.robot.0,
-            "goal": goal_label(scene, Some(change.goal)),
-        });
-        writeln!(self.file, "{line}").context("cannot append to goals.jsonl")
-    }
+/// The goal timeline file of a run directory.
+pub fn goals_path(dir: &Path) -> PathBuf {
+    dir.join(GoalLine::FILE)
 }
 
 /// A goal as users read it: `building:library`, `track:17`, `none`.

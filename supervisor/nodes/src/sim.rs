@@ -91,28 +91,32 @@ pub fn run(dir: &Path, resume: bool, child: bool, open_tap: OpenTap) -> Result<(
     let window = spec.window();
     let n = spec.agents;
     let resume = resume && snapshot_path(dir).exists();
-    let (town, epoch, ledger, goals, lateness) = if resume {
-        let (last_epoch, ledger_len, mut town, lateness) = restore(dir, &spec, &scene)?;
-        let ledger = LedgerWriter::resume(dir, ledger_len)?;
+    let Resumed {
+        epoch,
+        town,
+        lateness,
+        ledger,
+        goals,
+    } = if resume {
+        let mut resumed = restore(dir, &spec, &scene)?;
         // Agents that live on keep their robots; they decide at the next tick.
         for r in 0..n {
-            town.join(RobotId(r as u16));
+            resumed.town.join(RobotId(r as u16));
         }
-        let epoch = last_epoch + 1;
-        info!(tick = town.world().tick(), epoch, "resumed from snapshot");
-        (town, epoch, ledger, GoalLog::open(dir, true)?, lateness)
+        resumed.epoch += 1;
+        let tick = resumed.town.world().tick();
+        info!(tick, epoch = resumed.epoch, "resumed from snapshot");
+        resumed
     } else {
         // A simulator that died before its first snapshot starts over, in a
         // new epoch if agents already knew the old one.
-        let epoch = u32::from(snapshot_path(dir).exists() || dir.join("world.json").exists());
-        let town = Town::new(scene.clone(), spec.seed, n, window, spec.end_rule());
-        (
-            town,
-            epoch,
-            LedgerWriter::create(dir)?,
-            GoalLog::open(dir, false)?,
-            Lateness::default(),
-        )
+        Resumed {
+            epoch: u32::from(snapshot_path(dir).exists() || dir.join("world.json").exists()),
+            town: Town::new(scene.clone(), spec.seed, n, window, spec.end_rule()),
+            lateness: Lateness::default(),
+            ledger: LedgerWriter::create(dir)?,
+            goals: GoalLog::create(dir)?,
+        }
     };
     let ipc = &spec.ipc;
     let node = ipc.node("sim")?;
@@ -164,11 +168,21 @@ pub(crate) fn load_scene(spec: &RunSpec) -> Result<Scene> {
         .map_err(bad_input)
 }
 
+/// What a simulator starts from: its epoch, town and lateness, and the
+/// ledger and goal timeline (on a restart, the snapshot's, the files cut
+/// back to it).
+struct Resumed {
+    epoch: u32,
+    town: Town,
+    lateness: Lateness,
+    ledger: LedgerWriter,
+    goals: GoalLog,
+}
+
 /// Reads and checks the snapshot a restarted simulator resumes from: a
 /// truncated, mistyped or inconsistent file is bad input (exit 2) naming it
-/// and what is wrong, never a panic later. Returns the snapshot's epoch and
-/// ledger length with the town and the lateness so far.
-fn restore(dir: &Path, spec: &RunSpec, scene: &Arc<Scene>) -> Result<(u32, u64, Town, Lateness)> {
+/// and what is wrong, never a panic later.
+fn restore(dir: &Path, spec: &RunSpec, scene: &Arc<Scene>) -> Result<Resumed> {
     let path = snapshot_path(dir);
     let name = path.display();
     let text = std::fs::read_to_string(&path)
@@ -186,7 +200,8 @@ fn restore(dir: &Path, spec: &RunSpec, scene: &Arc<Scene>) -> Result<(u32, u64, 
             spec.agents
         )));
     }
-    let (epoch, ledger_len, lateness) = (snap.epoch, snap.town.ledger_len, snap.lateness);
+    let (epoch, lateness) = (snap.epoch, snap.lateness);
+    let (ledger_len, goals_len) = (snap.town.ledger_len, snap.town.goals_len);
     if !(lateness.max_lag_ms.is_finite() && lateness.max_lag_ms >= 0.0) {
         return Err(bad(format!(
             "lateness.max_lag_ms: {}, not a duration",
@@ -202,7 +217,13 @@ fn restore(dir: &Path, spec: &RunSpec, scene: &Arc<Scene>) -> Result<(u32, u64, 
             lateness.late_ticks
         )));
     }
-    Ok((epoch, ledger_len, town, lateness))
+    Ok(Resumed {
+        epoch,
+        town,
+        lateness,
+        ledger: LedgerWriter::resume(dir, ledger_len)?,
+        goals: GoalLog::resume(dir, goals_len)?,
+    })
 }
 
 impl Sim {
@@ -593,7 +614,7 @@ impl Sim {
     fn snapshot(&self) -> Result<()> {
         let snap = SimSnapshot {
             epoch: self.epoch,
-            town: self.town.snapshot(self.ledger.len()),
+            town: self.town.snapshot(self.ledger.len(), self.goals.len()),
             lateness: self.lateness,
         };
         write_json(&snapshot_path(&self.spec.out), &snap)

@@ -160,7 +160,7 @@ impl Engine {
         let (ledger, goals) = if files {
             (
                 Some(LedgerWriter::create(&spec.out)?),
-                Some(GoalLog::open(&spec.out, false)?),
+                Some(GoalLog::create(&spec.out)?),
             )
         } else {
             (None, None)

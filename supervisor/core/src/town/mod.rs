@@ -86,6 +86,8 @@ pub struct TownSnapshot {
     pub stats: TownStats,
     /// Ledger entries written up to this snapshot.
     pub ledger_len: u64,
+    /// Lines of the goal timeline written up to this snapshot.
+    pub goals_len: u64,
 }
 
 impl Town {
@@ -120,12 +122,14 @@ impl Town {
         Ok(Town::from_world(world, snapshot.stats, window, end))
     }
 
-    /// The snapshot of now; `ledger_len` is how many entries the ledger holds.
-    pub fn snapshot(&self, ledger_len: u64) -> TownSnapshot {
+    /// The snapshot of now; `ledger_len` and `goals_len` are how many lines
+    /// the ledger and the goal timeline hold.
+    pub fn snapshot(&self, ledger_len: u64, goals_len: u64) -> TownSnapshot {
         TownSnapshot {
             world: self.world.snapshot(),
             stats: self.stats.clone(),
             ledger_len,
+            goals_len,
         }
     }
 
@@ -324,7 +328,7 @@ mod tests {
             t.advance();
         }
         let at = t.world().tick();
-        let snap = t.snapshot(0);
+        let snap = t.snapshot(0, 0);
         assert_eq!(snap.stats.progress_tick, at);
         let json = serde_json::to_string(&snap).unwrap();
         let scene = t.world().scene().clone();
