@@ -32,11 +32,7 @@ fn wait_until(what: &str, mut cond: impl FnMut() -> bool) {
 }
 
 fn ledger_lines(dir: &Path) -> Vec<Value> {
-    std::fs::read_to_string(dir.join("ledger.jsonl"))
-        .unwrap_or_default()
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
-        .collect()
+    jsonl(dir, "ledger.jsonl")
 }
 
 fn pid_of(dir: &Path, index: usize) -> Option<u32> {
@@ -166,11 +162,7 @@ fn assert_ledger_equals_an_uninterrupted_run(dir: &Path) {
 }
 
 fn joins(dir: &Path) -> Vec<Value> {
-    std::fs::read_to_string(dir.join("joins.jsonl"))
-        .unwrap_or_default()
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
-        .collect()
+    jsonl(dir, "joins.jsonl")
 }
 
 #[test]
@@ -699,7 +691,7 @@ fn hostile_samples_on_every_service_cannot_crash_stop_or_steer_a_run() {
                 ..call
             }, // a forged take-over
             AgentCall {
-                kind: 1 << 20,
+                kind: CallKind::from_bits(1 << 20),
                 ..call
             },
         ] {

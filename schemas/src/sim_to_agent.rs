@@ -94,20 +94,61 @@ impl Default for Camera {
     }
 }
 
-/// Why an agent is called, as bits of [`AgentCall::kind`].
-pub struct CallKind;
+/// Why an agent is called: a set of bits, as [`AgentCall::kind`] carries it.
+/// Any bits may arrive (a hostile sample); [`CallKind::unknown`] names those
+/// no simulator sends.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, ZeroCopySend)]
+pub struct CallKind(u32);
 
 impl CallKind {
+    /// Nothing asked.
+    pub const NONE: CallKind = CallKind(0);
     /// Decide a goal at this tick and report it.
-    pub const DECIDE: u32 = 1;
+    pub const DECIDE: CallKind = CallKind(1);
     /// Publish your unshared sightings up to this tick (a teammate decides now).
-    pub const SYNC: u32 = 2;
+    pub const SYNC: CallKind = CallKind(2);
     /// Drain your policy updates before the buffer would fill.
-    pub const CATCH_UP: u32 = 4;
+    pub const CATCH_UP: CallKind = CallKind(4);
     /// The run is over: exit cleanly.
-    pub const STOP: u32 = 8;
+    pub const STOP: CallKind = CallKind(8);
     /// Realtime clock: decide with what you have, wait for nobody.
-    pub const REALTIME: u32 = 16;
+    pub const REALTIME: CallKind = CallKind(16);
+    /// Every bit a simulator sends.
+    pub const ALL: CallKind = CallKind(31);
+
+    /// The set of `bits`, as they came.
+    pub const fn from_bits(bits: u32) -> CallKind {
+        CallKind(bits)
+    }
+
+    /// The bits on the wire.
+    pub const fn bits(self) -> u32 {
+        self.0
+    }
+
+    /// Whether every bit of `other` is set.
+    pub const fn contains(self, other: CallKind) -> bool {
+        self.0 & other.0 == other.0
+    }
+
+    /// The bits no simulator sends.
+    pub const fn unknown(self) -> CallKind {
+        CallKind(self.0 & !CallKind::ALL.0)
+    }
+}
+
+impl std::ops::BitOr for CallKind {
+    type Output = CallKind;
+    fn bitor(self, other: CallKind) -> CallKind {
+        CallKind(self.0 | other.0)
+    }
+}
+
+impl std::ops::BitOrAssign for CallKind {
+    fn bitor_assign(&mut self, other: CallKind) {
+        self.0 |= other.0;
+    }
 }
 
 /// The simulator's call to one agent: the only message that wakes it. Rewards
@@ -118,8 +159,8 @@ impl CallKind {
 pub struct AgentCall {
     /// Simulator incarnation.
     pub epoch: u32,
-    /// [`CallKind`] bits.
-    pub kind: u32,
+    /// What the call asks.
+    pub kind: CallKind,
     /// The tick of the call.
     pub tick: u64,
     /// Teammates whose sightings batch for this tick a decider waits for (bit mask).

@@ -56,6 +56,21 @@ pub fn json(dir: &Path, name: &str) -> Value {
     serde_json::from_str(&text).unwrap()
 }
 
+/// The lines of a JSONL file of a run directory (none before it exists). A
+/// live run appends to it: a last line without its newline is still being
+/// written and is left out.
+pub fn jsonl(dir: &Path, name: &str) -> Vec<Value> {
+    let text = std::fs::read_to_string(dir.join(name)).unwrap_or_default();
+    let whole = text.rfind('\n').map_or("", |end| &text[..end]);
+    whole
+        .lines()
+        .map(|l| {
+            serde_json::from_str(l)
+                .unwrap_or_else(|e| panic!("{}: {e}: {l}", dir.join(name).display()))
+        })
+        .collect()
+}
+
 /// The summary without the fields that legitimately differ between runs.
 pub fn comparable_summary(dir: &Path) -> Value {
     let mut s = json(dir, "summary.json");

@@ -12,7 +12,7 @@ use crate::clock::monotonic_ns;
 use crate::frame::{BigFrame, READY, STOP};
 use crate::peer::{BenchIpc, Peer, Role, PEER_IDLE};
 use crate::Size;
-use anyhow::{anyhow, bail, Context, Result};
+use anyhow::{bail, Context, Result};
 use iceoryx2::node::Node;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
@@ -103,7 +103,7 @@ impl IceFanout {
         let deadline = Instant::now() + Duration::from_secs(20);
         let mut up = [false; SUBSCRIBERS];
         while !up.iter().all(|&u| u) {
-            while let Some(s) = ready.receive().map_err(|e| anyhow!("receive: {e:?}"))? {
+            while let Some(s) = ready.receive().context("receive")? {
                 if let Some(u) = up.get_mut(*s.payload() as usize) {
                     *u = true;
                 }
@@ -124,7 +124,7 @@ impl IceFanout {
             .collect::<Result<Vec<_>>>()?;
         publisher
             .update_connections()
-            .map_err(|e| anyhow!("update connections: {e:?}"))?;
+            .context("update connections")?;
         Ok(IceFanout {
             publisher,
             notifiers,
@@ -139,11 +139,11 @@ impl IceFanout {
     /// Publishes frame `seq` in place and wakes every subscriber.
     pub fn publish(&mut self, seq: u64) -> Result<()> {
         let now = monotonic_ns();
-        let mut sample = self.publisher.loan().map_err(|e| anyhow!("loan: {e:?}"))?;
+        let mut sample = self.publisher.loan().context("loan")?;
         sample.payload_mut().fill(seq, now);
-        sample.send().map_err(|e| anyhow!("send: {e:?}"))?;
+        sample.send().context("send")?;
         for w in &self.notifiers {
-            w.notify().map_err(|e| anyhow!("notify: {e:?}"))?;
+            w.notify().context("notify")?;
         }
         if seq != STOP {
             self.sent.push(now);
@@ -174,29 +174,25 @@ pub fn subscriber(id: &str, index: usize, blocking: bool) -> Result<()> {
     let frames = ipc::subscriber::<BigFrame>(&ipc, &node, FRAMES, frame_qos())?;
     let ready = ipc::publisher::<u64>(&ipc, &node, READY_SERVICE, ready_qos())?;
     let listener = ipc::listener(&ipc, &node, &wake(index))?;
-    let waitset = WaitSetBuilder::new()
-        .create::<Svc>()
-        .map_err(|e| anyhow!("waitset: {e:?}"))?;
+    let waitset = WaitSetBuilder::new().create::<Svc>().context("waitset")?;
     let _guard = waitset
         .attach_notification(&listener)
-        .map_err(|e| anyhow!("waitset attach: {e:?}"))?;
-    ready
-        .send_copy(index as u64)
-        .map_err(|e| anyhow!("send: {e:?}"))?;
+        .context("waitset attach")?;
+    ready.send_copy(index as u64).context("send")?;
     let mut got: Vec<(u64, u64)> = Vec::with_capacity(2048);
     let mut heard = Instant::now();
     loop {
         if blocking {
             listener
                 .timed_wait(|_| {}, Duration::from_secs(1))
-                .map_err(|e| anyhow!("listener: {e:?}"))?;
+                .context("listener")?;
         } else {
             let r = waitset
                 .wait_and_process_once_with_timeout(
                     |_| CallbackProgression::Continue,
                     Duration::from_secs(1),
                 )
-                .map_err(|e| anyhow!("waitset: {e:?}"))?;
+                .context("waitset")?;
             listener.try_wait(|_| {}).ok();
             if matches!(
                 r,
@@ -205,7 +201,7 @@ pub fn subscriber(id: &str, index: usize, blocking: bool) -> Result<()> {
                 bail!("interrupted");
             }
         }
-        while let Some(s) = frames.receive().map_err(|e| anyhow!("receive: {e:?}"))? {
+        while let Some(s) = frames.receive().context("receive")? {
             let frame = s.payload();
             if frame.seq == STOP || frame.seq == READY {
                 print_receipts(&got);

@@ -5,7 +5,7 @@
 
 use crate::frame::{frame_checksum, full_frame, READY, STOP};
 use crate::peer::{BenchIpc, Peer, Role, PEER_IDLE};
-use anyhow::{anyhow, bail, Result};
+use anyhow::{bail, Context, Result};
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::port::update_connections::UpdateConnections;
@@ -42,12 +42,10 @@ pub fn measure(n: usize) -> Result<Vec<f64>> {
     let pong = ipc::subscriber::<Frame>(ipc, &node, PONG, qos())?;
     let ping_event = ipc::notifier(ipc, &node, PING_EVENT)?;
     let pong_event = ipc::listener(ipc, &node, PONG_EVENT)?;
-    let waitset = WaitSetBuilder::new()
-        .create::<Svc>()
-        .map_err(|e| anyhow!("waitset: {e:?}"))?;
+    let waitset = WaitSetBuilder::new().create::<Svc>().context("waitset")?;
     let _guard = waitset
         .attach_notification(&pong_event)
-        .map_err(|e| anyhow!("waitset attach: {e:?}"))?;
+        .context("waitset attach")?;
     let mut peer = Peer::spawn(Role::IceEventPong, &["--id", &run.id])?;
     let mut wait = Waiter {
         waitset: &waitset,
@@ -55,27 +53,25 @@ pub fn measure(n: usize) -> Result<Vec<f64>> {
         subscriber: &pong,
     };
     wait.until(READY, Duration::from_secs(15), &mut peer)?;
-    ping.update_connections()
-        .map_err(|e| anyhow!("update connections: {e:?}"))?;
+    ping.update_connections().context("update connections")?;
     let warmup = 200;
     let mut rtt = Vec::with_capacity(n);
     for i in 0..(warmup + n) as u64 {
         let frame = full_frame(i);
         let start = Instant::now();
         ping.loan_uninit()
-            .map_err(|e| anyhow!("loan: {e:?}"))?
+            .context("loan")?
             .write_payload(frame)
             .send()
-            .map_err(|e| anyhow!("send: {e:?}"))?;
-        ping_event.notify().map_err(|e| anyhow!("notify: {e:?}"))?;
+            .context("send")?;
+        ping_event.notify().context("notify")?;
         wait.until(i, Duration::from_secs(2), &mut peer)?;
         if i >= warmup as u64 {
             rtt.push(start.elapsed().as_secs_f64() * 1e6);
         }
     }
-    ping.send_copy(full_frame(STOP))
-        .map_err(|e| anyhow!("send: {e:?}"))?;
-    ping_event.notify().map_err(|e| anyhow!("notify: {e:?}"))?;
+    ping.send_copy(full_frame(STOP)).context("send")?;
+    ping_event.notify().context("notify")?;
     peer.finish(Duration::from_secs(5))?;
     Ok(rtt)
 }
@@ -91,11 +87,7 @@ impl Waiter<'_> {
     fn until(&mut self, tick: u64, timeout: Duration, peer: &mut Peer) -> Result<()> {
         let deadline = Instant::now() + timeout;
         loop {
-            while let Some(s) = self
-                .subscriber
-                .receive()
-                .map_err(|e| anyhow!("receive: {e:?}"))?
-            {
+            while let Some(s) = self.subscriber.receive().context("receive")? {
                 if s.payload().tick == tick {
                     return Ok(());
                 }
@@ -111,7 +103,7 @@ impl Waiter<'_> {
                     |_| CallbackProgression::Continue,
                     left.min(Duration::from_millis(200)),
                 )
-                .map_err(|e| anyhow!("waitset: {e:?}"))?;
+                .context("waitset")?;
             self.listener.try_wait(|_| {}).ok();
             if matches!(
                 r,
@@ -131,15 +123,12 @@ pub fn pong(id: &str) -> Result<()> {
     let pong = ipc::publisher::<Frame>(&ipc, &node, PONG, qos())?;
     let ping_event = ipc::listener(&ipc, &node, PING_EVENT)?;
     let pong_event = ipc::notifier(&ipc, &node, PONG_EVENT)?;
-    let waitset = WaitSetBuilder::new()
-        .create::<Svc>()
-        .map_err(|e| anyhow!("waitset: {e:?}"))?;
+    let waitset = WaitSetBuilder::new().create::<Svc>().context("waitset")?;
     let _guard = waitset
         .attach_notification(&ping_event)
-        .map_err(|e| anyhow!("waitset attach: {e:?}"))?;
-    pong.send_copy(full_frame(READY))
-        .map_err(|e| anyhow!("send: {e:?}"))?;
-    pong_event.notify().map_err(|e| anyhow!("notify: {e:?}"))?;
+        .context("waitset attach")?;
+    pong.send_copy(full_frame(READY)).context("send")?;
+    pong_event.notify().context("notify")?;
     let mut heard = Instant::now();
     loop {
         let r = waitset
@@ -147,7 +136,7 @@ pub fn pong(id: &str) -> Result<()> {
                 |_| CallbackProgression::Continue,
                 Duration::from_secs(1),
             )
-            .map_err(|e| anyhow!("waitset: {e:?}"))?;
+            .context("waitset")?;
         ping_event.try_wait(|_| {}).ok();
         if matches!(
             r,
@@ -155,7 +144,7 @@ pub fn pong(id: &str) -> Result<()> {
         ) {
             return Ok(());
         }
-        while let Some(s) = ping.receive().map_err(|e| anyhow!("receive: {e:?}"))? {
+        while let Some(s) = ping.receive().context("receive")? {
             let frame = *s.payload();
             drop(s);
             if frame.tick == STOP {
@@ -163,11 +152,11 @@ pub fn pong(id: &str) -> Result<()> {
             }
             std::hint::black_box(frame_checksum(&frame));
             pong.loan_uninit()
-                .map_err(|e| anyhow!("loan: {e:?}"))?
+                .context("loan")?
                 .write_payload(frame)
                 .send()
-                .map_err(|e| anyhow!("send: {e:?}"))?;
-            pong_event.notify().map_err(|e| anyhow!("notify: {e:?}"))?;
+                .context("send")?;
+            pong_event.notify().context("notify")?;
             heard = Instant::now();
         }
         if heard.elapsed() > PEER_IDLE {

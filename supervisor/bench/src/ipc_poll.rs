@@ -7,7 +7,7 @@ use crate::clock::Pinned;
 use crate::frame::{frame_checksum, full_frame, READY, STOP};
 use crate::ipc_event::{qos, PEERS};
 use crate::peer::{BenchIpc, Peer, Role, PEER_IDLE};
-use anyhow::{anyhow, bail, Result};
+use anyhow::{bail, Context, Result};
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::port::update_connections::UpdateConnections;
 use imarl_ipc::Isolation as _;
@@ -27,8 +27,7 @@ pub fn measure(n: usize) -> Result<Vec<f64>> {
     let pong = ipc::subscriber::<Frame>(ipc, &node, PONG, qos())?;
     let mut peer = Peer::spawn(Role::IcePollPong, &["--id", &run.id, "--core", "1"])?;
     spin_until(&pong, Some(READY), Duration::from_secs(15), Some(&mut peer))?;
-    ping.update_connections()
-        .map_err(|e| anyhow!("update connections: {e:?}"))?;
+    ping.update_connections().context("update connections")?;
     let warmup = 1000;
     let mut rtt = Vec::with_capacity(n);
     {
@@ -37,18 +36,17 @@ pub fn measure(n: usize) -> Result<Vec<f64>> {
             let frame = full_frame(i);
             let start = Instant::now();
             ping.loan_uninit()
-                .map_err(|e| anyhow!("loan: {e:?}"))?
+                .context("loan")?
                 .write_payload(frame)
                 .send()
-                .map_err(|e| anyhow!("send: {e:?}"))?;
+                .context("send")?;
             spin_until(&pong, Some(i), Duration::from_secs(2), None)?;
             if i >= warmup as u64 {
                 rtt.push(start.elapsed().as_secs_f64() * 1e6);
             }
         }
     }
-    ping.send_copy(full_frame(STOP))
-        .map_err(|e| anyhow!("send: {e:?}"))?;
+    ping.send_copy(full_frame(STOP)).context("send")?;
     peer.finish(Duration::from_secs(5))?;
     Ok(rtt)
 }
@@ -63,7 +61,7 @@ fn spin_until(
     let start = Instant::now();
     let mut spins = 0u32;
     loop {
-        if let Some(s) = sub.receive().map_err(|e| anyhow!("receive: {e:?}"))? {
+        if let Some(s) = sub.receive().context("receive")? {
             if want.is_none_or(|t| s.payload().tick == t) {
                 return Ok(*s.payload());
             }
@@ -87,8 +85,7 @@ pub fn pong(id: &str, core: usize) -> Result<()> {
     let ping = ipc::subscriber::<Frame>(&ipc, &node, PING, qos())?;
     let pong = ipc::publisher::<Frame>(&ipc, &node, PONG, qos())?;
     let _pinned = Pinned::to(core)?;
-    pong.send_copy(full_frame(READY))
-        .map_err(|e| anyhow!("send: {e:?}"))?;
+    pong.send_copy(full_frame(READY)).context("send")?;
     loop {
         let frame = spin_until(&ping, None, PEER_IDLE, None)?;
         if frame.tick == STOP {
@@ -96,9 +93,9 @@ pub fn pong(id: &str, core: usize) -> Result<()> {
         }
         std::hint::black_box(frame_checksum(&frame));
         pong.loan_uninit()
-            .map_err(|e| anyhow!("loan: {e:?}"))?
+            .context("loan")?
             .write_payload(frame)
             .send()
-            .map_err(|e| anyhow!("send: {e:?}"))?;
+            .context("send")?;
     }
 }

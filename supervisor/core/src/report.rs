@@ -9,7 +9,7 @@ use imarl_agent::PolicyKind;
 use imarl_sim::{EntryEvent, Goal, RobotSet, Scene};
 use serde::Serialize;
 use std::fs::{File, OpenOptions};
-use std::io::{BufRead, BufReader, Write};
+use std::io::Write;
 use std::marker::PhantomData;
 use std::path::{Path, PathBuf};
 
@@ -219,21 +219,23 @@ pub fn read_goals(dir: &Path) -> Result<Vec<GoalLine>> {
     read_lines(dir)
 }
 
-/// The lines of a run's file of `L` (none when it does not exist yet).
+/// The lines of a run's file of `L` (none when it does not exist yet). A
+/// last line without its newline is being appended (or was cut by a kill)
+/// and is left out, so a live run's file can be read at any moment.
 pub fn read_lines<L: RunLine>(dir: &Path) -> Result<Vec<L>> {
     let path = dir.join(L::FILE);
-    let file = match File::open(&path) {
-        Ok(f) => f,
+    let text = match std::fs::read_to_string(&path) {
+        Ok(t) => t,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
         Err(e) => return Err(e).with_context(|| format!("cannot read {}", path.display())),
     };
+    let whole = text.rfind('\n').map_or("", |end| &text[..end]);
     let mut lines = Vec::new();
-    for (i, line) in BufReader::new(file).lines().enumerate() {
-        let line = line?;
+    for (i, line) in whole.lines().enumerate() {
         if line.trim().is_empty() {
             continue;
         }
-        lines.push(serde_json::from_str(&line).with_context(|| {
+        lines.push(serde_json::from_str(line).with_context(|| {
             format!("{}:{}: malformed {} line", path.display(), i + 1, L::WHAT)
         })?);
     }

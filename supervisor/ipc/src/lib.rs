@@ -106,7 +106,7 @@ impl Isolation for RunIpc {
     fn config(&self) -> Result<Config> {
         let mut config = Config::default();
         config.global.prefix = FileName::new(self.prefix.as_bytes())
-            .map_err(|e| anyhow!("invalid iceoryx2 prefix {:?}: {e:?}", self.prefix))?;
+            .with_context(|| format!("invalid iceoryx2 prefix {:?}", self.prefix))?;
         let mut root = self.root.to_string_lossy().into_owned();
         if !root.ends_with('/') {
             root.push('/');
@@ -135,11 +135,11 @@ impl Isolation for RunIpc {
         std::fs::create_dir_all(&self.root)
             .with_context(|| format!("cannot create iceoryx2 root {}", self.root.display()))?;
         NodeBuilder::new()
-            .name(&NodeName::new(name).map_err(|e| anyhow!("node name {name}: {e:?}"))?)
+            .name(&NodeName::new(name).with_context(|| format!("node name {name}"))?)
             .config(&config)
             .signal_handling_mode(SignalHandlingMode::HandleTerminationRequests)
             .create::<Svc>()
-            .map_err(|e| anyhow!("cannot create iceoryx2 node {name}: {e:?}"))
+            .with_context(|| format!("cannot create iceoryx2 node {name}"))
     }
 
     fn max_nodes(&self) -> usize {
@@ -149,13 +149,12 @@ impl Isolation for RunIpc {
 
 /// The schema attribute every service of a run carries and requires.
 fn schema_verifier() -> Result<AttributeVerifier> {
-    let key = AttributeKey::try_from(services::SCHEMA_ATTRIBUTE)
-        .map_err(|e| anyhow!("attribute key: {e:?}"))?;
-    let value = AttributeValue::try_from(SCHEMA_VERSION.to_string().as_str())
-        .map_err(|e| anyhow!("attribute value: {e:?}"))?;
+    let key = AttributeKey::try_from(services::SCHEMA_ATTRIBUTE).context("attribute key")?;
+    let value =
+        AttributeValue::try_from(SCHEMA_VERSION.to_string().as_str()).context("attribute value")?;
     AttributeVerifier::new()
         .require(&key, &value)
-        .map_err(|e| anyhow!("attribute: {e:?}"))
+        .context("attribute")
 }
 
 /// Quality of service of one publish-subscribe service.
@@ -192,7 +191,7 @@ pub fn pubsub<T: Debug + ZeroCopySend + 'static>(
     name: &str,
     qos: Qos,
 ) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<Svc, T, ()>> {
-    let service_name = ServiceName::new(name).map_err(|e| anyhow!("service name {name}: {e:?}"))?;
+    let service_name = ServiceName::new(name).with_context(|| format!("service name {name}"))?;
     node.service_builder(&service_name)
         .publish_subscribe::<T>()
         .enable_safe_overflow(true)
@@ -202,7 +201,7 @@ pub fn pubsub<T: Debug + ZeroCopySend + 'static>(
         .max_subscribers(qos.subscribers)
         .max_nodes(ipc.max_nodes())
         .open_or_create_with_attributes(&schema_verifier()?)
-        .map_err(|e| anyhow!("cannot open service {name} (schema {SCHEMA_VERSION}): {e:?}"))
+        .with_context(|| format!("cannot open service {name} (schema {SCHEMA_VERSION})"))
 }
 
 /// An event service of the run, opened or created.
@@ -211,14 +210,14 @@ pub fn event(
     node: &Node<Svc>,
     name: &str,
 ) -> Result<iceoryx2::service::port_factory::event::PortFactory<Svc>> {
-    let service_name = ServiceName::new(name).map_err(|e| anyhow!("service name {name}: {e:?}"))?;
+    let service_name = ServiceName::new(name).with_context(|| format!("service name {name}"))?;
     node.service_builder(&service_name)
         .event()
         .max_notifiers(ipc.max_nodes())
         .max_listeners(4)
         .max_nodes(ipc.max_nodes())
         .open_or_create_with_attributes(&schema_verifier()?)
-        .map_err(|e| anyhow!("cannot open event service {name}: {e:?}"))
+        .with_context(|| format!("cannot open event service {name}"))
 }
 
 /// A publisher on a run's service.
@@ -233,7 +232,7 @@ pub fn publisher<T: Debug + ZeroCopySend + 'static>(
         .set_degradation_handler(on_degradation)
         .max_loaned_samples(2)
         .create()
-        .map_err(|e| anyhow!("cannot create publisher on {name}: {e:?}"))
+        .with_context(|| format!("cannot create publisher on {name}"))
 }
 
 /// A subscriber on a run's service.
@@ -248,7 +247,7 @@ pub fn subscriber<T: Debug + ZeroCopySend + 'static>(
         .set_degradation_handler(on_degradation)
         .buffer_size(qos.buffer)
         .create()
-        .map_err(|e| anyhow!("cannot create subscriber on {name}: {e:?}"))
+        .with_context(|| format!("cannot create subscriber on {name}"))
 }
 
 /// A notifier on a run's event service.
@@ -256,7 +255,7 @@ pub fn notifier(ipc: &RunIpc, node: &Node<Svc>, name: &str) -> Result<Notifier<S
     event(ipc, node, name)?
         .notifier_builder()
         .create()
-        .map_err(|e| anyhow!("cannot create notifier on {name}: {e:?}"))
+        .with_context(|| format!("cannot create notifier on {name}"))
 }
 
 /// A listener on a run's event service.
@@ -264,7 +263,7 @@ pub fn listener(ipc: &RunIpc, node: &Node<Svc>, name: &str) -> Result<Listener<S
     event(ipc, node, name)?
         .listener_builder()
         .create()
-        .map_err(|e| anyhow!("cannot create listener on {name}: {e:?}"))
+        .with_context(|| format!("cannot create listener on {name}"))
 }
 
 /// Quality of service of each service of a run.
@@ -396,7 +395,7 @@ pub fn sleep_on(
 ) -> Result<iceoryx2::waitset::WaitSetRunResult> {
     let result = waitset
         .wait_and_process_once_with_timeout(|_| CallbackProgression::Continue, timeout)
-        .map_err(|e| anyhow!("waitset: {e:?}"))?;
+        .context("waitset")?;
     listener.try_wait(|_| {}).ok();
     Ok(result)
 }

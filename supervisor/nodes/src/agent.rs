@@ -82,12 +82,10 @@ pub fn run(dir: &Path, robot: usize, child: bool) -> Result<()> {
     let node = ipc.node(&format!("agent-{robot}"))?;
     let ports = open_ports(ipc, &node, robot, spec.agents)?;
     let listener = ipc::listener(ipc, &node, &services::wake(robot))?;
-    let waitset = WaitSetBuilder::new()
-        .create::<Svc>()
-        .map_err(|e| anyhow!("waitset: {e:?}"))?;
+    let waitset = WaitSetBuilder::new().create::<Svc>().context("waitset")?;
     let _guard = waitset
         .attach_notification(&listener)
-        .map_err(|e| anyhow!("waitset attach: {e:?}"))?;
+        .context("waitset attach")?;
 
     if agent.config().policy == imarl_agent::PolicyKind::Rnn {
         imarl_core::heap::keep_freed_memory();
@@ -199,7 +197,7 @@ fn open_ports(ipc: &RunIpc, node: &Node<Svc>, robot: usize, robots: usize) -> Re
     .set_degradation_handler(imarl_ipc::on_degradation)
     .buffer_size(ipc::UPDATE_BUFFER)
     .create()
-    .map_err(|e| anyhow!("update subscriber: {e:?}"))?;
+    .context("update subscriber")?;
     let team_wake = (0..robots)
         .map(|r| ipc::notifier(ipc, node, &services::wake(r)))
         .collect::<Result<Vec<_>>>()?;
@@ -254,7 +252,7 @@ fn record_join(dir: &Path, robot: usize, snap: &PolicySnapshot) {
 fn resume_policy(ports: &Ports, agent: &mut Agent) -> Result<PolicySnapshot> {
     let deadline = Instant::now() + Duration::from_secs(10);
     loop {
-        if let Some(s) = ports.snapshot.receive().map_err(|e| anyhow!("{e:?}"))? {
+        if let Some(s) = ports.snapshot.receive()? {
             let snap = *s.payload();
             if !snap.average_reward.is_finite() || snap.theta.iter().any(|v| !v.is_finite()) {
                 // Not the supervisor's (its θ is checked finite): wait for its next.
@@ -304,14 +302,8 @@ fn send_report(
         updates,
         epoch,
     };
-    ports
-        .report
-        .send_copy(report)
-        .map_err(|e| anyhow!("report: {e:?}"))?;
-    ports
-        .sim_wake
-        .notify()
-        .map_err(|e| anyhow!("notify sim: {e:?}"))?;
+    ports.report.send_copy(report).context("report")?;
+    ports.sim_wake.notify().context("notify sim")?;
     Ok(())
 }
 
@@ -333,11 +325,7 @@ impl Mind {
         if let Some(verdict) = self.pending.take() {
             return Ok(Some(verdict));
         }
-        let Some(call) = ports
-            .calls
-            .receive()
-            .map_err(|e| anyhow!("receive: {e:?}"))?
-        else {
+        let Some(call) = ports.calls.receive().context("receive")? else {
             return Ok(None);
         };
         let call = *call.payload();
@@ -367,15 +355,15 @@ impl Mind {
         self.share(
             ports,
             t,
-            call.kind & CallKind::SYNC != 0,
+            call.kind.contains(CallKind::SYNC),
             RobotSet(call.deciders),
         )?;
-        if call.kind & CallKind::DECIDE == 0 {
+        if !call.kind.contains(CallKind::DECIDE) {
             return Ok(());
         }
         let mut sync_with = RobotSet(call.sync_with);
         sync_with.remove(self.me);
-        if !self.realtime && call.kind & CallKind::REALTIME == 0 {
+        if !self.realtime && !call.kind.contains(CallKind::REALTIME) {
             let deadline = Instant::now() + BATCH_TIMEOUT;
             while !self.inbox.have_batches(t, sync_with) {
                 let left = deadline.saturating_duration_since(Instant::now());
@@ -386,7 +374,7 @@ impl Mind {
                 // Sleep until a sharer wakes us (its notify is latched if it came first).
                 ipc::sleep_on(waitset, listener, left)?;
                 self.drain(ports)?;
-                while let Some(c) = ports.calls.receive().map_err(|e| anyhow!("{e:?}"))? {
+                while let Some(c) = ports.calls.receive()? {
                     match self
                         .inbox
                         .call_while_deciding(c.payload(), std::process::id(), t)
@@ -414,7 +402,7 @@ impl Mind {
             ports
                 .updates_out
                 .send_copy(codec::update_to_wire(update, self.inbox.epoch))
-                .map_err(|e| anyhow!("update: {e:?}"))?;
+                .context("update")?;
             updates = 1;
         }
         send_report(
@@ -431,16 +419,16 @@ impl Mind {
 
     /// Moves every received sample into the inbox, validated.
     fn drain(&mut self, ports: &Ports) -> Result<()> {
-        while let Some(s) = ports.frames.receive().map_err(|e| anyhow!("{e:?}"))? {
+        while let Some(s) = ports.frames.receive()? {
             self.inbox.frame(s.payload());
         }
-        while let Some(s) = ports.camera.receive().map_err(|e| anyhow!("{e:?}"))? {
+        while let Some(s) = ports.camera.receive()? {
             self.inbox.camera(s.payload());
         }
-        while let Some(s) = ports.sightings_in.receive().map_err(|e| anyhow!("{e:?}"))? {
+        while let Some(s) = ports.sightings_in.receive()? {
             self.inbox.batch(s.payload());
         }
-        while let Some(s) = ports.updates_in.receive().map_err(|e| anyhow!("{e:?}"))? {
+        while let Some(s) = ports.updates_in.receive()? {
             if let Some(u) = self.inbox.update(s.payload()) {
                 self.agent.receive_update(u);
             }
@@ -458,10 +446,7 @@ impl Mind {
         if self.unshared.is_empty() && !sync {
             return Ok(());
         }
-        let sample = ports
-            .sightings_out
-            .loan_uninit()
-            .map_err(|e| anyhow!("loan: {e:?}"))?;
+        let sample = ports.sightings_out.loan_uninit().context("loan")?;
         let mut batch = SightingBatch {
             epoch: self.inbox.epoch,
             robot: self.me.0 as u32,
@@ -479,10 +464,7 @@ impl Mind {
             };
             batch.count += 1;
         }
-        sample
-            .write_payload(batch)
-            .send()
-            .map_err(|e| anyhow!("sightings: {e:?}"))?;
+        sample.write_payload(batch).send().context("sightings")?;
         // `Inbox::call` keeps `deciders` within the team; `get` all the same.
         for d in deciders.iter().filter(|&d| d != self.me) {
             if let Some(wake) = ports.team_wake.get(d.index()) {

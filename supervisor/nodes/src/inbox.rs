@@ -13,10 +13,6 @@ use imarl_sim::{HumanId, Pos, RobotId, RobotSet, Scene};
 use std::collections::BTreeMap;
 use std::sync::Arc;
 
-/// Every [`CallKind`] bit a simulator sends.
-const CALL_KINDS: u32 =
-    CallKind::DECIDE | CallKind::SYNC | CallKind::CATCH_UP | CallKind::STOP | CallKind::REALTIME;
-
 /// Epochs ahead of the current one whose newest frame is remembered: a
 /// restarted simulator is one or two ahead; more are forged.
 const EPOCHS_AHEAD: usize = 4;
@@ -254,12 +250,12 @@ impl Inbox {
             self.batches.retain(|s| s.0 == epoch);
             self.newest_frame.retain(|&e, _| e >= epoch);
         }
-        if c.kind & CallKind::DECIDE != 0 && self.decided == Some(c.tick) {
+        if c.kind.contains(CallKind::DECIDE) && self.decided == Some(c.tick) {
             self.stale += 1;
             return Verdict::Drop;
         }
         self.last_call = Some(c.tick);
-        if c.kind & CallKind::STOP != 0 {
+        if c.kind.contains(CallKind::STOP) {
             return Verdict::Stop;
         }
         if c.owner != 0 && c.owner != pid {
@@ -297,7 +293,7 @@ impl Inbox {
         if c.robot != self.me.0 as u32 {
             return Err(Reject::Robot);
         }
-        if c.kind & !CALL_KINDS != 0 || c.rewarded > 1 || c.goal_ended > 1 {
+        if c.kind.unknown() != CallKind::NONE || c.rewarded > 1 || c.goal_ended > 1 {
             return Err(Reject::Field);
         }
         codec::robot_set(c.deciders | c.sync_with, self.robots)?;

@@ -137,12 +137,10 @@ pub fn run(dir: &Path, resume: bool, child: bool, open_tap: OpenTap) -> Result<(
         tap: open_tap(ipc, &node, n)?,
     };
     let listener = ipc::listener(ipc, &node, services::SIM_WAKE)?;
-    let waitset = WaitSetBuilder::new()
-        .create::<Svc>()
-        .map_err(|e| anyhow!("waitset: {e:?}"))?;
+    let waitset = WaitSetBuilder::new().create::<Svc>().context("waitset")?;
     let _guard = waitset
         .attach_notification(&listener)
-        .map_err(|e| anyhow!("waitset attach: {e:?}"))?;
+        .context("waitset attach")?;
 
     let mut sim = Sim {
         owners: vec![None; n],
@@ -357,19 +355,12 @@ impl Sim {
             };
             frame.count += 1;
         }
-        let sample = self
-            .ports
-            .frame
-            .loan_uninit()
-            .map_err(|e| anyhow!("{e:?}"))?;
+        let sample = self.ports.frame.loan_uninit()?;
         let taped = self.ports.tap.watched();
         if taped {
             self.ports.tap.frame(self.epoch, &frame)?;
         }
-        sample
-            .write_payload(frame)
-            .send()
-            .map_err(|e| anyhow!("frame: {e:?}"))?;
+        sample.write_payload(frame).send().context("frame")?;
         for (r, publisher) in self.ports.cameras.iter().enumerate() {
             let tap = &mut self.ports.tap;
             let seen = world.camera(RobotId(r as u16));
@@ -393,11 +384,8 @@ impl Sim {
             if taped {
                 tap.camera(self.epoch, &camera)?;
             }
-            let sample = publisher.loan_uninit().map_err(|e| anyhow!("{e:?}"))?;
-            sample
-                .write_payload(camera)
-                .send()
-                .map_err(|e| anyhow!("camera: {e:?}"))?;
+            let sample = publisher.loan_uninit()?;
+            sample.write_payload(camera).send().context("camera")?;
         }
         // Viewers' ground truth, every tick, no notification (EVALUATION SIDE).
         let realtime = !matches!(self.spec.clock, Clock::Lockstep);
@@ -425,19 +413,12 @@ impl Sim {
             status.goals[r] = codec::goal_to_wire(world.goal(RobotId(r as u16)));
         }
         self.ports.tap.status(&status)?;
-        let sample = self
-            .ports
-            .status
-            .loan_uninit()
-            .map_err(|e| anyhow!("{e:?}"))?;
-        sample
-            .write_payload(status)
-            .send()
-            .map_err(|e| anyhow!("status: {e:?}"))?;
+        let sample = self.ports.status.loan_uninit()?;
+        sample.write_payload(status).send().context("status")?;
         Ok(())
     }
 
-    fn call_one(&mut self, robot: RobotId, calls: &Calls, kind: u32) -> Result<()> {
+    fn call_one(&mut self, robot: RobotId, calls: &Calls, kind: CallKind) -> Result<()> {
         let mut sync_with = calls.sharers;
         sync_with.remove(robot);
         let reward = self.town.reward(robot);
@@ -457,15 +438,17 @@ impl Sim {
         self.ports.tap.call(&call)?;
         self.ports.calls[robot.index()]
             .send_copy(call)
-            .map_err(|e| anyhow!("call: {e:?}"))?;
-        self.ports.wakes[robot.index()]
-            .notify()
-            .map_err(|e| anyhow!("wake: {e:?}"))?;
+            .context("call")?;
+        self.ports.wakes[robot.index()].notify().context("wake")?;
         Ok(())
     }
 
     fn call(&mut self, calls: &Calls, lockstep: bool) -> Result<()> {
-        let realtime = if lockstep { 0 } else { CallKind::REALTIME };
+        let realtime = if lockstep {
+            CallKind::NONE
+        } else {
+            CallKind::REALTIME
+        };
         for robot in calls.called().iter() {
             let mut kind = realtime;
             if calls.deciders.contains(robot) {
@@ -510,7 +493,7 @@ impl Sim {
 
     /// Applies reports; in lockstep only decisions for `tick` count.
     fn drain_reports(&mut self, tick: Option<u64>, awaiting: &mut RobotSet) -> Result<()> {
-        while let Some(s) = self.ports.reports.receive().map_err(|e| anyhow!("{e:?}"))? {
+        while let Some(s) = self.ports.reports.receive()? {
             let report = *s.payload();
             if report.schema != SCHEMA_VERSION {
                 warn!(
@@ -577,7 +560,7 @@ impl Sim {
     /// Applies control messages; returns the robots declared dead.
     fn drain_control(&mut self, mut awaiting: Option<&mut RobotSet>) -> Result<RobotSet> {
         let mut dead = RobotSet::EMPTY;
-        while let Some(s) = self.ports.control.receive().map_err(|e| anyhow!("{e:?}"))? {
+        while let Some(s) = self.ports.control.receive()? {
             let c = *s.payload();
             match ControlKind::from_wire(c.kind) {
                 Some(ControlKind::RobotDown) => match codec::robot(c.robot, self.spec.agents) {

@@ -19,7 +19,7 @@
 //! Only a recorder that is gone is given up: the run goes on, and the
 //! supervisor fails the run's recording ([`super::record::around`]).
 
-use anyhow::{anyhow, Result};
+use anyhow::{Context, Result};
 use iceoryx2::node::Node;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
@@ -167,7 +167,7 @@ impl Gate {
     /// Whether the recorder's newest written frame is more than `lag.0`
     /// ticks before `tick`, or its tapes more than `lag.1` behind `tapes`.
     fn behind(&mut self, epoch: u32, tick: u64, tapes: u64, lag: (u64, u64)) -> Result<bool> {
-        while let Some(sample) = self.progress.receive().map_err(|e| anyhow!("{e:?}"))? {
+        while let Some(sample) = self.progress.receive()? {
             self.latest = Some(*sample.payload());
         }
         let (written, tapes_written) = match (self.latest, self.start) {
@@ -217,7 +217,7 @@ impl ProgressPort {
                 tick,
                 tapes,
             })
-            .map_err(|e| anyhow!("recorder progress: {e:?}"))?;
+            .context("recorder progress")?;
         Ok(())
     }
 }

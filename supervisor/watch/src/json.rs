@@ -260,7 +260,7 @@ impl Wire for AgentCall {
     fn to_json(&self) -> AgentCallJ {
         AgentCallJ {
             epoch: self.epoch,
-            kind: self.kind,
+            kind: self.kind.bits(),
             tick: self.tick,
             sync_with: self.sync_with,
             deciders: self.deciders,
@@ -275,7 +275,7 @@ impl Wire for AgentCall {
     fn from_json(j: AgentCallJ) -> Result<Self> {
         Ok(AgentCall {
             epoch: j.epoch,
-            kind: j.kind,
+            kind: imarl_schemas::CallKind::from_bits(j.kind),
             tick: j.tick,
             sync_with: j.sync_with,
             deciders: j.deciders,

@@ -16,15 +16,15 @@
 //! Only the valid entries travel (`[..count]`), and a reader rebuilds the
 //! message the per-tick service carried, so a recording is the same either way.
 
-use anyhow::{anyhow, bail, Result};
+use anyhow::{anyhow, bail, Context, Result};
 use iceoryx2::node::Node;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::prelude::PortFactory as _;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory;
 use imarl_ipc::{self as ipc, qos, RunIpc, Svc};
 use imarl_schemas::{
-    services, AgentCall, Camera, Frame, HumanSeen, HumanTruthWire, RobotPose, Status, Tape, Truth,
-    WireGoal, MAX_HUMANS, MAX_ROBOTS, MAX_SEEN, TAPE_BYTES, TAPE_TICKS,
+    services, AgentCall, CallKind, Camera, Frame, HumanSeen, HumanTruthWire, RobotPose, Status,
+    Tape, Truth, WireGoal, MAX_HUMANS, MAX_ROBOTS, MAX_SEEN, TAPE_BYTES, TAPE_TICKS,
 };
 
 const FRAME: u32 = 1;
@@ -87,7 +87,7 @@ impl Packer {
     /// Appends a call.
     pub fn call(&mut self, c: &AgentCall) {
         self.header(CALL, c.epoch, c.tick, 0);
-        self.put(&[c.kind]);
+        self.put(&[c.kind.bits()]);
         self.put64(c.sync_with);
         self.put64(c.deciders);
         self.put(&[
@@ -238,7 +238,7 @@ impl Unpacker {
                 self.call = AgentCall {
                     epoch,
                     tick,
-                    kind: r.u32()?,
+                    kind: CallKind::from_bits(r.u32()?),
                     sync_with: r.u64()?,
                     deciders: r.u64()?,
                     reward: r.f32()?,
@@ -312,7 +312,7 @@ impl TapePort {
             .set_degradation_handler(imarl_ipc::on_degradation)
             .max_loaned_samples(2)
             .create()
-            .map_err(|e| anyhow!("cannot create publisher on {}: {e:?}", services::TAPE))?;
+            .with_context(|| format!("cannot create publisher on {}", services::TAPE))?;
         Ok(TapePort {
             service,
             publisher,
@@ -360,10 +360,7 @@ impl TapePort {
             return Ok(());
         }
         let bytes = &self.packer.bytes;
-        let mut sample = self
-            .publisher
-            .loan_uninit()
-            .map_err(|e| anyhow!("tape: {e:?}"))?;
+        let mut sample = self.publisher.loan_uninit().context("tape")?;
         let tape = sample.payload_mut().as_mut_ptr();
         // SAFETY: `tape` points to the loaned chunk; `bytes.len()` ≤
         // TAPE_BYTES (`packer` keeps room for one item below it).
@@ -381,7 +378,7 @@ impl TapePort {
         // earlier tape's bytes or fresh shared memory's zeros (plain bytes,
         // never read: readers take `bytes[..len]`).
         let sample = unsafe { sample.assume_init() };
-        sample.send().map_err(|e| anyhow!("tape: {e:?}"))?;
+        sample.send().context("tape")?;
         self.sent += 1;
         self.packer.bytes.clear();
         Ok(())
@@ -482,7 +479,7 @@ mod tests {
         p.status(&status);
         let call = AgentCall {
             epoch: 2,
-            kind: 3,
+            kind: CallKind::DECIDE | CallKind::SYNC,
             tick: 9,
             sync_with: 1 << 40,
             deciders: 6,

@@ -137,7 +137,7 @@ impl<T: Wire> Tap for TypedTap<T> {
         while let Some(sample) = self
             .subscriber
             .receive()
-            .map_err(|e| anyhow!("receive on {}: {e:?}", self.out.topic))?
+            .with_context(|| format!("receive on {}", self.out.topic))?
         {
             self.out.write(sample.payload(), sink)?;
             n += 1;
@@ -165,7 +165,7 @@ pub fn typed<T: Wire>(
         .set_degradation_handler(imarl_ipc::on_degradation)
         .buffer_size(buffer)
         .create()
-        .map_err(|e| anyhow!("cannot subscribe to {}: {e:?}", channel.topic))?;
+        .with_context(|| format!("cannot subscribe to {}", channel.topic))?;
     Ok(Box::new(TypedTap::<T> {
         subscriber,
         out: ChannelOut::new::<T>(channel, channel_id, buffer, from_start),
@@ -281,7 +281,7 @@ impl Tap for TapeTap {
         while let Some(sample) = self
             .subscriber
             .receive()
-            .map_err(|e| anyhow!("receive on {}: {e:?}", services::TAPE))?
+            .with_context(|| format!("receive on {}", services::TAPE))?
         {
             let tape = sample.payload();
             n += 1;

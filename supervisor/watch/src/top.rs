@@ -4,7 +4,7 @@
 
 use super::json::Wire;
 use super::view::processes;
-use anyhow::{anyhow, Result};
+use anyhow::Result;
 use iceoryx2::node::Node;
 use iceoryx2::port::subscriber::Subscriber;
 use imarl_core::spec::RunSpec;
@@ -27,7 +27,7 @@ impl<T: Wire> Counter for Typed<T> {
     fn drain(&mut self) -> Result<(u64, Option<u64>)> {
         let mut n = 0;
         let mut tick = None;
-        while let Some(s) = self.0.receive().map_err(|e| anyhow!("{e:?}"))? {
+        while let Some(s) = self.0.receive()? {
             n += 1;
             if let Some((_, t)) = s.payload().clock() {
                 tick = Some(t);

@@ -3,7 +3,7 @@
 //! and only while a viewer is subscribed (recorders get it on tapes; no agent
 //! ever is: agents must never read true goals).
 
-use anyhow::{anyhow, Result};
+use anyhow::{Context, Result};
 use iceoryx2::node::Node;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::prelude::PortFactory as _;
@@ -27,7 +27,7 @@ impl TruthPort {
             .set_degradation_handler(imarl_ipc::on_degradation)
             .max_loaned_samples(2)
             .create()
-            .map_err(|e| anyhow!("cannot create publisher on {}: {e:?}", services::TRUTH))?;
+            .with_context(|| format!("cannot create publisher on {}", services::TRUTH))?;
         Ok(TruthPort { service, publisher })
     }
 
@@ -45,10 +45,7 @@ impl TruthPort {
         // Written in place, valid entries only: building, memsetting and
         // copying the whole 4 kB message every tick cost a watched lockstep
         // run more than the simulator's own work for it.
-        let mut sample = self
-            .publisher
-            .loan_uninit()
-            .map_err(|e| anyhow!("truth: {e:?}"))?;
+        let mut sample = self.publisher.loan_uninit().context("truth")?;
         let truth = sample.payload_mut().as_mut_ptr();
         let mut count = 0u32;
         for (i, h) in humans.take(MAX_HUMANS).enumerate() {
@@ -68,7 +65,7 @@ impl TruthPort {
         // shared memory: initialised plain integers and floats, and never read
         // (readers take `humans[..count]`).
         let sample = unsafe { sample.assume_init() };
-        sample.send().map_err(|e| anyhow!("truth: {e:?}"))?;
+        sample.send().context("truth")?;
         Ok(())
     }
 }

@@ -186,7 +186,7 @@ fn handle(inbox: &mut Inbox, agent: &mut Agent, c: &AgentCall) -> bool {
             let mut from = RobotSet(call.sync_with);
             from.remove(ME);
             inbox.batches_at(call.tick, from, agent);
-            if call.kind & CallKind::DECIDE != 0 {
+            if call.kind.contains(CallKind::DECIDE) {
                 let d = agent.decide(call.tick);
                 assert!(d.update.is_none_or(|u| u.phi.iter().all(|v| v.is_finite())));
             }
@@ -274,7 +274,7 @@ proptest! {
     #[test]
     fn calls_of_arbitrary_fields_never_panic_the_agent(
         epoch in prop_oneof![Just(0u32), Just(1), any::<u32>()],
-        kind in any::<u32>(),
+        kind in any::<u32>().prop_map(CallKind::from_bits),
         tick in prop_oneof![0u64..64, Just(u64::MAX), Just(codec::MAX_TICK), any::<u64>()],
         sets in (any::<u64>(), any::<u64>()),
         reward in prop_oneof![any::<f32>(), Just(f32::NAN), Just(f32::INFINITY), Just(f32::MAX)],
@@ -428,7 +428,7 @@ fn a_forged_stop_or_take_over_does_not_end_the_agent() {
         Verdict::Drop,
         "beyond the newest frame"
     );
-    stop.kind = CallKind::STOP | 1 << 9;
+    stop.kind = CallKind::STOP | CallKind::from_bits(1 << 9);
     stop.tick = 10;
     assert_eq!(inbox.call(&stop, PID), Verdict::Drop, "an unknown kind bit");
     let mut other = call(7, 10);
