@@ -91,28 +91,32 @@ pub fn run(dir: &Path, resume: bool, child: bool, open_tap: OpenTap) -> Result<(
     let window = spec.window();
     let n = spec.agents;
     let resume = resume && snapshot_path(dir).exists();
-    let (town, epoch, ledger, goals, lateness) = if resume {
-        let (last_epoch, ledger_len, mut town, lateness) = restore(dir, &spec, &scene)?;
-        let ledger = LedgerWriter::resume(dir, ledger_len)?;
+    let Resumed {
+        epoch,
+        town,
+        lateness,
+        ledger,
+        goals,
+    } = if resume {
+        let mut resumed = restore(dir, &spec, &scene)?;
         // Agents that live on keep their robots; they decide at the next tick.
         for r in 0..n {
-            town.join(RobotId(r as u16));
+            resumed.town.join(RobotId(r as u16));
         }
-        let epoch = last_epoch + 1;
-        info!(tick = town.world().tick(), epoch, "resumed from snapshot");
-        (town, epoch, ledger, GoalLog::open(dir, true)?, lateness)
+        resumed.epoch += 1;
+        let tick = resumed.town.world().tick();
+        info!(tick, epoch = resumed.epoch, "resumed from snapshot");
+        resumed
     } else {
         // A simulator that died before its first snapshot starts over, in a
         // new epoch if agents already knew the old one.
-        let epoch = u32::from(snapshot_path(dir).exists() || dir.join("world.json").exists());
-        let town = Town::new(scene.clone(), spec.seed, n, window, spec.end_rule());
-        (
-            town,
-            epoch,
-            LedgerWriter::create(dir)?,
-            GoalLog::open(dir, false)?,
-            Lateness::default(),
-        )
+        Resumed {
+            epoch: u32::from(snapshot_path(dir).exists() || dir.join("world.json").exists()),
+            town: Town::new(scene.clone(), spec.seed, n, window, spec.end_rule()),
+            lateness: Lateness::default(),
+            ledger: LedgerWriter::create(dir)?,
+            goals: GoalLog::create(dir)?,
+        }
     };
     let ipc = &spec.ipc;
     let node = ipc.node("sim")?;
@@ -133,12 +137,10 @@ pub fn run(dir: &Path, resume: bool, child: bool, open_tap: OpenTap) -> Result<(
         tap: open_tap(ipc, &node, n)?,
     };
     let listener = ipc::listener(ipc, &node, services::SIM_WAKE)?;
-    let waitset = WaitSetBuilder::new()
-        .create::<Svc>()
-        .map_err(|e| anyhow!("waitset: {e:?}"))?;
+    let waitset = WaitSetBuilder::new().create::<Svc>().context("waitset")?;
     let _guard = waitset
         .attach_notification(&listener)
-        .map_err(|e| anyhow!("waitset attach: {e:?}"))?;
+        .context("waitset attach")?;
 
     let mut sim = Sim {
         owners: vec![None; n],
@@ -164,11 +166,21 @@ pub(crate) fn load_scene(spec: &RunSpec) -> Result<Scene> {
         .map_err(bad_input)
 }
 
+/// What a simulator starts from: its epoch, town and lateness, and the
+/// ledger and goal timeline (on a restart, the snapshot's, the files cut
+/// back to it).
+struct Resumed {
+    epoch: u32,
+    town: Town,
+    lateness: Lateness,
+    ledger: LedgerWriter,
+    goals: GoalLog,
+}
+
 /// Reads and checks the snapshot a restarted simulator resumes from: a
 /// truncated, mistyped or inconsistent file is bad input (exit 2) naming it
-/// and what is wrong, never a panic later. Returns the snapshot's epoch and
-/// ledger length with the town and the lateness so far.
-fn restore(dir: &Path, spec: &RunSpec, scene: &Arc<Scene>) -> Result<(u32, u64, Town, Lateness)> {
+/// and what is wrong, never a panic later.
+fn restore(dir: &Path, spec: &RunSpec, scene: &Arc<Scene>) -> Result<Resumed> {
     let path = snapshot_path(dir);
     let name = path.display();
     let text = std::fs::read_to_string(&path)
@@ -186,7 +198,8 @@ fn restore(dir: &Path, spec: &RunSpec, scene: &Arc<Scene>) -> Result<(u32, u64, 
             spec.agents
         )));
     }
-    let (epoch, ledger_len, lateness) = (snap.epoch, snap.town.ledger_len, snap.lateness);
+    let (epoch, lateness) = (snap.epoch, snap.lateness);
+    let (ledger_len, goals_len) = (snap.town.ledger_len, snap.town.goals_len);
     if !(lateness.max_lag_ms.is_finite() && lateness.max_lag_ms >= 0.0) {
         return Err(bad(format!(
             "lateness.max_lag_ms: {}, not a duration",
@@ -202,7 +215,13 @@ fn restore(dir: &Path, spec: &RunSpec, scene: &Arc<Scene>) -> Result<(u32, u64, 
             lateness.late_ticks
         )));
     }
-    Ok((epoch, ledger_len, town, lateness))
+    Ok(Resumed {
+        epoch,
+        town,
+        lateness,
+        ledger: LedgerWriter::resume(dir, ledger_len)?,
+        goals: GoalLog::resume(dir, goals_len)?,
+    })
 }
 
 impl Sim {
@@ -336,19 +355,12 @@ impl Sim {
             };
             frame.count += 1;
         }
-        let sample = self
-            .ports
-            .frame
-            .loan_uninit()
-            .map_err(|e| anyhow!("{e:?}"))?;
+        let sample = self.ports.frame.loan_uninit()?;
         let taped = self.ports.tap.watched();
         if taped {
             self.ports.tap.frame(self.epoch, &frame)?;
         }
-        sample
-            .write_payload(frame)
-            .send()
-            .map_err(|e| anyhow!("frame: {e:?}"))?;
+        sample.write_payload(frame).send().context("frame")?;
         for (r, publisher) in self.ports.cameras.iter().enumerate() {
             let tap = &mut self.ports.tap;
             let seen = world.camera(RobotId(r as u16));
@@ -372,11 +384,8 @@ impl Sim {
             if taped {
                 tap.camera(self.epoch, &camera)?;
             }
-            let sample = publisher.loan_uninit().map_err(|e| anyhow!("{e:?}"))?;
-            sample
-                .write_payload(camera)
-                .send()
-                .map_err(|e| anyhow!("camera: {e:?}"))?;
+            let sample = publisher.loan_uninit()?;
+            sample.write_payload(camera).send().context("camera")?;
         }
         // Viewers' ground truth, every tick, no notification (EVALUATION SIDE).
         let realtime = !matches!(self.spec.clock, Clock::Lockstep);
@@ -404,19 +413,12 @@ impl Sim {
             status.goals[r] = codec::goal_to_wire(world.goal(RobotId(r as u16)));
         }
         self.ports.tap.status(&status)?;
-        let sample = self
-            .ports
-            .status
-            .loan_uninit()
-            .map_err(|e| anyhow!("{e:?}"))?;
-        sample
-            .write_payload(status)
-            .send()
-            .map_err(|e| anyhow!("status: {e:?}"))?;
+        let sample = self.ports.status.loan_uninit()?;
+        sample.write_payload(status).send().context("status")?;
         Ok(())
     }
 
-    fn call_one(&mut self, robot: RobotId, calls: &Calls, kind: u32) -> Result<()> {
+    fn call_one(&mut self, robot: RobotId, calls: &Calls, kind: CallKind) -> Result<()> {
         let mut sync_with = calls.sharers;
         sync_with.remove(robot);
         let reward = self.town.reward(robot);
@@ -436,15 +438,17 @@ impl Sim {
         self.ports.tap.call(&call)?;
         self.ports.calls[robot.index()]
             .send_copy(call)
-            .map_err(|e| anyhow!("call: {e:?}"))?;
-        self.ports.wakes[robot.index()]
-            .notify()
-            .map_err(|e| anyhow!("wake: {e:?}"))?;
+            .context("call")?;
+        self.ports.wakes[robot.index()].notify().context("wake")?;
         Ok(())
     }
 
     fn call(&mut self, calls: &Calls, lockstep: bool) -> Result<()> {
-        let realtime = if lockstep { 0 } else { CallKind::REALTIME };
+        let realtime = if lockstep {
+            CallKind::NONE
+        } else {
+            CallKind::REALTIME
+        };
         for robot in calls.called().iter() {
             let mut kind = realtime;
             if calls.deciders.contains(robot) {
@@ -489,7 +493,7 @@ impl Sim {
 
     /// Applies reports; in lockstep only decisions for `tick` count.
     fn drain_reports(&mut self, tick: Option<u64>, awaiting: &mut RobotSet) -> Result<()> {
-        while let Some(s) = self.ports.reports.receive().map_err(|e| anyhow!("{e:?}"))? {
+        while let Some(s) = self.ports.reports.receive()? {
             let report = *s.payload();
             if report.schema != SCHEMA_VERSION {
                 warn!(
@@ -556,7 +560,7 @@ impl Sim {
     /// Applies control messages; returns the robots declared dead.
     fn drain_control(&mut self, mut awaiting: Option<&mut RobotSet>) -> Result<RobotSet> {
         let mut dead = RobotSet::EMPTY;
-        while let Some(s) = self.ports.control.receive().map_err(|e| anyhow!("{e:?}"))? {
+        while let Some(s) = self.ports.control.receive()? {
             let c = *s.payload();
             match ControlKind::from_wire(c.kind) {
                 Some(ControlKind::RobotDown) => match codec::robot(c.robot, self.spec.agents) {
@@ -593,7 +597,7 @@ impl Sim {
     fn snapshot(&self) -> Result<()> {
         let snap = SimSnapshot {
             epoch: self.epoch,
-            town: self.town.snapshot(self.ledger.len()),
+            town: self.town.snapshot(self.ledger.len(), self.goals.len()),
             lateness: self.lateness,
         };
         write_json(&snapshot_path(&self.spec.out), &snap)
