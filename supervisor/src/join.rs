@@ -182,8 +182,8 @@ fn supervise_host(
                     kind: ControlKind::RobotDown.wire(),
                     robot: r as u32,
                 })
-                .map_err(|e| anyhow!("control: {e:?}"))?;
-            sim_wake.notify().map_err(|e| anyhow!("notify: {e:?}"))?;
+                .context("control")?;
+            sim_wake.notify().context("notify")?;
             if !c.may_restart(spec, status) {
                 c.done = true;
             }

@@ -21,7 +21,7 @@ use crate::results::{number, Results};
 use crate::runs::{read_json, Scratch};
 use crate::stats::{median, Spread};
 use crate::Size;
-use anyhow::{anyhow, bail, Context, Result};
+use anyhow::{bail, Context, Result};
 use imarl_core::spec::RunSpec;
 use imarl_ipc::resources::remove_run_resources;
 use imarl_ipc::{self as ipc, Isolation as _};
@@ -464,20 +464,17 @@ fn call_one_way(n: usize) -> Result<Vec<f64>> {
                     tick,
                     ..AgentCall::default()
                 })
-                .map_err(|e| anyhow!("publish: {e:?}"))?;
-            notifier.notify().map_err(|e| anyhow!("notify: {e:?}"))?;
+                .context("publish")?;
+            notifier.notify().context("notify")?;
             let woke = listener
                 .timed_wait(|_| {}, Duration::from_millis(200))
-                .map_err(|e| anyhow!("wait: {e:?}"))?;
+                .context("wait")?;
             if woke == 0 {
                 return Ok(None);
             }
             let at = sent.elapsed();
             let mut got = None;
-            while let Some(s) = subscriber
-                .receive()
-                .map_err(|e| anyhow!("receive: {e:?}"))?
-            {
+            while let Some(s) = subscriber.receive().context("receive")? {
                 got = Some(s.payload().tick);
             }
             if got != Some(tick) {

@@ -9,7 +9,7 @@
 use crate::keys::RunKeys;
 use crate::route::Routes;
 use crate::wire::{self, GapCounter};
-use anyhow::{anyhow, Result};
+use anyhow::{anyhow, Context, Result};
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
@@ -58,7 +58,7 @@ struct Sub<T: Debug + ZeroCopySend + Copy + 'static>(Subscriber<Svc, T, ()>);
 
 impl<T: Debug + ZeroCopySend + Copy + 'static> Source for Sub<T> {
     fn drain(&self, skip: &[u128], send: &mut dyn FnMut(&[u8]) -> Result<()>) -> Result<()> {
-        while let Some(s) = self.0.receive().map_err(|e| anyhow!("receive: {e:?}"))? {
+        while let Some(s) = self.0.receive().context("receive")? {
             if skip.contains(&s.header().publisher_id().value()) {
                 continue;
             }
@@ -85,9 +85,7 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Sink for Pub<T> {
         let Some(value) = wire::value_of::<T>(body) else {
             return Ok(false);
         };
-        self.0
-            .send_copy(value)
-            .map_err(|e| anyhow!("publish: {e:?}"))?;
+        self.0.send_copy(value).context("publish")?;
         Ok(true)
     }
     fn update_connections(&self) {
@@ -288,7 +286,7 @@ fn inbound(
         } else if let Some(notifier) = notifiers.get(&service) {
             notifier
                 .notify()
-                .map_err(|e| anyhow!("notify {service}: {e:?}"))?;
+                .with_context(|| format!("notify {service}"))?;
         } else {
             // A service that does not cross this way: not ours to write.
             counters.malformed.fetch_add(1, Ordering::Relaxed);
@@ -326,9 +324,7 @@ fn outbound(
         for e in &routes.events {
             events.push((ipc::listener(ipc, &node, e)?, declare(e)?));
         }
-        let waitset = WaitSetBuilder::new()
-            .create::<Svc>()
-            .map_err(|e| anyhow!("waitset: {e:?}"))?;
+        let waitset = WaitSetBuilder::new().create::<Svc>().context("waitset")?;
         Ok((node, sources, events, waitset))
     };
     let (_node, sources, events, waitset) = match setup() {
@@ -343,7 +339,7 @@ fn outbound(
         guards.push(
             waitset
                 .attach_notification(listener)
-                .map_err(|e| anyhow!("waitset attach: {e:?}"))?,
+                .context("waitset attach")?,
         );
     }
     ready.send(Ok(())).ok();
@@ -366,7 +362,7 @@ fn outbound(
             // A termination signal is the supervisor's to handle: it stops us.
             waitset
                 .wait_and_process_once_with_timeout(|_| CallbackProgression::Continue, IDLE)
-                .map_err(|e| anyhow!("waitset: {e:?}"))?;
+                .context("waitset")?;
         }
         // Events first, then samples: every sample published before a wake
         // collected here is in its subscriber now, and crosses before it.
