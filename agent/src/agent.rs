@@ -68,8 +68,10 @@ pub struct Agent {
     rnn_checkpoints_saved: usize,
     /// This robot's post (`policy = patrol` only).
     post: Option<TargetId>,
-    /// Scratch: own-camera sightings of the last few ticks (patrol).
+    /// Scratch: own-camera sightings of the last few ticks (patrol, anticipate).
     seen: Vec<Sighting>,
+    /// The anticipating agent's state (`policy = anticipate` only).
+    anticipation: Option<Box<crate::anticipation::Anticipation>>,
 }
 
 impl Agent {
@@ -133,8 +135,11 @@ impl Agent {
             }
             _ => None,
         };
+        let anticipation = (config.policy == PolicyKind::Anticipate)
+            .then(|| Box::new(crate::anticipation::Anticipation::new(&scene)));
         Ok(Agent {
             robot,
+            anticipation,
             rnn,
             rnn_checkpoints_saved: 0,
             post,
@@ -248,6 +253,10 @@ impl Agent {
         self.history.clear();
         self.beliefs.clear();
         self.learner.reset();
+        if let Some(a) = self.anticipation.as_mut() {
+            a.chain.reset();
+            a.reward = 0.0;
+        }
         if let Some(rnn) = self.rnn.as_mut() {
             rnn.reset();
         }
@@ -265,6 +274,9 @@ impl Agent {
     pub fn goal_ended(&mut self) {
         if let Some(Goal::Track(h)) = self.goal {
             self.history.forget_human(h);
+        }
+        if let Some(a) = self.anticipation.as_mut() {
+            a.ended = true;
         }
         self.next_decision_tick = None;
     }
@@ -301,6 +313,9 @@ impl Agent {
         if self.config.policy == PolicyKind::Patrol {
             self.values.clear();
             return self.patrol_goal(tick);
+        }
+        if self.config.policy == PolicyKind::Anticipate {
+            return self.anticipate_goal(tick);
         }
         if self.config.policy != PolicyKind::Intent {
             self.values.clear();
@@ -355,6 +370,9 @@ impl Agent {
         }
         if self.config.policy == PolicyKind::Patrol {
             return self.decide_patrol(tick);
+        }
+        if self.config.policy == PolicyKind::Anticipate {
+            return self.decide_anticipate(tick);
         }
         if self.config.policy != PolicyKind::Intent {
             return self.decide_baseline(tick);
@@ -541,6 +559,142 @@ impl Agent {
         )
     }
 
+    /// The anticipating decision ([`crate::anticipation`]): beliefs, the
+    /// greedy goal (or, while learning, with probability ε a random one held
+    /// for a keep time), and, when the goal changes, the n-step Sarsa step of
+    /// the goal taken `n` changes back.
+    fn decide_anticipate(&mut self, tick: u64) -> Decision {
+        self.apply_updates(tick);
+        self.update_beliefs(tick);
+        let previous = self.goal;
+        let mut goal = self.choose_goal(tick);
+        let mut i = self.chosen.expect("a goal was chosen");
+        let epsilon = self.config.decayed(self.config.epsilon, tick);
+        let explore = self.config.learn && epsilon > 0.0 && self.rng.chance(epsilon);
+        if explore {
+            i = self.rng.below(self.candidates.len() as u64) as usize;
+            goal = self.candidates[i].0;
+            self.chosen = Some(i);
+        }
+        let a = self
+            .anticipation
+            .as_mut()
+            .expect("an anticipating agent has its state");
+        a.reward += self.learner.take_rewards(tick);
+        let mut update = None;
+        if previous != Some(goal) || a.ended {
+            let index = self.candidates[i].1;
+            let features = a.situation.features(&self.scene, &a.map, goal, index);
+            let q = features.q(&self.policy.theta);
+            update = a.chain.decide(
+                self.robot,
+                tick,
+                std::mem::take(&mut a.reward),
+                features.to_phi(),
+                q,
+                &self.policy,
+                &self.config,
+                self.config.learn,
+            );
+            a.ended = false;
+        }
+        self.goal = Some(goal);
+        let next = if explore {
+            let keep = self.rng.geometric(1.0 - self.config.keep_goal_probability);
+            tick.saturating_add(keep)
+        } else {
+            tick + 1
+        };
+        self.next_decision_tick = Some(next);
+        Decision {
+            tick,
+            goal,
+            next_decision_tick: next,
+            update,
+        }
+    }
+
+    /// The anticipating agent's greedy goal from the current beliefs: every
+    /// candidate's `Q = ⟨θ, φ⟩` ([`crate::anticipation::features`]) less the
+    /// movement cost, if any, and the tie rule of eq. 4 (ε = 0).
+    fn anticipate_goal(&mut self, tick: u64) -> Goal {
+        let mut seen = std::mem::take(&mut self.seen);
+        seen.clear();
+        self.history
+            .own_sightings(tick.checked_sub(self.config.track_recent), tick, &mut seen);
+        let in_camera: Vec<HumanId> = seen.iter().map(|s| s.human).collect();
+        self.seen = seen;
+        let a = self
+            .anticipation
+            .as_mut()
+            .expect("an anticipating agent has its state");
+        a.situation
+            .update(crate::anticipation::features::Inputs {
+                scene: &self.scene,
+                map: &a.map,
+                robot: self.robot,
+                history: &self.history,
+                beliefs: &self.beliefs,
+                in_camera: &in_camera,
+            });
+        self.values.clear();
+        for &(goal, index) in &self.candidates {
+            let q = a
+                .situation
+                .features(&self.scene, &a.map, goal, index)
+                .q(&self.policy.theta);
+            self.values.push((goal, q));
+        }
+        let own = self.history.latest_robot(self.robot).map(|o| o.pos);
+        self.utilities.clear();
+        for &(goal, q) in &self.values {
+            let mut u = q as f64;
+            if self.config.movement_cost > 0.0 {
+                if let (Some(own), Some(at)) = (own, self.goal_position(goal)) {
+                    u -= self.config.movement_cost * (at - own).norm() as f64;
+                }
+            }
+            self.utilities.push(u);
+        }
+        let current = self
+            .goal
+            .and_then(|g| self.candidates.iter().position(|c| c.0 == g));
+        // Between its own keep times a robot holding a target may only start
+        // tracking: robots that re-weigh their posts on the same tick herd
+        // from one post to the next together (section V-D's deadlock).
+        let a = self
+            .anticipation
+            .as_mut()
+            .expect("an anticipating agent has its state");
+        for (u, c) in self.utilities.iter_mut().zip(&self.candidates) {
+            if let Goal::Track(h) = c.0 {
+                if !in_camera.contains(&h) {
+                    *u = f64::NEG_INFINITY;
+                }
+            }
+        }
+        let holding = matches!(self.goal, Some(Goal::Monitor(_))) && current.is_some();
+        if holding && tick < a.next_post_tick {
+            for (u, c) in self.utilities.iter_mut().zip(&self.candidates) {
+                if matches!(c.0, Goal::Monitor(_)) && Some(c.0) != self.goal {
+                    *u = f64::NEG_INFINITY;
+                }
+            }
+        } else {
+            a.next_post_tick = tick
+                .saturating_add(self.rng.geometric(1.0 - self.config.keep_goal_probability));
+        }
+        let i = choose(
+            &self.utilities,
+            current,
+            0.0,
+            self.config.switch_margin,
+            &mut self.rng,
+        );
+        self.chosen = Some(i);
+        self.candidates[i].0
+    }
+
     fn finish(&mut self, tick: u64, goal: Goal, update: Option<PolicyUpdate>) -> Decision {
         self.goal = Some(goal);
         let keep = self.rng.geometric(1.0 - self.config.keep_goal_probability);
@@ -588,7 +742,10 @@ impl Agent {
                 continue;
             }
             let goal = Goal::Track(human);
-            let index = if self.config.policy == PolicyKind::Intent {
+            let index = if matches!(
+                self.config.policy,
+                PolicyKind::Intent | PolicyKind::Anticipate
+            ) {
                 match self.beliefs.goal_index(goal) {
                     Some(i) => i,
                     None => continue, // seen after the last belief update

@@ -33,6 +33,19 @@ pub const MAGIC: [u8; 8] = *b"IMARL\0CK";
 pub const FORMAT_VERSION: u32 = 1;
 /// The payload kind of θ checkpoints.
 pub const THETA_KIND: &str = "intent-theta";
+/// The payload kind of the anticipating agent's θ: the same shape as the
+/// paper's, other meanings ([`crate::anticipation::features`]), so neither
+/// policy can be handed the other's.
+pub const ANTICIPATE_THETA_KIND: &str = "anticipate-theta";
+
+/// The checkpoint kind of the θ a policy learns (`intent-theta` for every
+/// policy but `anticipate`).
+pub fn theta_kind(policy: crate::PolicyKind) -> &'static str {
+    match policy {
+        crate::PolicyKind::Anticipate => ANTICIPATE_THETA_KIND,
+        _ => THETA_KIND,
+    }
+}
 
 /// FNV-1a, 64 bits: the payload checksum (and the layout hash), the world's
 /// own hash (scene fingerprints).
@@ -310,13 +323,28 @@ impl<'a> Reader<'a> {
 
 /// Writes the team's policy (θ, r̄, counters) as an `intent-theta` checkpoint.
 pub fn save_policy(path: &Path, policy: &Policy) -> Result<(), CheckpointSaveError> {
-    save(path, THETA_KIND, THETA_LAYOUT_ID, policy)
+    save_policy_of(path, crate::PolicyKind::Intent, policy)
+}
+
+/// Writes the team's policy as the checkpoint of `kind`'s θ ([`theta_kind`]).
+pub fn save_policy_of(
+    path: &Path,
+    kind: crate::PolicyKind,
+    policy: &Policy,
+) -> Result<(), CheckpointSaveError> {
+    save(path, theta_kind(kind), THETA_LAYOUT_ID, policy)
 }
 
 /// Reads an `intent-theta` checkpoint; refuses another kind or θ layout,
 /// and a θ or r̄ that is not finite.
 pub fn load_policy(path: &Path) -> Result<Policy, CheckpointLoadError> {
-    let policy: Policy = load(path, THETA_KIND, THETA_LAYOUT_ID)?;
+    load_policy_of(path, crate::PolicyKind::Intent)
+}
+
+/// [`load_policy`] for `kind`'s θ ([`theta_kind`]): an `anticipate` agent
+/// refuses the paper's θ and the other way round.
+pub fn load_policy_of(path: &Path, kind: crate::PolicyKind) -> Result<Policy, CheckpointLoadError> {
+    let policy: Policy = load(path, theta_kind(kind), THETA_LAYOUT_ID)?;
     let bad = |what: String| CheckpointLoadError::NonFinite {
         path: path.to_owned(),
         what,

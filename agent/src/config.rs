@@ -27,6 +27,10 @@ pub enum PolicyKind {
     /// Not in the paper: hover over a post chosen from the road graph, track a
     /// human that passes inside the camera, return ([`crate::patrol`]).
     Patrol,
+    /// Not in the paper: the intent-aware agent with features that anticipate
+    /// (route coverage, interception) and n-step credit over decisions
+    /// ([`crate::anticipation`]).
+    Anticipate,
 }
 
 impl PolicyKind {
@@ -38,6 +42,7 @@ impl PolicyKind {
             PolicyKind::Greedy => "greedy",
             PolicyKind::Rnn => "rnn",
             PolicyKind::Patrol => "patrol",
+            PolicyKind::Anticipate => "anticipate",
         }
     }
 }
@@ -228,6 +233,7 @@ impl AgentConfig {
                 policy: kind,
                 ..AgentConfig::default()
             },
+            PolicyKind::Anticipate => AgentConfig::anticipate_training(),
             PolicyKind::Random | PolicyKind::Greedy | PolicyKind::Patrol => {
                 AgentConfig::baseline(kind)
             }
@@ -259,9 +265,26 @@ impl AgentConfig {
                 learn: false,
                 ..AgentConfig::default()
             },
+            PolicyKind::Anticipate => AgentConfig {
+                learn: false,
+                ..AgentConfig::anticipate_training()
+            },
             PolicyKind::Random | PolicyKind::Greedy | PolicyKind::Patrol => {
                 AgentConfig::baseline(kind)
             }
+        }
+    }
+
+    /// The anticipating agent's training values ([`crate::anticipation`]):
+    /// it looks every tick, so ε is per tick (0.005: an exploratory goal
+    /// about every 200 ticks, held for `K ~ Geometric(1 − 0.98)` ticks), and
+    /// its chain of goals is 3 long (post, tracking, post again).
+    fn anticipate_training() -> AgentConfig {
+        AgentConfig {
+            policy: PolicyKind::Anticipate,
+            epsilon: 0.005,
+            n_step: 3,
+            ..AgentConfig::default()
         }
     }
 

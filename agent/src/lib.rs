@@ -20,6 +20,7 @@
 #![warn(missing_docs)]
 
 mod agent;
+pub mod anticipation;
 pub mod baselines;
 pub mod checkpoint;
 pub mod choice;

@@ -476,7 +476,7 @@ impl Mind {
 pub fn initial_policy(spec: &RunSpec) -> Result<Policy> {
     match &spec.theta_in {
         None => Ok(Policy::default()),
-        Some(path) => imarl_agent::checkpoint::load_policy(path)
+        Some(path) => imarl_agent::checkpoint::load_policy_of(path, spec.policy)
             .with_context(|| format!("cannot load θ from {}", path.display())),
     }
 }

@@ -26,6 +26,8 @@ pub(super) enum PolicyArg {
     Rnn,
     /// Not in the paper: hover over road-graph posts, track whoever passes, return.
     Patrol,
+    /// Not in the paper: the intent-aware agent extended to scout and intercept (learned).
+    Anticipate,
 }
 
 #[derive(Debug, Args)]

@@ -137,8 +137,10 @@ fn execute(spec: RunSpec, engine: EngineKind) -> Result<()> {
         })?
     };
     bar.finish_and_clear();
-    if spec.mode == Mode::Train && spec.policy == PolicyKind::Intent {
-        imarl_agent::checkpoint::save_policy(&spec.out.join("theta.bin"), &policy)
+    if spec.mode == Mode::Train
+        && matches!(spec.policy, PolicyKind::Intent | PolicyKind::Anticipate)
+    {
+        imarl_agent::checkpoint::save_policy_of(&spec.out.join("theta.bin"), spec.policy, &policy)
             .context("cannot write theta.bin")?;
     }
     summary.write(&spec.out)?;

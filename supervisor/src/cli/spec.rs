@@ -19,6 +19,7 @@ pub(super) fn policy_kind(p: PolicyArg) -> PolicyKind {
         PolicyArg::Greedy => PolicyKind::Greedy,
         PolicyArg::Rnn => PolicyKind::Rnn,
         PolicyArg::Patrol => PolicyKind::Patrol,
+        PolicyArg::Anticipate => PolicyKind::Anticipate,
     }
 }
 
@@ -56,7 +57,11 @@ pub(super) fn build_spec(
     if let Some(path) = &c.config {
         base = load_agent_config(path, &base).map_err(bad_input)?;
         base.policy = policy;
-        base.learn = mode == Mode::Train && matches!(policy, PolicyKind::Intent | PolicyKind::Rnn);
+        base.learn = mode == Mode::Train
+            && matches!(
+                policy,
+                PolicyKind::Intent | PolicyKind::Rnn | PolicyKind::Anticipate
+            );
     }
     if !c.keep_goal.is_empty() && c.keep_goal.len() != 1 && c.keep_goal.len() != agents {
         return Err(bad_input(anyhow::anyhow!(
@@ -95,9 +100,12 @@ pub(super) fn build_spec(
             Clock::Realtime { tick_hz: c.tick_hz }
         }
     };
-    if mode == Mode::Eval && policy == PolicyKind::Intent && theta_in.is_none() {
+    if mode == Mode::Eval
+        && matches!(policy, PolicyKind::Intent | PolicyKind::Anticipate)
+        && theta_in.is_none()
+    {
         return Err(bad_input(anyhow::anyhow!(
-            "eval --policy intent needs --theta FILE"
+            "eval --policy {policy} needs --theta FILE"
         )));
     }
     // The RNN's W is per robot, loaded by each agent (not the team's θ).
@@ -106,7 +114,8 @@ pub(super) fn build_spec(
         (_, t) => (t, None),
     };
     if let Some(path) = &theta_in {
-        imarl_agent::checkpoint::load_policy(path).map_err(|e| bad_input(anyhow::Error::new(e)))?;
+        imarl_agent::checkpoint::load_policy_of(path, policy)
+            .map_err(|e| bad_input(anyhow::Error::new(e)))?;
     }
     if let Some(path) = &rnn_in {
         imarl_agent::rnn::load(path).map_err(|e| bad_input(anyhow::Error::new(e)))?;

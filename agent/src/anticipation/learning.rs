@@ -1,0 +1,161 @@
+//! Credit for decisions whose reward comes later: n-step differential
+//! semi-gradient Sarsa over decisions of any duration (Sutton & Barto §10.5,
+//! with the average reward per tick of a semi-Markov decision process).
+//!
+//! Algorithm 1 learns only at a decision that brought a reward, so a post
+//! from which a robot later tracks a human to its door is never credited:
+//! the reward falls to the tracking decision. Here every decision is updated
+//! `n` decisions later from what followed it,
+//!
+//! ```text
+//! G = Σ_{i ∈ (τ, k]} (R_i − r̄·(t_i − t_{i−1})) + Q(φ_k)      δ = G − Q(φ_τ)
+//! θ ← θ + α δ φ_τ                                            r̄ ← r̄ + β δ / (t_k − t_τ)
+//! ```
+//!
+//! with `R_i` the rewards in `(t_{i−1}, t_i]` and r̄ the team's average reward
+//! per tick, so a decision held long is charged for the time it took and one
+//! a robot re-takes every tick is not charged `n` times over.
+
+use crate::policy::{Policy, PolicyUpdate, THETA_LEN};
+use crate::AgentConfig;
+use imarl_sim::RobotId;
+use std::collections::VecDeque;
+
+/// One decision of the chain.
+#[derive(Debug, Clone, PartialEq)]
+struct Point {
+    tick: u64,
+    reward: f64,
+    phi: [f32; THETA_LEN],
+}
+
+/// The last `n` decisions.
+#[derive(Debug, Clone, Default)]
+pub struct Chain {
+    points: VecDeque<Point>,
+}
+
+impl Chain {
+    /// Forgets the chain (the simulator restarted: ticks may go back).
+    pub fn reset(&mut self) {
+        self.points.clear();
+    }
+
+    /// Records decision `k` at `tick` (`reward`: `R_k`; `phi`: `φ_k`, with
+    /// `Q(φ_k) = q`) and returns the step for the decision `n` back, once the
+    /// chain holds `n` decisions (none when not learning).
+    #[allow(clippy::too_many_arguments)]
+    pub fn decide(
+        &mut self,
+        robot: RobotId,
+        tick: u64,
+        reward: f64,
+        phi: [f32; THETA_LEN],
+        q: f32,
+        policy: &Policy,
+        config: &AgentConfig,
+        learn: bool,
+    ) -> Option<PolicyUpdate> {
+        let n = config.n_step.max(1);
+        let update = match self.points.front() {
+            Some(tau) if learn && self.points.len() >= n && tick > tau.tick => {
+                let r_bar = policy.average_reward as f64;
+                let mut g = 0.0;
+                for p in self.points.iter().skip(1) {
+                    g += p.reward - r_bar;
+                }
+                g += reward - r_bar + q as f64;
+                let delta = g - policy.theta.dot(&tau.phi) as f64;
+                let alpha = config.decayed(config.alpha, tick);
+                let beta = config.decayed(config.beta, tick);
+                Some(PolicyUpdate {
+                    tick,
+                    robot,
+                    alpha_delta: (alpha * delta) as f32,
+                    beta_delta: (beta * delta) as f32,
+                    phi: tau.phi,
+                })
+            }
+            _ => None,
+        };
+        self.points.push_back(Point { tick, reward, phi });
+        while self.points.len() > n {
+            self.points.pop_front();
+        }
+        update
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn phi(i: usize) -> [f32; THETA_LEN] {
+        let mut p = [0.0; THETA_LEN];
+        p[i] = 1.0;
+        p
+    }
+
+    #[test]
+    fn the_step_charges_the_average_reward_per_tick_and_credits_the_decision_n_back() {
+        let mut theta = crate::Theta::zeros();
+        theta.0[0] = 0.5; // Q(φ_τ)
+        theta.0[9] = 0.25; // Q(φ_k)
+        let policy = Policy {
+            theta,
+            average_reward: 0.01,
+            ..Policy::default()
+        };
+        let config = AgentConfig {
+            n_step: 3,
+            alpha: 0.1,
+            beta: 0.2,
+            ..AgentConfig::default()
+        };
+        let mut chain = Chain::default();
+        let r = RobotId(0);
+        // Decisions at ticks 10, 12, 20 (R = 0, 0, 1), then 30 (R = 0).
+        assert!(chain
+            .decide(r, 10, 0.0, phi(0), 0.5, &policy, &config, true)
+            .is_none());
+        assert!(chain
+            .decide(r, 12, 0.0, phi(1), 0.0, &policy, &config, true)
+            .is_none());
+        assert!(chain
+            .decide(r, 20, 1.0, phi(2), 0.0, &policy, &config, true)
+            .is_none());
+        let u = chain
+            .decide(r, 30, 0.0, phi(9), 0.25, &policy, &config, true)
+            .unwrap();
+        // τ = tick 10 (3 decisions back). G = (0 − 0.02) + (1 − 0.08) + (0 − 0.1) + 0.25 = 1.05,
+        // δ = 1.05 − 0.5 = 0.55; r̄ moves by β·δ / 20 ticks.
+        assert_eq!(u.phi, phi(0));
+        assert!((u.alpha_delta - 0.1 * 0.55).abs() < 1e-6, "{}", u.alpha_delta);
+        assert!((u.beta_delta - 0.2 * 0.55 / 20.0).abs() < 1e-7);
+        // The next step credits tick 12.
+        let u = chain
+            .decide(r, 31, 0.0, phi(9), 0.25, &policy, &config, true)
+            .unwrap();
+        assert_eq!(u.phi, phi(1));
+    }
+
+    #[test]
+    fn no_step_when_not_learning_or_before_n_decisions() {
+        let policy = Policy::default();
+        let config = AgentConfig {
+            n_step: 2,
+            ..AgentConfig::default()
+        };
+        let mut chain = Chain::default();
+        let r = RobotId(1);
+        assert!(chain
+            .decide(r, 1, 1.0, phi(0), 0.0, &policy, &config, true)
+            .is_none());
+        assert!(chain
+            .decide(r, 2, 1.0, phi(0), 0.0, &policy, &config, false)
+            .is_none());
+        assert!(chain
+            .decide(r, 3, 1.0, phi(0), 0.0, &policy, &config, true)
+            .is_some());
+    }
+}
