@@ -276,3 +276,58 @@ fn a_lockstep_patrol_equals_the_in_process_engine() {
         assert_no_leftovers(&multi);
     }
 }
+
+#[test]
+fn a_lockstep_anticipating_team_equals_the_in_process_engine() {
+    // It decides on events every tick and shares its n-step updates, so θ,
+    // the ledger and every goal must agree bit for bit in training, and so
+    // must an evaluation of the θ it learned.
+    let mut theta: Option<std::path::PathBuf> = None;
+    for (command, stop) in [
+        ("train", ["--iterations", "40"]),
+        ("eval", ["--entries", "40"]),
+    ] {
+        let multi = fresh_dir(&format!("anticipate-{command}-multi"));
+        let inproc = fresh_dir(&format!("anticipate-{command}-inproc"));
+        for (dir, engine) in [(&multi, "processes"), (&inproc, "inproc")] {
+            let mut args = vec![
+                command,
+                "--policy",
+                "anticipate",
+                stop[0],
+                stop[1],
+                "--seed",
+                "21",
+                "--engine",
+                engine,
+                "--out",
+                dir.to_str().unwrap(),
+            ];
+            let path: String;
+            if let Some(t) = &theta {
+                path = t.to_str().unwrap().to_string();
+                args.extend(["--theta", &path]);
+            }
+            run_ok(&args);
+        }
+        assert_eq!(comparable_summary(&multi), comparable_summary(&inproc));
+        for file in ["ledger.jsonl", "goals.jsonl"] {
+            let a = std::fs::read(multi.join(file)).unwrap();
+            let b = std::fs::read(inproc.join(file)).unwrap();
+            assert!(
+                a == b,
+                "{command}: {file} differs between processes and inproc"
+            );
+        }
+        if command == "train" {
+            let a = std::fs::read(multi.join("theta.bin")).unwrap();
+            let b = std::fs::read(inproc.join("theta.bin")).unwrap();
+            assert!(
+                a == b,
+                "train: theta.bin differs between processes and inproc"
+            );
+            theta = Some(inproc.join("theta.bin"));
+        }
+        assert_no_leftovers(&multi);
+    }
+}

@@ -256,6 +256,7 @@ impl Agent {
         if let Some(a) = self.anticipation.as_mut() {
             a.chain.reset();
             a.reward = 0.0;
+            a.camera.clear();
         }
         if let Some(rnn) = self.rnn.as_mut() {
             rnn.reset();
@@ -559,64 +560,84 @@ impl Agent {
         )
     }
 
-    /// The anticipating decision ([`crate::anticipation`]): beliefs, the
-    /// greedy goal (or, while learning, with probability ε a random one held
-    /// for a keep time), and, when the goal changes, the n-step Sarsa step of
-    /// the goal taken `n` changes back.
+    /// The anticipating decision ([`crate::anticipation`]). The robot looks
+    /// every tick but decides only when something happened: no goal yet, the
+    /// world ended its goal, its camera lost the human it tracks, a human it
+    /// had not in view entered its camera, or its keep time ran out. Then it
+    /// updates the beliefs, takes the ε-greedy goal and makes the n-step
+    /// Sarsa step of the decision `n` back.
     fn decide_anticipate(&mut self, tick: u64) -> Decision {
         self.apply_updates(tick);
-        self.update_beliefs(tick);
+        let reward = self.learner.take_rewards(tick);
+        self.history.prune();
+        let mut seen = std::mem::take(&mut self.seen);
+        seen.clear();
+        self.history
+            .own_sightings(tick.checked_sub(self.config.track_recent), tick, &mut seen);
         let previous = self.goal;
-        let mut goal = self.choose_goal(tick);
-        let mut i = self.chosen.expect("a goal was chosen");
-        let epsilon = self.config.decayed(self.config.epsilon, tick);
-        let explore = self.config.learn && epsilon > 0.0 && self.rng.chance(epsilon);
-        if explore {
-            i = self.rng.below(self.candidates.len() as u64) as usize;
-            goal = self.candidates[i].0;
-            self.chosen = Some(i);
-        }
+        let lost = matches!(previous, Some(Goal::Track(h)) if !seen.iter().any(|s| s.human == h));
         let a = self
             .anticipation
             .as_mut()
             .expect("an anticipating agent has its state");
-        a.reward += self.learner.take_rewards(tick);
-        let mut update = None;
-        if previous != Some(goal) || a.ended {
-            let index = self.candidates[i].1;
-            let features = a.situation.features(&self.scene, &a.map, goal, index);
-            let q = features.q(&self.policy.theta);
-            update = a.chain.decide(
-                self.robot,
+        a.reward += reward;
+        let before = std::mem::take(&mut a.camera);
+        a.camera
+            .extend(seen.iter().filter(|s| s.tick == tick).map(|s| s.human));
+        let appeared = a.camera.iter().any(|h| !before.contains(h));
+        self.seen = seen;
+        let due = previous.is_none() || a.ended || lost || appeared || tick >= a.next_post_tick;
+        if !due {
+            self.next_decision_tick = Some(tick + 1);
+            return Decision {
                 tick,
-                std::mem::take(&mut a.reward),
-                features.to_phi(),
-                q,
-                &self.policy,
-                &self.config,
-                self.config.learn,
-            );
-            a.ended = false;
+                goal: previous.expect("a robot with nothing due has a goal"),
+                next_decision_tick: tick + 1,
+                update: None,
+            };
         }
+        self.update_beliefs(tick);
+        let goal = self.choose_goal(tick);
+        let i = self.chosen.expect("a goal was chosen");
+        let a = self
+            .anticipation
+            .as_mut()
+            .expect("an anticipating agent has its state");
+        a.next_post_tick =
+            tick.saturating_add(self.rng.geometric(1.0 - self.config.keep_goal_probability));
+        // Every decision is a point of the chain, a kept goal too: a post
+        // held for thousands of ticks as one point would be one long step
+        // whose value is mostly how long it lasted.
+        let index = self.candidates[i].1;
+        let features = a.situation.features(&self.scene, &a.map, goal, index);
+        let q = features.q(&self.policy.theta);
+        let update = a.chain.decide(
+            self.robot,
+            tick,
+            std::mem::take(&mut a.reward),
+            features.to_phi(),
+            q,
+            &self.policy,
+            &self.config,
+            self.config.learn,
+        );
+        a.ended = false;
         self.goal = Some(goal);
-        let next = if explore {
-            let keep = self.rng.geometric(1.0 - self.config.keep_goal_probability);
-            tick.saturating_add(keep)
-        } else {
-            tick + 1
-        };
-        self.next_decision_tick = Some(next);
+        self.next_decision_tick = Some(tick + 1);
         Decision {
             tick,
             goal,
-            next_decision_tick: next,
+            next_decision_tick: tick + 1,
             update,
         }
     }
 
-    /// The anticipating agent's greedy goal from the current beliefs: every
+    /// The anticipating agent's goal from the current beliefs: every
     /// candidate's `Q = ⟨θ, φ⟩` ([`crate::anticipation::features`]) less the
-    /// movement cost, if any, and the tie rule of eq. 4 (ε = 0).
+    /// movement cost, if any, tracking only a human its own camera saw within
+    /// `track_recent` ticks, and the ε-greedy choice with the tie rule of
+    /// eq. 4 (ε while learning, `eval_epsilon` otherwise; an exploratory goal
+    /// is drawn among the goals it may take).
     fn anticipate_goal(&mut self, tick: u64) -> Goal {
         let mut seen = std::mem::take(&mut self.seen);
         seen.clear();
@@ -628,15 +649,14 @@ impl Agent {
             .anticipation
             .as_mut()
             .expect("an anticipating agent has its state");
-        a.situation
-            .update(crate::anticipation::features::Inputs {
-                scene: &self.scene,
-                map: &a.map,
-                robot: self.robot,
-                history: &self.history,
-                beliefs: &self.beliefs,
-                in_camera: &in_camera,
-            });
+        a.situation.update(crate::anticipation::features::Inputs {
+            scene: &self.scene,
+            map: &a.map,
+            robot: self.robot,
+            history: &self.history,
+            beliefs: &self.beliefs,
+            in_camera: &in_camera,
+        });
         self.values.clear();
         for &(goal, index) in &self.candidates {
             let q = a
@@ -649,6 +669,11 @@ impl Agent {
         self.utilities.clear();
         for &(goal, q) in &self.values {
             let mut u = q as f64;
+            if let Goal::Track(h) = goal {
+                if !in_camera.contains(&h) {
+                    u = f64::NEG_INFINITY;
+                }
+            }
             if self.config.movement_cost > 0.0 {
                 if let (Some(own), Some(at)) = (own, self.goal_position(goal)) {
                     u -= self.config.movement_cost * (at - own).norm() as f64;
@@ -656,41 +681,32 @@ impl Agent {
             }
             self.utilities.push(u);
         }
-        let current = self
-            .goal
-            .and_then(|g| self.candidates.iter().position(|c| c.0 == g));
-        // Between its own keep times a robot holding a target may only start
-        // tracking: robots that re-weigh their posts on the same tick herd
-        // from one post to the next together (section V-D's deadlock).
-        let a = self
-            .anticipation
-            .as_mut()
-            .expect("an anticipating agent has its state");
-        for (u, c) in self.utilities.iter_mut().zip(&self.candidates) {
-            if let Goal::Track(h) = c.0 {
-                if !in_camera.contains(&h) {
-                    *u = f64::NEG_INFINITY;
-                }
-            }
-        }
-        let holding = matches!(self.goal, Some(Goal::Monitor(_))) && current.is_some();
-        if holding && tick < a.next_post_tick {
-            for (u, c) in self.utilities.iter_mut().zip(&self.candidates) {
-                if matches!(c.0, Goal::Monitor(_)) && Some(c.0) != self.goal {
-                    *u = f64::NEG_INFINITY;
-                }
-            }
+        let epsilon = if self.config.learn {
+            self.config.decayed(self.config.epsilon, tick)
         } else {
-            a.next_post_tick = tick
-                .saturating_add(self.rng.geometric(1.0 - self.config.keep_goal_probability));
-        }
-        let i = choose(
-            &self.utilities,
-            current,
-            0.0,
-            self.config.switch_margin,
-            &mut self.rng,
-        );
+            self.config.eval_epsilon
+        };
+        let i = if epsilon > 0.0 && self.rng.chance(epsilon) {
+            let allowed = self.utilities.iter().filter(|u| u.is_finite()).count();
+            let pick = self.rng.below(allowed.max(1) as u64) as usize;
+            self.utilities
+                .iter()
+                .enumerate()
+                .filter(|(_, u)| u.is_finite())
+                .nth(pick)
+                .map_or(0, |(i, _)| i)
+        } else {
+            let current = self
+                .goal
+                .and_then(|g| self.candidates.iter().position(|c| c.0 == g));
+            choose(
+                &self.utilities,
+                current,
+                0.0,
+                self.config.switch_margin,
+                &mut self.rng,
+            )
+        };
         self.chosen = Some(i);
         self.candidates[i].0
     }

@@ -276,14 +276,19 @@ impl AgentConfig {
     }
 
     /// The anticipating agent's training values ([`crate::anticipation`]):
-    /// it looks every tick, so ε is per tick (0.005: an exploratory goal
-    /// about every 200 ticks, held for `K ~ Geometric(1 − 0.98)` ticks), and
-    /// its chain of goals is 3 long (post, tracking, post again).
+    /// the paper's ε = 0.2, taken at its decisions (a human entering the
+    /// camera, a goal ended, a keep time run out), a chain of 8 decisions
+    /// (a post's credit has to reach past the hovering that precedes a
+    /// tracking and the tracking itself) and α = 0.01 (a step per decision,
+    /// about ten times as many as the paper's agent takes). Chosen on
+    /// training seeds 1–2, evaluation world seeds 1001–1002: n = 1, 3, 8,
+    /// 16, 32 and α = 0.05, 0.01, 0.003.
     fn anticipate_training() -> AgentConfig {
         AgentConfig {
             policy: PolicyKind::Anticipate,
-            epsilon: 0.005,
-            n_step: 3,
+            epsilon: 0.2,
+            alpha: 0.01,
+            n_step: 8,
             ..AgentConfig::default()
         }
     }

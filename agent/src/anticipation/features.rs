@@ -143,10 +143,7 @@ impl Situation {
         let mut unseen = vec![1.0f32; map.weight.len()];
         for (_, belief) in beliefs.robots() {
             for (r, u) in unseen.iter_mut().enumerate() {
-                let seen: f32 = (0..n)
-                    .filter(|&t| map.sees[t][r])
-                    .map(|t| belief[t])
-                    .sum();
+                let seen: f32 = (0..n).filter(|&t| map.sees[t][r]).map(|t| belief[t]).sum();
                 *u *= 1.0 - seen.min(1.0);
             }
             for (t, m) in self.monitor_mass.iter_mut().enumerate() {
@@ -237,7 +234,8 @@ impl Situation {
                     along[node.index()] = dist;
                     match scene.roads.next_hop(node, d) {
                         Some(next) => {
-                            dist += (scene.roads.position(next) - scene.roads.position(node)).norm();
+                            dist +=
+                                (scene.roads.position(next) - scene.roads.position(node)).norm();
                             node = next;
                         }
                         None => break,
@@ -285,7 +283,9 @@ impl Situation {
                 human[2] = cam;
                 human[3] = k.taken;
                 human[4] = self.catchable[h];
-                human[5] = self.own.map_or(0.0, |o| (k.pos - o).norm() / DISTANCE_SCALE);
+                human[5] = self
+                    .own
+                    .map_or(0.0, |o| (k.pos - o).norm() / DISTANCE_SCALE);
                 human[6] = k.building_mass * cam * free;
                 human[7] = free;
                 GoalType::Track
@@ -302,4 +302,60 @@ impl Situation {
     pub fn human_ids(&self) -> impl Iterator<Item = HumanId> + '_ {
         self.humans.iter().map(|k| k.id)
     }
+}
+
+/// What slot `s` of an own-goal type's 16 feature weights means (the table
+/// of this module's docs), for `imarl explain`.
+const MONITOR_SLOTS: [&str; 6] = [
+    "flow: share of entry routes the camera sees",
+    "uncovered flow: not seen from teammates' believed posts",
+    "teammates' belief mass on this target",
+    "interception: free humans believed to pass here after the robot can",
+    "distance / 100 m",
+    "robot is over the target",
+];
+const TRACK_SLOTS: [&str; 8] = [
+    "p(building): believed to head into a building",
+    "p(entrance): believed to be leaving",
+    "in the own camera",
+    "taken: a teammate is believed on it or over it",
+    "catchable: free building mass the robot reaches first",
+    "distance / 100 m",
+    "p(building) · in camera · free",
+    "free (1 − taken)",
+];
+
+/// θ of an `anticipate` agent as a markdown table: per own-goal type its
+/// bias and the weight of each feature (entries below `epsilon` left out).
+pub fn explain(theta: &crate::Theta, epsilon: f32) -> String {
+    use crate::policy::AgentType;
+    use std::fmt::Write;
+    let mut out = String::from("| own goal | feature | θ |\n|---|---|---:|\n");
+    for k in [
+        GoalType::Building,
+        GoalType::Entrance,
+        GoalType::Crossroad,
+        GoalType::Track,
+    ] {
+        let name = format!("{k:?}").to_lowercase();
+        let _ = writeln!(out, "| {name} | bias | {:+.4} |", theta.own_value(k));
+        let slots: &[&str] = if k == GoalType::Track {
+            &TRACK_SLOTS
+        } else {
+            &MONITOR_SLOTS
+        };
+        for (s, label) in slots.iter().enumerate() {
+            // Monitoring fills the "robot" slots, tracking the "human" ones.
+            let a = if k == GoalType::Track {
+                AgentType::Human
+            } else {
+                AgentType::Robot
+            };
+            let v = theta.0[a as usize * 32 + k as usize * 8 + s];
+            if v.abs() >= epsilon {
+                let _ = writeln!(out, "| {name} | {label} | {v:+.4} |");
+            }
+        }
+    }
+    out
 }

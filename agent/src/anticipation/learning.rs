@@ -9,12 +9,15 @@
 //!
 //! ```text
 //! G = Σ_{i ∈ (τ, k]} (R_i − r̄·(t_i − t_{i−1})) + Q(φ_k)      δ = G − Q(φ_τ)
-//! θ ← θ + α δ φ_τ                                            r̄ ← r̄ + β δ / (t_k − t_τ)
+//! θ ← θ + α δ φ_τ                       r̄ ← r̄ + β (Σ_{i ∈ (τ, k]} R_i / (t_k − t_τ) − r̄)
 //! ```
 //!
 //! with `R_i` the rewards in `(t_{i−1}, t_i]` and r̄ the team's average reward
-//! per tick, so a decision held long is charged for the time it took and one
-//! a robot re-takes every tick is not charged `n` times over.
+//! per tick, so a decision held long is charged for the time it took. r̄ is a
+//! running mean of the reward per tick actually earned, not moved by δ: with
+//! a bias per goal type in θ, δ's mean is driven to zero by the biases as much
+//! as by r̄, and a δ-driven r̄ drifted (it went below the true mean and made
+//! long holds look better than short ones).
 
 use crate::policy::{Policy, PolicyUpdate, THETA_LEN};
 use crate::AgentConfig;
@@ -61,18 +64,22 @@ impl Chain {
             Some(tau) if learn && self.points.len() >= n && tick > tau.tick => {
                 let r_bar = policy.average_reward as f64;
                 let mut g = 0.0;
+                let mut previous = tau.tick;
                 for p in self.points.iter().skip(1) {
-                    g += p.reward - r_bar;
+                    g += p.reward - r_bar * (p.tick - previous) as f64;
+                    previous = p.tick;
                 }
-                g += reward - r_bar + q as f64;
+                g += reward - r_bar * (tick - previous) as f64 + q as f64;
                 let delta = g - policy.theta.dot(&tau.phi) as f64;
                 let alpha = config.decayed(config.alpha, tick);
                 let beta = config.decayed(config.beta, tick);
+                let span = (tick - tau.tick) as f64;
+                let earned = self.points.iter().skip(1).map(|p| p.reward).sum::<f64>() + reward;
                 Some(PolicyUpdate {
                     tick,
                     robot,
                     alpha_delta: (alpha * delta) as f32,
-                    beta_delta: (beta * delta) as f32,
+                    beta_delta: (beta * (earned / span - r_bar)) as f32,
                     phi: tau.phi,
                 })
             }
@@ -128,10 +135,14 @@ mod tests {
             .decide(r, 30, 0.0, phi(9), 0.25, &policy, &config, true)
             .unwrap();
         // τ = tick 10 (3 decisions back). G = (0 − 0.02) + (1 − 0.08) + (0 − 0.1) + 0.25 = 1.05,
-        // δ = 1.05 − 0.5 = 0.55; r̄ moves by β·δ / 20 ticks.
+        // δ = 1.05 − 0.5 = 0.55; r̄ moves towards the 1 reward of 20 ticks: β·(1/20 − 0.01).
         assert_eq!(u.phi, phi(0));
-        assert!((u.alpha_delta - 0.1 * 0.55).abs() < 1e-6, "{}", u.alpha_delta);
-        assert!((u.beta_delta - 0.2 * 0.55 / 20.0).abs() < 1e-7);
+        assert!(
+            (u.alpha_delta - 0.1 * 0.55).abs() < 1e-6,
+            "{}",
+            u.alpha_delta
+        );
+        assert!((u.beta_delta - 0.2 * (1.0 / 20.0 - 0.01)).abs() < 1e-7);
         // The next step credits tick 12.
         let u = chain
             .decide(r, 31, 0.0, phi(9), 0.25, &policy, &config, true)

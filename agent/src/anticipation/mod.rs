@@ -21,11 +21,18 @@
 //!   the entry that followed it.
 //!
 //! The robot looks every tick (a human crosses a camera disc in 10–30
-//! ticks), keeping its goal among ties; a decision in the learning sense is a
-//! change of goal (or the world ending one), with `R` every reward since the
-//! goal was taken. While learning it explores with probability ε per tick by
-//! holding a random goal for `K ~ Geometric(1 − keep_goal_probability)`
-//! ticks, long enough for the goal to show what it is worth.
+//! ticks) but decides only when something happened: a human it did not have
+//! in view entered its camera, the world ended its goal, its camera lost the
+//! human it tracks, or its keep time `K ~ Geometric(1 − keep_goal_probability)`
+//! ran out. Each such decision, whether it keeps the goal or not, is one
+//! point of the chain, with `R` every reward since the previous one; while
+//! learning it is ε-greedy there, an exploratory goal drawn among those it may
+//! take (it tracks only a human its own camera saw within `track_recent`
+//! ticks).
+//!
+//! What it reaches is measured in agent/ALGORITHM.md ("Anticipation"): about
+//! 70–78 % on the training scene, above the paper's team and below the
+//! hand-made patrol.
 
 pub mod features;
 pub mod learning;
@@ -46,8 +53,10 @@ pub struct Anticipation {
     pub reward: f64,
     /// The world ended the current goal (its human entered or left).
     pub ended: bool,
-    /// Before this tick a robot holding a target only considers tracking.
+    /// At this tick the robot re-weighs its goal even if nothing happened.
     pub next_post_tick: u64,
+    /// The humans its own camera saw at the last tick.
+    pub camera: Vec<imarl_sim::HumanId>,
 }
 
 impl Anticipation {
@@ -60,6 +69,7 @@ impl Anticipation {
             reward: 0.0,
             ended: false,
             next_post_tick: 0,
+            camera: Vec::new(),
         }
     }
 }

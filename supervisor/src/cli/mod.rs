@@ -99,8 +99,17 @@ fn run(cli: Cli) -> Result<()> {
         Command::Top(a) => imarl_watch::top_cmd(a),
         Command::Chaos(a) => chaos::chaos(a),
         Command::Explain { theta } => {
-            let policy = imarl_agent::checkpoint::load_policy(&theta).map_err(bad_input)?;
-            let text = imarl_agent::explain::markdown(&policy.theta, 0.01);
+            // Either policy's θ: the checkpoint's kind says how to read it.
+            let text = match imarl_agent::checkpoint::load_policy(&theta) {
+                Ok(policy) => imarl_agent::explain::markdown(&policy.theta, 0.01),
+                Err(e) => match imarl_agent::checkpoint::load_policy_of(
+                    &theta,
+                    imarl_agent::PolicyKind::Anticipate,
+                ) {
+                    Ok(policy) => imarl_agent::anticipation::features::explain(&policy.theta, 1e-4),
+                    Err(_) => return Err(bad_input(e)),
+                },
+            };
             let mut out = std::io::stdout().lock();
             out.write_all(text.as_bytes())?;
             out.flush()?;
