@@ -86,6 +86,13 @@ fn table1_quick_writes_every_cell_and_every_figure() {
         .unwrap_or_else(|| panic!("no patrol row in table1.md:\n{md}"));
     assert_eq!(patrol.matches(" ± ").count(), 6, "{patrol}");
     assert_eq!(patrol.matches("(paper —)").count(), 6, "{patrol}");
+    // So is the learned extension's row: one training per column, like ours.
+    let anticipate = md
+        .lines()
+        .find(|l| l.starts_with("| ours + anticipation |"))
+        .unwrap_or_else(|| panic!("no anticipation row in table1.md:\n{md}"));
+    assert_eq!(anticipate.matches(" ± ").count(), 6, "{anticipate}");
+    assert_eq!(anticipate.matches("(paper —)").count(), 6, "{anticipate}");
     assert!(
         md.contains("| Training iterations | 100 | 200 | 300 | 500 | 1000 | — |"),
         "{md}"
@@ -96,12 +103,14 @@ fn table1_quick_writes_every_cell_and_every_figure() {
     assert_eq!(table["engine"], "processes");
     assert_eq!(table["columns"].as_array().unwrap().len(), 6);
     let rows = table["rows"].as_array().unwrap();
-    assert_eq!(rows.len(), 5);
-    assert!(rows[4]["cells"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .all(|c| c["paper_percent"].is_null()));
+    assert_eq!(rows.len(), 6);
+    for row in &rows[4..] {
+        assert!(row["cells"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(|c| c["paper_percent"].is_null()));
+    }
     for (row, paper) in rows.iter().zip(PAPER) {
         let cells = row["cells"].as_array().unwrap();
         for (cell, p) in cells.iter().zip(paper) {
@@ -121,8 +130,8 @@ fn table1_quick_writes_every_cell_and_every_figure() {
     let runs = table["runs"].as_array().unwrap();
     assert_eq!(
         runs.len(),
-        6 + 6,
-        "5 + 1 intent evaluations and 3 × 2 baseline ones"
+        6 + 6 + 6,
+        "5 + 1 intent evaluations, 3 × 2 baseline ones and 5 + 1 anticipate ones"
     );
     for run in runs {
         let dir = out.join(run["dir"].as_str().unwrap());
@@ -144,7 +153,7 @@ fn table1_quick_writes_every_cell_and_every_figure() {
         o,
     ]);
     let stdout = String::from_utf8_lossy(&again.stdout);
-    assert_eq!(stdout.matches(", reused)").count(), 12 + 5, "{stdout}");
+    assert_eq!(stdout.matches(", reused)").count(), 12 + 5 + 11, "{stdout}");
     let reused = json(&out, "table1.json");
     assert_eq!(reused["rows"], table["rows"]);
 

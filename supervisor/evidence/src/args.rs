@@ -25,8 +25,8 @@ pub struct Table1Args {
     /// Do not draw the figures at the end.
     #[arg(long)]
     pub no_figures: bool,
-    /// The rows to run, by policy name [default: all: random, greedy, rnn, intent, patrol].
-    #[arg(long, value_delimiter = ',', value_parser = ["random", "greedy", "rnn", "intent", "patrol"])]
+    /// The rows to run, by policy name [default: all: random, greedy, rnn, intent, patrol, anticipate].
+    #[arg(long, value_delimiter = ',', value_parser = ["random", "greedy", "rnn", "intent", "patrol", "anticipate"])]
     pub methods: Vec<String>,
     /// Run the RNN-POMDP row on the first N seeds only (it takes about 25
     /// minutes per seed on 2 cores) [default: every seed, none with --quick].

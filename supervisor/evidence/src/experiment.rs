@@ -1,5 +1,5 @@
 //! The runs behind Table I: for each seed, the intent-aware team trained for
-//! 100 … 1000 iterations (separate runs) and each θ evaluated with learning off;
+//! 100 … 1000 iterations (separate runs, as is its anticipating extension) and each θ evaluated with learning off;
 //! the 1000-iteration θ also on the testing scene; the RNN-POMDP team trained
 //! once, its W saved at each column; random, greedy and patrol evaluated once
 //! per scene (they do not learn). Every run is a child `imarl` process.
@@ -116,7 +116,7 @@ fn columns() -> impl Iterator<Item = (u64, &'static str)> {
 fn runs_per_seed(method: Method) -> usize {
     match method {
         // One training run per column, then one evaluation per column.
-        Method::Ours => ITERATIONS.len() + columns().count(),
+        Method::Ours | Method::Anticipate => ITERATIONS.len() + columns().count(),
         // One training run that saves W at every column.
         Method::RnnPomdp => 1 + columns().count(),
         Method::Random | Method::Greedy | Method::Patrol => 2,
@@ -157,7 +157,9 @@ pub fn run(settings: &Settings, runner: &Runner) -> Result<Vec<RunRecord>> {
     for (i, &seed) in settings.seeds.iter().enumerate() {
         for method in Method::ALL.into_iter().filter(|&m| settings.runs(m, i)) {
             match method {
-                Method::Ours | Method::RnnPomdp => seeds.learner(seed, method)?,
+                Method::Ours | Method::RnnPomdp | Method::Anticipate => {
+                    seeds.learner(seed, method)?
+                }
                 Method::Random | Method::Greedy | Method::Patrol => seeds.baseline(seed, method)?,
             }
         }

@@ -25,16 +25,20 @@ pub enum Method {
     /// (`imarl_agent::patrol`), so the table says where the paper's method
     /// stands against a hand-made rule.
     Patrol,
+    /// Not in the paper: the intent-aware agent extended with anticipating
+    /// features and n-step credit over decisions (`imarl_agent::anticipation`).
+    Anticipate,
 }
 
 impl Method {
     /// Every method in Table I's row order.
-    pub const ALL: [Method; 5] = [
+    pub const ALL: [Method; 6] = [
         Method::Random,
         Method::Greedy,
         Method::RnnPomdp,
         Method::Ours,
         Method::Patrol,
+        Method::Anticipate,
     ];
 
     /// The row label, as in the paper.
@@ -45,6 +49,7 @@ impl Method {
             Method::RnnPomdp => "RNN-POMDP",
             Method::Ours => "ours",
             Method::Patrol => "patrol",
+            Method::Anticipate => "ours + anticipation",
         }
     }
 
@@ -56,12 +61,13 @@ impl Method {
             Method::RnnPomdp => PolicyKind::Rnn,
             Method::Ours => PolicyKind::Intent,
             Method::Patrol => PolicyKind::Patrol,
+            Method::Anticipate => PolicyKind::Anticipate,
         }
     }
 
     /// Whether the method learns (its training-scene columns differ).
     pub fn learns(self) -> bool {
-        matches!(self, Method::RnnPomdp | Method::Ours)
+        matches!(self, Method::RnnPomdp | Method::Ours | Method::Anticipate)
     }
 
     /// The paper's capture rates (%) of this row, Table I (`None`: not a
@@ -72,7 +78,7 @@ impl Method {
             Method::Greedy => Some([31.4, 31.4, 31.4, 31.4, 31.4, 35.2]),
             Method::RnnPomdp => Some([17.3, 22.9, 20.8, 21.0, 23.6, 14.3]),
             Method::Ours => Some([13.8, 19.1, 60.3, 62.4, 59.3, 77.3]),
-            Method::Patrol => None,
+            Method::Patrol | Method::Anticipate => None,
         }
     }
 }
