@@ -68,8 +68,10 @@ pub struct Agent {
     rnn_checkpoints_saved: usize,
     /// This robot's post (`policy = patrol` only).
     post: Option<TargetId>,
-    /// Scratch: own-camera sightings of the last few ticks (patrol).
+    /// Scratch: own-camera sightings of the last few ticks (patrol, anticipate).
     seen: Vec<Sighting>,
+    /// The anticipating agent's state (`policy = anticipate` only).
+    anticipation: Option<Box<crate::anticipation::Anticipation>>,
 }
 
 impl Agent {
@@ -133,8 +135,11 @@ impl Agent {
             }
             _ => None,
         };
+        let anticipation = (config.policy == PolicyKind::Anticipate)
+            .then(|| Box::new(crate::anticipation::Anticipation::new(&scene)));
         Ok(Agent {
             robot,
+            anticipation,
             rnn,
             rnn_checkpoints_saved: 0,
             post,
@@ -248,6 +253,11 @@ impl Agent {
         self.history.clear();
         self.beliefs.clear();
         self.learner.reset();
+        if let Some(a) = self.anticipation.as_mut() {
+            a.chain.reset();
+            a.reward = 0.0;
+            a.camera.clear();
+        }
         if let Some(rnn) = self.rnn.as_mut() {
             rnn.reset();
         }
@@ -265,6 +275,9 @@ impl Agent {
     pub fn goal_ended(&mut self) {
         if let Some(Goal::Track(h)) = self.goal {
             self.history.forget_human(h);
+        }
+        if let Some(a) = self.anticipation.as_mut() {
+            a.ended = true;
         }
         self.next_decision_tick = None;
     }
@@ -301,6 +314,9 @@ impl Agent {
         if self.config.policy == PolicyKind::Patrol {
             self.values.clear();
             return self.patrol_goal(tick);
+        }
+        if self.config.policy == PolicyKind::Anticipate {
+            return self.anticipate_goal(tick);
         }
         if self.config.policy != PolicyKind::Intent {
             self.values.clear();
@@ -355,6 +371,9 @@ impl Agent {
         }
         if self.config.policy == PolicyKind::Patrol {
             return self.decide_patrol(tick);
+        }
+        if self.config.policy == PolicyKind::Anticipate {
+            return self.decide_anticipate(tick);
         }
         if self.config.policy != PolicyKind::Intent {
             return self.decide_baseline(tick);
@@ -541,6 +560,157 @@ impl Agent {
         )
     }
 
+    /// The anticipating decision ([`crate::anticipation`]). The robot looks
+    /// every tick but decides only when something happened: no goal yet, the
+    /// world ended its goal, its camera lost the human it tracks, a human it
+    /// had not in view entered its camera, or its keep time ran out. Then it
+    /// updates the beliefs, takes the ε-greedy goal and makes the n-step
+    /// Sarsa step of the decision `n` back.
+    fn decide_anticipate(&mut self, tick: u64) -> Decision {
+        self.apply_updates(tick);
+        let reward = self.learner.take_rewards(tick);
+        self.history.prune();
+        let mut seen = std::mem::take(&mut self.seen);
+        seen.clear();
+        self.history
+            .own_sightings(tick.checked_sub(self.config.track_recent), tick, &mut seen);
+        let previous = self.goal;
+        let lost = matches!(previous, Some(Goal::Track(h)) if !seen.iter().any(|s| s.human == h));
+        let a = self
+            .anticipation
+            .as_mut()
+            .expect("an anticipating agent has its state");
+        a.reward += reward;
+        let before = std::mem::take(&mut a.camera);
+        a.camera
+            .extend(seen.iter().filter(|s| s.tick == tick).map(|s| s.human));
+        let appeared = a.camera.iter().any(|h| !before.contains(h));
+        self.seen = seen;
+        let due = previous.is_none() || a.ended || lost || appeared || tick >= a.next_post_tick;
+        if !due {
+            self.next_decision_tick = Some(tick + 1);
+            return Decision {
+                tick,
+                goal: previous.expect("a robot with nothing due has a goal"),
+                next_decision_tick: tick + 1,
+                update: None,
+            };
+        }
+        self.update_beliefs(tick);
+        let goal = self.choose_goal(tick);
+        let i = self.chosen.expect("a goal was chosen");
+        let a = self
+            .anticipation
+            .as_mut()
+            .expect("an anticipating agent has its state");
+        a.next_post_tick =
+            tick.saturating_add(self.rng.geometric(1.0 - self.config.keep_goal_probability));
+        // Every decision is a point of the chain, a kept goal too: a post
+        // held for thousands of ticks as one point would be one long step
+        // whose value is mostly how long it lasted.
+        let index = self.candidates[i].1;
+        let features = a.situation.features(&self.scene, &a.map, goal, index);
+        let q = features.q(&self.policy.theta);
+        let update = a.chain.decide(
+            self.robot,
+            tick,
+            std::mem::take(&mut a.reward),
+            features.to_phi(),
+            q,
+            &self.policy,
+            &self.config,
+            self.config.learn,
+        );
+        a.ended = false;
+        self.goal = Some(goal);
+        self.next_decision_tick = Some(tick + 1);
+        Decision {
+            tick,
+            goal,
+            next_decision_tick: tick + 1,
+            update,
+        }
+    }
+
+    /// The anticipating agent's goal from the current beliefs: every
+    /// candidate's `Q = ⟨θ, φ⟩` ([`crate::anticipation::features`]) less the
+    /// movement cost, if any, tracking only a human its own camera saw within
+    /// `track_recent` ticks, and the ε-greedy choice with the tie rule of
+    /// eq. 4 (ε while learning, `eval_epsilon` otherwise; an exploratory goal
+    /// is drawn among the goals it may take).
+    fn anticipate_goal(&mut self, tick: u64) -> Goal {
+        let mut seen = std::mem::take(&mut self.seen);
+        seen.clear();
+        self.history
+            .own_sightings(tick.checked_sub(self.config.track_recent), tick, &mut seen);
+        let in_camera: Vec<HumanId> = seen.iter().map(|s| s.human).collect();
+        self.seen = seen;
+        let a = self
+            .anticipation
+            .as_mut()
+            .expect("an anticipating agent has its state");
+        a.situation.update(crate::anticipation::features::Inputs {
+            scene: &self.scene,
+            map: &a.map,
+            robot: self.robot,
+            history: &self.history,
+            beliefs: &self.beliefs,
+            in_camera: &in_camera,
+        });
+        self.values.clear();
+        for &(goal, index) in &self.candidates {
+            let q = a
+                .situation
+                .features(&self.scene, &a.map, goal, index)
+                .q(&self.policy.theta);
+            self.values.push((goal, q));
+        }
+        let own = self.history.latest_robot(self.robot).map(|o| o.pos);
+        self.utilities.clear();
+        for &(goal, q) in &self.values {
+            let mut u = q as f64;
+            if let Goal::Track(h) = goal {
+                if !in_camera.contains(&h) {
+                    u = f64::NEG_INFINITY;
+                }
+            }
+            if self.config.movement_cost > 0.0 {
+                if let (Some(own), Some(at)) = (own, self.goal_position(goal)) {
+                    u -= self.config.movement_cost * (at - own).norm() as f64;
+                }
+            }
+            self.utilities.push(u);
+        }
+        let epsilon = if self.config.learn {
+            self.config.decayed(self.config.epsilon, tick)
+        } else {
+            self.config.eval_epsilon
+        };
+        let i = if epsilon > 0.0 && self.rng.chance(epsilon) {
+            let allowed = self.utilities.iter().filter(|u| u.is_finite()).count();
+            let pick = self.rng.below(allowed.max(1) as u64) as usize;
+            self.utilities
+                .iter()
+                .enumerate()
+                .filter(|(_, u)| u.is_finite())
+                .nth(pick)
+                .map_or(0, |(i, _)| i)
+        } else {
+            let current = self
+                .goal
+                .and_then(|g| self.candidates.iter().position(|c| c.0 == g));
+            choose(
+                &self.utilities,
+                current,
+                0.0,
+                self.config.switch_margin,
+                &mut self.rng,
+            )
+        };
+        self.chosen = Some(i);
+        self.candidates[i].0
+    }
+
     fn finish(&mut self, tick: u64, goal: Goal, update: Option<PolicyUpdate>) -> Decision {
         self.goal = Some(goal);
         let keep = self.rng.geometric(1.0 - self.config.keep_goal_probability);
@@ -588,7 +758,10 @@ impl Agent {
                 continue;
             }
             let goal = Goal::Track(human);
-            let index = if self.config.policy == PolicyKind::Intent {
+            let index = if matches!(
+                self.config.policy,
+                PolicyKind::Intent | PolicyKind::Anticipate
+            ) {
                 match self.beliefs.goal_index(goal) {
                     Some(i) => i,
                     None => continue, // seen after the last belief update

@@ -27,6 +27,10 @@ pub enum PolicyKind {
     /// Not in the paper: hover over a post chosen from the road graph, track a
     /// human that passes inside the camera, return ([`crate::patrol`]).
     Patrol,
+    /// Not in the paper: the intent-aware agent with features that anticipate
+    /// (route coverage, interception) and n-step credit over decisions
+    /// ([`crate::anticipation`]).
+    Anticipate,
 }
 
 impl PolicyKind {
@@ -38,6 +42,7 @@ impl PolicyKind {
             PolicyKind::Greedy => "greedy",
             PolicyKind::Rnn => "rnn",
             PolicyKind::Patrol => "patrol",
+            PolicyKind::Anticipate => "anticipate",
         }
     }
 }
@@ -228,6 +233,7 @@ impl AgentConfig {
                 policy: kind,
                 ..AgentConfig::default()
             },
+            PolicyKind::Anticipate => AgentConfig::anticipate_training(),
             PolicyKind::Random | PolicyKind::Greedy | PolicyKind::Patrol => {
                 AgentConfig::baseline(kind)
             }
@@ -259,9 +265,31 @@ impl AgentConfig {
                 learn: false,
                 ..AgentConfig::default()
             },
+            PolicyKind::Anticipate => AgentConfig {
+                learn: false,
+                ..AgentConfig::anticipate_training()
+            },
             PolicyKind::Random | PolicyKind::Greedy | PolicyKind::Patrol => {
                 AgentConfig::baseline(kind)
             }
+        }
+    }
+
+    /// The anticipating agent's training values ([`crate::anticipation`]):
+    /// the paper's ε = 0.2, taken at its decisions (a human entering the
+    /// camera, a goal ended, a keep time run out), a chain of 8 decisions
+    /// (a post's credit has to reach past the hovering that precedes a
+    /// tracking and the tracking itself) and α = 0.01 (a step per decision,
+    /// about ten times as many as the paper's agent takes). Chosen on
+    /// training seeds 1–2, evaluation world seeds 1001–1002: n = 1, 3, 8,
+    /// 16, 32 and α = 0.05, 0.01, 0.003.
+    fn anticipate_training() -> AgentConfig {
+        AgentConfig {
+            policy: PolicyKind::Anticipate,
+            epsilon: 0.2,
+            alpha: 0.01,
+            n_step: 8,
+            ..AgentConfig::default()
         }
     }
 
