@@ -2,7 +2,7 @@
 //! keeps the team's policy replica (for `theta.bin` and for restarting agents),
 //! watches its children, restarts them by policy, and writes the run's files.
 
-use anyhow::{anyhow, bail, Context, Result};
+use anyhow::{bail, Context, Result};
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
@@ -116,7 +116,7 @@ fn supervise(
         .set_degradation_handler(imarl_ipc::on_degradation)
         .buffer_size(ipc::REPLICA_BUFFER)
         .create()
-        .map_err(|e| anyhow!("update subscriber: {e:?}"))?,
+        .context("update subscriber")?,
         snapshot: ipc::publisher(
             ipc,
             &node,
@@ -276,7 +276,7 @@ fn drain_updates(
     rejects: &mut Rejects,
     robots: usize,
 ) -> Result<()> {
-    while let Some(s) = ports.updates.receive().map_err(|e| anyhow!("{e:?}"))? {
+    while let Some(s) = ports.updates.receive()? {
         match codec::update_from_wire(s.payload(), robots) {
             Ok(u) => replica.push(u),
             Err(e) => rejects.count(e),
@@ -292,7 +292,7 @@ fn drain_status(
     robots: usize,
     progress: &dyn Fn(&Status),
 ) -> Result<()> {
-    while let Some(s) = ports.status.receive().map_err(|e| anyhow!("{e:?}"))? {
+    while let Some(s) = ports.status.receive()? {
         let status = s.payload();
         if let Err(e) = codec::status_check(status, robots) {
             rejects.count(e);
@@ -316,7 +316,7 @@ fn publish_snapshot(ports: &Ports, replica: &Replica) -> Result<()> {
     ports
         .snapshot
         .send_copy(snapshot)
-        .map_err(|e| anyhow!("policy snapshot: {e:?}"))?;
+        .context("policy snapshot")?;
     Ok(())
 }
 
@@ -324,11 +324,8 @@ fn send_control(ports: &Ports, kind: u32, robot: u32) -> Result<()> {
     ports
         .control
         .send_copy(Control { kind, robot })
-        .map_err(|e| anyhow!("control: {e:?}"))?;
-    ports
-        .sim_wake
-        .notify()
-        .map_err(|e| anyhow!("notify: {e:?}"))?;
+        .context("control")?;
+    ports.sim_wake.notify().context("notify")?;
     Ok(())
 }
 
