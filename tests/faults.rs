@@ -808,6 +808,26 @@ fn hostile_samples_on_every_service_cannot_crash_stop_or_steer_a_run() {
     assert!(policy.average_reward.is_finite() && policy.average_reward.abs() < 5.0);
 }
 
+/// Starts a 4000-entry evaluation (`extra` args) with a hand-made θ that
+/// values buildings and dislikes sharing one, so the team settles whatever
+/// learning does; returns its run directory and the running `imarl`.
+fn settling_eval(name: &str, extra: &[&str]) -> (std::path::PathBuf, Child) {
+    let dir = fresh_dir(name);
+    let theta = hand_theta(&dir.join("hand-theta.bin"), -1.0);
+    let out = dir.join("run");
+    let mut args = vec![
+        "eval",
+        "--theta",
+        theta.to_str().unwrap(),
+        "--entries",
+        "4000",
+    ];
+    args.extend_from_slice(extra);
+    args.extend(["--out", out.to_str().unwrap()]);
+    let child = start(&args);
+    (out, child)
+}
+
 #[test]
 fn the_equilibrium_survives_an_agent_restart() {
     // A hand-made θ that values buildings and dislikes sharing one (so the
@@ -818,18 +838,7 @@ fn the_equilibrium_survives_an_agent_restart() {
     // does not break it: `the_equilibrium_re_forms_after_a_restart_that_
     // breaks_it` shows re-forming). Fails if the agent never comes back or
     // the team does not hold distinct buildings for a window after the kill.
-    let dir = fresh_dir("eq-restart");
-    let theta_path = hand_theta(&dir.join("hand-theta.bin"), -1.0);
-    let out = dir.join("run");
-    let child = start(&[
-        "eval",
-        "--theta",
-        theta_path.to_str().unwrap(),
-        "--entries",
-        "4000",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let (out, child) = settling_eval("eq-restart", &[]);
     wait_until("the team settled", || ledger_lines(&out).len() >= 60);
     let kill_tick = ledger_lines(&out).last().unwrap()["tick"].as_u64().unwrap();
     let victim = pid_of(&out, 2).unwrap();
@@ -862,20 +871,7 @@ fn the_equilibrium_re_forms_after_a_restart_that_breaks_it() {
     // world kept a goal or a position, if the goal timeline kept the ticks the
     // world lost (ticks going back), if no equilibrium forms after the
     // restart, or if an entry is lost.
-    let dir = fresh_dir("eq-broken");
-    let theta_path = hand_theta(&dir.join("hand-theta.bin"), -1.0);
-    let out = dir.join("run");
-    let child = start(&[
-        "eval",
-        "--theta",
-        theta_path.to_str().unwrap(),
-        "--entries",
-        "4000",
-        "--snapshot-every",
-        "1000000000",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let (out, child) = settling_eval("eq-broken", &["--snapshot-every", "1000000000"]);
     wait_until("the team settled", || {
         imarl_supervisor::chaos::settled_after(&out, 0)
             .ok()

@@ -332,19 +332,10 @@ impl Agent {
         for &(goal, index) in &self.candidates {
             let q = self.aggregates.features(goal, index).q(&self.policy.theta);
             self.values.push((goal, q));
-            let mut u = q as f64;
-            if self.config.movement_cost > 0.0 {
-                if let (Some(own), Some(at)) = (own, self.goal_position(goal)) {
-                    u -= self.config.movement_cost * (at - own).norm() as f64;
-                }
-            }
+            let u = self.utility(goal, q, own);
             self.utilities.push(u);
         }
-        let epsilon = if self.config.learn {
-            self.config.decayed(self.config.epsilon, tick)
-        } else {
-            self.config.eval_epsilon
-        };
+        let epsilon = self.epsilon(tick);
         let current = self
             .goal
             .and_then(|g| self.candidates.iter().position(|c| c.0 == g));
@@ -668,24 +659,13 @@ impl Agent {
         let own = self.history.latest_robot(self.robot).map(|o| o.pos);
         self.utilities.clear();
         for &(goal, q) in &self.values {
-            let mut u = q as f64;
-            if let Goal::Track(h) = goal {
-                if !in_camera.contains(&h) {
-                    u = f64::NEG_INFINITY;
-                }
-            }
-            if self.config.movement_cost > 0.0 {
-                if let (Some(own), Some(at)) = (own, self.goal_position(goal)) {
-                    u -= self.config.movement_cost * (at - own).norm() as f64;
-                }
-            }
+            let u = match goal {
+                Goal::Track(h) if !in_camera.contains(&h) => f64::NEG_INFINITY,
+                _ => self.utility(goal, q, own),
+            };
             self.utilities.push(u);
         }
-        let epsilon = if self.config.learn {
-            self.config.decayed(self.config.epsilon, tick)
-        } else {
-            self.config.eval_epsilon
-        };
+        let epsilon = self.epsilon(tick);
         let i = if epsilon > 0.0 && self.rng.chance(epsilon) {
             let allowed = self.utilities.iter().filter(|u| u.is_finite()).count();
             let pick = self.rng.below(allowed.max(1) as u64) as usize;
@@ -789,6 +769,28 @@ impl Agent {
             }
         }
         best.map(|(_, h)| h)
+    }
+
+    /// What a goal is worth to decide by: `q` less the movement cost of the
+    /// flight from `own` to it.
+    fn utility(&self, goal: Goal, q: f32, own: Option<Pos>) -> f64 {
+        let mut u = q as f64;
+        if self.config.movement_cost > 0.0 {
+            if let (Some(own), Some(at)) = (own, self.goal_position(goal)) {
+                u -= self.config.movement_cost * (at - own).norm() as f64;
+            }
+        }
+        u
+    }
+
+    /// The exploration probability at `tick`: decayed while learning, the
+    /// evaluation's otherwise.
+    fn epsilon(&self, tick: u64) -> f64 {
+        if self.config.learn {
+            self.config.decayed(self.config.epsilon, tick)
+        } else {
+            self.config.eval_epsilon
+        }
     }
 
     fn goal_position(&self, goal: Goal) -> Option<Pos> {
