@@ -64,14 +64,13 @@ fn await_file(path: &Path) {
     }
 }
 
-/// A lockstep train of 3 robots with `remote` on a joined host; returns the
-/// run's directory after both processes succeeded.
-fn train_across_hosts(name: &str, remote: &str, seed: &str) -> PathBuf {
+/// A lockstep train of 3 robots with `remote` on joined hosts, one per
+/// entry of `hosts` (its `--robots`); returns the run's directory after
+/// every process succeeded.
+fn train_across_hosts(name: &str, remote: &str, hosts: &[&str], seed: &str) -> PathBuf {
     let run = fresh_dir(&format!("{name}-run"));
-    let host = fresh_dir(&format!("{name}-host"));
     let endpoint = format!("tcp/127.0.0.1:{}", free_port());
     let run_log = run.join("stderr.log");
-    let host_log = host.join("stderr.log");
     let runner = spawn(
         &[
             "train",
@@ -95,29 +94,26 @@ fn train_across_hosts(name: &str, remote: &str, seed: &str) -> PathBuf {
         tcp_sockets(runner.id()) > 0,
         "a listening run holds no TCP socket"
     );
-    let joiner = spawn(
-        &[
-            "join",
-            "--connect",
-            &endpoint,
-            "--robots",
-            remote,
-            "--token-file",
-            token.to_str().unwrap(),
-            "--dir",
-            host.to_str().unwrap(),
-        ],
-        &host_log,
-    );
+    let joiners: Vec<(PathBuf, Child)> = hosts
+        .iter()
+        .enumerate()
+        .map(|(i, robots)| {
+            let host = fresh_dir(&format!("{name}-host{i}"));
+            let joiner = join_robots(&endpoint, &run, robots, &host);
+            (host, joiner)
+        })
+        .collect();
     let (status, log) = finish(runner, &run_log);
     assert!(status.success(), "run: {status}\n{log}");
     // A run that went as planned says nothing at RUST_LOG=warn, zenoh included.
     assert!(!log.contains("WARN"), "run warned:\n{log}");
-    let (status, log) = finish(joiner, &host_log);
-    assert!(status.success(), "join: {status}\n{log}");
-    assert!(!log.contains("WARN"), "join warned:\n{log}");
+    for (host, joiner) in joiners {
+        let (status, log) = finish(joiner, &host.join("stderr.log"));
+        assert!(status.success(), "join: {status}\n{log}");
+        assert!(!log.contains("WARN"), "join warned:\n{log}");
+        assert_no_leftovers(&host);
+    }
     assert_no_leftovers(&run);
-    assert_no_leftovers(&host);
     run
 }
 
@@ -203,14 +199,20 @@ fn assert_equals_inproc(run: &Path, seed: &str) {
 
 #[test]
 fn lockstep_with_one_robot_on_another_host_equals_inproc() {
-    let run = train_across_hosts("hosts-one", "1", "11");
+    let run = train_across_hosts("hosts-one", "1", &["1"], "11");
     assert_equals_inproc(&run, "11");
 }
 
 #[test]
 fn lockstep_with_every_robot_on_another_host_equals_inproc() {
-    let run = train_across_hosts("hosts-all", "0,1,2", "12");
+    let run = train_across_hosts("hosts-all", "0,1,2", &["0,1,2"], "12");
     assert_equals_inproc(&run, "12");
+}
+
+#[test]
+fn lockstep_with_robots_on_two_hosts_equals_inproc() {
+    let run = train_across_hosts("hosts-two", "0,2", &["2", "0"], "13");
+    assert_equals_inproc(&run, "13");
 }
 
 #[test]
@@ -451,13 +453,18 @@ fn start_with_robot_1_remote(
 
 /// `imarl join` robot 1 of the run in `run` into `host`.
 fn join_host(endpoint: &str, run: &Path, host: &Path) -> Child {
+    join_robots(endpoint, run, "1", host)
+}
+
+/// `imarl join` robots `robots` of the run in `run` into `host`.
+fn join_robots(endpoint: &str, run: &Path, robots: &str, host: &Path) -> Child {
     spawn(
         &[
             "join",
             "--connect",
             endpoint,
             "--robots",
-            "1",
+            robots,
             "--token-file",
             run.join("join.token").to_str().unwrap(),
             "--dir",
@@ -536,4 +543,114 @@ fn a_lost_host_is_a_robot_down_the_run_goes_on_and_a_rejoin_is_taken_back() {
         "{starts:?}"
     );
     assert_no_leftovers(&run);
+}
+
+/// The ticks at which `robot` chose a goal.
+fn decisions_of(dir: &Path, robot: u64) -> Vec<u64> {
+    std::fs::read_to_string(dir.join("goals.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap())
+        .filter(|g| g["robot"] == robot)
+        .map(|g| g["tick"].as_u64().unwrap())
+        .collect()
+}
+
+/// `imarl join --robots robots` to the run in `run`, run to its end: its
+/// exit code and stderr.
+fn join_refused(endpoint: &str, run: &Path, robots: &str, dir: &Path) -> (Option<i32>, String) {
+    let out = imarl()
+        .args(["join", "--connect", endpoint, "--robots", robots])
+        .args(["--token-file", run.join("join.token").to_str().unwrap()])
+        .args(["--dir", dir.to_str().unwrap()])
+        .output()
+        .unwrap();
+    (
+        out.status.code(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn one_of_two_hosts_lost_downs_its_robots_only_and_is_taken_back() {
+    let run = fresh_dir("hosts-two-lost-run");
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+    let runner = spawn(
+        &[
+            "train",
+            "--iterations",
+            "3000",
+            "--out",
+            run.to_str().unwrap(),
+            "--listen",
+            &endpoint,
+            "--remote-robots",
+            "1,2",
+        ],
+        &run.join("stderr.log"),
+    );
+    await_file(&run.join("join.token"));
+    let (host1, host2) = (
+        fresh_dir("hosts-two-lost-h1"),
+        fresh_dir("hosts-two-lost-h2"),
+    );
+    let joiner1 = join_robots(&endpoint, &run, "1", &host1);
+    let joiner2 = join_robots(&endpoint, &run, "2", &host2);
+    wait_until("training under way", || ledger(&run).len() >= 150);
+    // A third host may bring no robot another live host has, nor one the
+    // run runs itself: refused at the greeting, exit 2, saying why.
+    let (code, stderr) = join_refused(&endpoint, &run, "2", &fresh_dir("hosts-two-lost-h3"));
+    assert_eq!(code, Some(2), "{stderr}");
+    assert!(
+        stderr.contains("robots [2] already run on another host"),
+        "{stderr}"
+    );
+    let (code, stderr) = join_refused(&endpoint, &run, "0", &fresh_dir("hosts-two-lost-h4"));
+    assert_eq!(code, Some(2), "{stderr}");
+    assert!(stderr.contains("not [0]"), "{stderr}");
+    kill9(joiner1.id());
+    let (status, _) = finish(joiner1, &host1.join("stderr.log"));
+    assert!(!status.success());
+    let before = ledger(&run).len();
+    wait_until("the run going on without host 1", || {
+        ledger(&run).len() >= before + 100
+    });
+    let down_at = ledger(&run).last().unwrap()["tick"].as_u64().unwrap();
+    let again = fresh_dir("hosts-two-lost-rejoin");
+    let rejoined = join_robots(&endpoint, &run, "1", &again);
+    let (status, log) = finish(runner, &run.join("stderr.log"));
+    assert!(status.success(), "run: {status}\n{log}");
+    let (status, rejoin_log) = finish(rejoined, &again.join("stderr.log"));
+    assert!(status.success(), "rejoin: {status}\n{rejoin_log}");
+    let (status, log2) = finish(joiner2, &host2.join("stderr.log"));
+    assert!(status.success(), "host 2: {status}\n{log2}");
+    let summary = json(&run, "summary.json");
+    assert_eq!(summary["iterations"], 3000);
+    assert_eq!(summary["relay_gaps"], 0);
+    assert_ledger_whole(&run);
+    // Robot-down for host 1's robot only.
+    let lost: Vec<&str> = log
+        .lines()
+        .filter(|l| l.contains("lost the host of these robots"))
+        .collect();
+    assert_eq!(lost.len(), 1, "{log}");
+    assert!(lost[0].contains("[1]"), "{}", lost[0]);
+    // Host 2 never noticed: its agent ran from start to end, deciding on
+    // both sides of the loss; robot 1 decided again after the rejoin.
+    assert_eq!(joins_of(&host2, 2).len(), 1);
+    let (two, one) = (decisions_of(&run, 2), decisions_of(&run, 1));
+    assert!(two.iter().any(|&t| t > down_at), "robot 2 stopped deciding");
+    assert!(
+        one.iter().any(|&t| t > down_at),
+        "robot 1 never decided after the rejoin"
+    );
+    let starts = joins_of(&again, 1);
+    assert_eq!(starts.len(), 1, "{starts:?}");
+    assert!(
+        starts[0]["updates_applied"].as_u64().unwrap() > 0,
+        "{starts:?}"
+    );
+    assert_no_leftovers(&run);
+    assert_no_leftovers(&host2);
+    assert_no_leftovers(&again);
 }

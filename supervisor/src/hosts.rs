@@ -1,7 +1,8 @@
 //! Robots on other hosts, from the run's side: the supervisor spawns no
-//! agent for them, waits (bounded) for a host to bring them, and treats a
-//! lost host as it treats a dead agent: robot down, the run goes on, the
-//! robots come back when a host rejoins.
+//! agent for them, waits (bounded) for hosts to bring all of them (one host
+//! or several, each some of them), and treats a lost host as it treats a
+//! dead agent: its robots down, the run goes on, they come back when a host
+//! rejoins with them.
 
 use anyhow::{bail, Result};
 use imarl_core::spec::RunSpec;
@@ -9,18 +10,19 @@ use imarl_relay::{LinkEvent, RunHosts, RunLink};
 use std::time::{Duration, Instant};
 use tracing::{info, warn};
 
-/// How long the end of a run waits for the host to stop its agents and
-/// leave, so that it hears the simulator's stop before the link closes.
+/// How long the end of a run waits for the hosts to stop their agents and
+/// leave, so that they hear the simulator's stop before the links close.
 const LEAVE_TIMEOUT: Duration = Duration::from_secs(3);
 
-/// The run's link to the host of its remote robots.
+/// The run's links to the hosts of its remote robots.
 pub(crate) struct Remote {
     link: RunLink,
     robots: Vec<usize>,
     listen: String,
     timeout_s: f64,
     join_by: Option<Instant>,
-    present: bool,
+    /// The remote robots whose host is there now.
+    present: Vec<usize>,
 }
 
 /// The run id of a spec: what names its iceoryx2 prefix (`imarl_<run>_`).
@@ -42,7 +44,7 @@ impl Remote {
             listen: h.listen.clone(),
             timeout_s: h.join_timeout_s,
             join_by: Some(Instant::now() + Duration::from_secs_f64(h.join_timeout_s)),
-            present: false,
+            present: Vec::new(),
         }))
     }
 
@@ -52,43 +54,51 @@ impl Remote {
     }
 
     /// The robots whose host was lost since the last call; an error when
-    /// no host joined in time.
+    /// the hosts did not bring every remote robot in time.
     pub(crate) fn lost(&mut self, spec: &RunSpec) -> Result<Vec<usize>> {
         let mut lost = Vec::new();
         for event in self.link.poll()? {
             match event {
                 LinkEvent::Joined(robots) => {
                     info!(?robots, "robots joined from another host");
-                    self.join_by = None;
-                    self.present = true;
+                    self.present.extend(robots);
+                    if self.robots.iter().all(|r| self.present.contains(r)) {
+                        self.join_by = None;
+                    }
                 }
                 LinkEvent::Lost(robots) => {
                     warn!(?robots, "lost the host of these robots");
-                    self.present = false;
+                    self.present.retain(|r| !robots.contains(r));
                     lost.extend(robots);
                 }
             }
         }
         if self.join_by.is_some_and(|t| Instant::now() > t) {
-            let list: Vec<String> = self.robots.iter().map(usize::to_string).collect();
+            let missing: Vec<String> = self
+                .robots
+                .iter()
+                .filter(|r| !self.present.contains(r))
+                .map(usize::to_string)
+                .collect();
             bail!(
-                "no host joined within {} s (--join-timeout) to run robots {}: start `imarl join --connect {} --robots {} --token-file {}` on it",
+                "no host joined within {} s (--join-timeout) to run robots {}: start `imarl join --connect {} --robots {} --token-file {}` on it (or several, each with some of them)",
                 self.timeout_s,
-                list.join(","),
+                missing.join(","),
                 self.listen,
-                list.join(","),
+                missing.join(","),
                 imarl_relay::token_path(spec).display()
             );
         }
         Ok(lost)
     }
 
-    /// Ends the link once the host left (or a short wait passed); returns
-    /// the messages its streams skipped and the bytes relayed.
+    /// Ends the links once the hosts left (or a short wait passed); returns
+    /// the batches their streams skipped and the bytes relayed.
     pub(crate) fn finish(mut self) -> Result<(u64, u64)> {
-        if self.present && !self.link.await_leave(LEAVE_TIMEOUT) {
+        let present = std::mem::take(&mut self.present);
+        if !present.is_empty() && !self.link.await_leave(LEAVE_TIMEOUT, present) {
             warn!(
-                "the host did not leave within {} s of the run's end",
+                "a host did not leave within {} s of the run's end",
                 LEAVE_TIMEOUT.as_secs()
             );
         }

@@ -22,7 +22,8 @@ pub struct JoinArgs {
     /// The run's endpoint (its `--listen`), `tcp/HOST:PORT`.
     #[arg(long)]
     pub connect: String,
-    /// The robots whose agents run here (the run's `--remote-robots`).
+    /// The robots whose agents run here: some of the run's
+    /// `--remote-robots` that no other host brings.
     #[arg(long, value_delimiter = ',', required = true)]
     pub robots: Vec<usize>,
     /// The run's join secret (the run writes it to DIR/join.token).
@@ -145,7 +146,12 @@ fn supervise_host(
     let node = spec.ipc.node("host")?;
     // A dead agent is declared down the way the run's supervisor does it:
     // on the control service, which crosses to the run's simulator.
-    let control = ipc::publisher::<Control>(&spec.ipc, &node, services::CONTROL, qos::control())?;
+    let control = ipc::publisher::<Control>(
+        &spec.ipc,
+        &node,
+        services::CONTROL,
+        qos::control(spec.agents),
+    )?;
     let sim_wake = ipc::notifier(&spec.ipc, &node, services::SIM_WAKE)?;
     let link = HostLink::start(zenoh, greeting, &spec.ipc, robots)?;
     let mut children: Vec<Supervised> = robots

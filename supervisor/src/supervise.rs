@@ -123,7 +123,7 @@ fn supervise(
             services::POLICY_SNAPSHOT,
             qos::policy_snapshot(n),
         )?,
-        control: ipc::publisher(ipc, &node, services::CONTROL, qos::control())?,
+        control: ipc::publisher(ipc, &node, services::CONTROL, qos::control(n))?,
         sim_wake: ipc::notifier(ipc, &node, services::SIM_WAKE)?,
         status: ipc::subscriber(ipc, &node, services::STATUS, qos::status(n))?,
     };

@@ -430,7 +430,7 @@ fn call_one_way(n: usize) -> Result<Vec<f64>> {
     let host_pump = Pump::start(
         &connected,
         &host.ipc,
-        &keys,
+        &keys.host_stream(&remote),
         routes(1, &remote, Direction::ToRun),
         routes(1, &remote, Direction::ToHost),
         "bench-relay-host",
@@ -438,7 +438,7 @@ fn call_one_way(n: usize) -> Result<Vec<f64>> {
     let run_pump = Pump::start(
         &listening,
         &run.ipc,
-        &keys,
+        &keys.run_stream(&remote),
         routes(1, &remote, Direction::ToHost),
         routes(1, &remote, Direction::ToRun),
         "bench-relay-run",

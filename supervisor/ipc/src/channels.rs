@@ -158,7 +158,7 @@ pub fn of_run(robots: usize) -> Vec<Channel> {
             Kind::PolicySnapshot,
             qos::policy_snapshot(robots),
         ),
-        c(services::CONTROL, Kind::Control, qos::control()),
+        c(services::CONTROL, Kind::Control, qos::control(robots)),
     ];
     for r in 0..robots {
         v.push(c(&services::camera(r), Kind::Camera, qos::camera()));

@@ -346,12 +346,13 @@ pub mod qos {
             subscribers: robots + 6,
         }
     }
-    /// Control messages to the simulator.
-    pub fn control() -> Qos {
+    /// Control messages to the simulator: the supervisor's, and on a run
+    /// with robots on other hosts one relay per host (at most one a robot).
+    pub fn control(robots: usize) -> Qos {
         Qos {
             buffer: 64,
             history: 0,
-            publishers: 4,
+            publishers: robots + 2,
             subscribers: 6,
         }
     }

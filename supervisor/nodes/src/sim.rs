@@ -132,7 +132,7 @@ pub fn run(dir: &Path, resume: bool, child: bool, open_tap: OpenTap) -> Result<(
             .map(|r| ipc::notifier(ipc, &node, &services::wake(r)))
             .collect::<Result<_>>()?,
         reports: ipc::subscriber(ipc, &node, services::REPORT, qos::report(n))?,
-        control: ipc::subscriber(ipc, &node, services::CONTROL, qos::control())?,
+        control: ipc::subscriber(ipc, &node, services::CONTROL, qos::control(n))?,
         status: ipc::publisher(ipc, &node, services::STATUS, qos::status(n))?,
         tap: open_tap(ipc, &node, n)?,
     };

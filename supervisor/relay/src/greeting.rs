@@ -44,8 +44,11 @@ pub fn version_mismatch(run: u32, host: u32) -> String {
     )
 }
 
-/// The run's verdict on an ask: `Err` is the refusal's text.
-pub fn judge(ask: &Ask, remote: &[usize]) -> Result<(), String> {
+/// The run's verdict on an ask, given the robots whose agents run elsewhere
+/// (`remote`) and those a live host already brings (`taken`): a host brings
+/// some of the remote robots, none another host has. `Err` is the refusal's
+/// text.
+pub fn judge(ask: &Ask, remote: &[usize], taken: &[usize]) -> Result<(), String> {
     if ask.schema_version != SCHEMA_VERSION {
         return Err(version_mismatch(SCHEMA_VERSION, ask.schema_version));
     }
@@ -53,9 +56,25 @@ pub fn judge(ask: &Ask, remote: &[usize]) -> Result<(), String> {
     asked.sort_unstable();
     let mut wanted = remote.to_vec();
     wanted.sort_unstable();
-    if asked != wanted {
+    let foreign: Vec<usize> = asked
+        .iter()
+        .copied()
+        .filter(|r| !wanted.contains(r))
+        .collect();
+    if asked.is_empty() || !foreign.is_empty() {
         return Err(format!(
-            "this run waits for robots {wanted:?} on another host, not {asked:?} (--robots must match the run's --remote-robots)"
+            "this run waits for robots {wanted:?} on other hosts, not {foreign:?} (--robots must be some of the run's --remote-robots)"
+        ));
+    }
+    let busy: Vec<usize> = asked
+        .iter()
+        .copied()
+        .filter(|r| taken.contains(r))
+        .collect();
+    if !busy.is_empty() {
+        return Err(format!(
+            "robots {busy:?} already run on another host of this run (each robot on one host; the run waits for {:?})",
+            wanted.iter().filter(|r| !taken.contains(r)).collect::<Vec<_>>()
         ));
     }
     Ok(())
@@ -81,7 +100,7 @@ mod tests {
             schema_version: SCHEMA_VERSION + 1,
             robots: vec![1],
         };
-        let refusal = judge(&ask, &[1]).unwrap_err();
+        let refusal = judge(&ask, &[1], &[]).unwrap_err();
         assert!(refusal.contains(&format!("run speaks schema version {SCHEMA_VERSION}")));
         assert!(refusal.contains(&format!(
             "host speaks schema version {}",
@@ -97,13 +116,21 @@ mod tests {
     }
 
     #[test]
-    fn a_host_must_bring_exactly_the_remote_robots() {
+    fn a_host_brings_some_remote_robots_that_no_other_host_has() {
         let ask = |robots: Vec<usize>| Ask {
             schema_version: SCHEMA_VERSION,
             robots,
         };
-        assert!(judge(&ask(vec![2, 0]), &[0, 2]).is_ok());
-        assert!(judge(&ask(vec![0]), &[0, 2]).is_err());
-        assert!(judge(&ask(vec![0, 1, 2]), &[0, 2]).is_err());
+        assert!(judge(&ask(vec![2, 0]), &[0, 2], &[]).is_ok());
+        assert!(judge(&ask(vec![0]), &[0, 2], &[]).is_ok());
+        assert!(judge(&ask(vec![2]), &[0, 2], &[0]).is_ok());
+        let foreign = judge(&ask(vec![0, 1, 2]), &[0, 2], &[]).unwrap_err();
+        assert!(foreign.contains("not [1]"), "{foreign}");
+        assert!(judge(&ask(vec![]), &[0, 2], &[]).is_err());
+        let taken = judge(&ask(vec![0, 2]), &[0, 2], &[2]).unwrap_err();
+        assert!(
+            taken.contains("robots [2] already run on another host"),
+            "{taken}"
+        );
     }
 }

@@ -84,7 +84,7 @@ impl HostLink {
         let pump = Pump::start(
             session,
             ipc,
-            &keys,
+            &keys.host_stream(robots),
             routes(n, robots, Direction::ToRun),
             routes(n, robots, Direction::ToHost),
             "relay",

@@ -1,8 +1,10 @@
-//! zenoh key expressions of a run: every relayed service's key carries the
-//! run id and the schema version (`imarl/<run>/s<V>/<service>`), so a peer of
-//! another run or schema never matches one; only the greeting, which must
-//! reach a peer of another version to refuse it by name, carries no version.
+//! zenoh key expressions of a run: every relayed stream's key carries the
+//! run id, the schema version and the host (`imarl/<run>/s<V>/stream/<host>/…`),
+//! so a peer of another run or schema never matches one and each host gets
+//! only its own stream; only the greeting, which must reach a peer of another
+//! version to refuse it by name, carries no version.
 
+use crate::pump::Stream;
 use imarl_schemas::SCHEMA_VERSION;
 
 /// The keys of one run at this build's schema version.
@@ -12,8 +14,14 @@ pub struct RunKeys {
     pub run_id: String,
 }
 
-/// Every iceoryx2 service name starts with this; it is left out of keys.
-const SERVICE_PREFIX: &str = "imarl/";
+/// The name of a host in keys: its robots, sorted, joined by `-` (hosts of
+/// one run bring disjoint robots, so this names one host).
+fn host_name(robots: &[usize]) -> String {
+    let mut sorted = robots.to_vec();
+    sorted.sort_unstable();
+    let list: Vec<String> = sorted.iter().map(usize::to_string).collect();
+    list.join("-")
+}
 
 impl RunKeys {
     /// The keys of run `run_id`.
@@ -28,28 +36,36 @@ impl RunKeys {
         format!("imarl/{}/s{SCHEMA_VERSION}", self.run_id)
     }
 
-    /// The key a service's samples or notifications travel on.
-    pub fn service(&self, service: &str) -> String {
-        let tail = service.strip_prefix(SERVICE_PREFIX).unwrap_or(service);
-        format!("{}/svc/{tail}", self.root())
+    /// The key the run's batches to the host of `robots` travel on: one key
+    /// per host, so a host receives only what its own robots need.
+    pub fn to_host(&self, robots: &[usize]) -> String {
+        format!("{}/stream/{}/to-host", self.root(), host_name(robots))
     }
 
-    /// The service of a key made by [`RunKeys::service`].
-    pub fn service_of(&self, key: &str) -> Option<String> {
-        let prefix = format!("{}/svc/", self.root());
-        key.strip_prefix(&prefix)
-            .map(|tail| format!("{SERVICE_PREFIX}{tail}"))
+    /// The key the batches of the host of `robots` to the run travel on.
+    pub fn to_run(&self, robots: &[usize]) -> String {
+        format!("{}/stream/{}/to-run", self.root(), host_name(robots))
     }
 
-    /// Everything one side of a link subscribes to.
-    pub fn all_services(&self) -> String {
-        format!("{}/svc/**", self.root())
+    /// The run's side of the link to the host of `robots`.
+    pub fn run_stream(&self, robots: &[usize]) -> Stream {
+        Stream {
+            out: self.to_host(robots),
+            into: self.to_run(robots),
+        }
+    }
+
+    /// The host's side of its link to the run.
+    pub fn host_stream(&self, robots: &[usize]) -> Stream {
+        Stream {
+            out: self.to_run(robots),
+            into: self.to_host(robots),
+        }
     }
 
     /// The liveliness token of the host that runs `robots`.
     pub fn host(&self, robots: &[usize]) -> String {
-        let list: Vec<String> = robots.iter().map(usize::to_string).collect();
-        format!("{}/host/{}", self.root(), list.join("-"))
+        format!("{}/host/{}", self.root(), host_name(robots))
     }
 
     /// Every host's liveliness token.
@@ -69,8 +85,7 @@ impl RunKeys {
     /// The run's liveliness token for the host that runs `robots`: declared
     /// once the run relays for them, gone when the run is.
     pub fn link(&self, robots: &[usize]) -> String {
-        let list: Vec<String> = robots.iter().map(usize::to_string).collect();
-        format!("{}/link/{}", self.root(), list.join("-"))
+        format!("{}/link/{}", self.root(), host_name(robots))
     }
 }
 
@@ -93,16 +108,20 @@ mod tests {
     use super::*;
 
     #[test]
-    fn keys_carry_the_run_and_the_schema_and_give_back_what_they_name() {
+    fn keys_carry_the_run_the_schema_and_the_host_and_give_back_what_they_name() {
         let k = RunKeys::new("ab12");
-        let key = k.service("imarl/robot/2/call");
         assert_eq!(
-            key,
-            format!("imarl/ab12/s{SCHEMA_VERSION}/svc/robot/2/call")
+            k.to_host(&[2, 0]),
+            format!("imarl/ab12/s{SCHEMA_VERSION}/stream/0-2/to-host")
         );
-        assert_eq!(k.service_of(&key).as_deref(), Some("imarl/robot/2/call"));
-        assert_eq!(RunKeys::new("other").service_of(&key), None);
-        assert_eq!(k.robots_of(&k.host(&[0, 2])), Some(vec![0, 2]));
+        let (run, host) = (k.run_stream(&[1]), k.host_stream(&[1]));
+        assert_eq!(
+            (run.out.as_str(), run.into.as_str()),
+            (host.into.as_str(), host.out.as_str())
+        );
+        assert_ne!(k.to_run(&[1]), k.to_run(&[2]));
+        assert_ne!(k.to_run(&[1]), RunKeys::new("other").to_run(&[1]));
+        assert_eq!(k.robots_of(&k.host(&[2, 0])), Some(vec![0, 2]));
         assert_eq!(run_of_greeting(&greeting("ab12")), Some("ab12"));
     }
 }

@@ -1,14 +1,14 @@
 //! The two halves of one side of a link, each a thread with its own iceoryx2
 //! node. Out: wakes on the events that cross, then forwards every sample
-//! received so far and only then those events, all on one zenoh stream
-//! (Reliable, `CongestionControl::Block`, one priority: FIFO end to end).
-//! In: writes each sample into the local service, and fires an event only
-//! when it comes, so a reader woken here finds every sample its writer
-//! published before the wake, as on one host.
+//! received so far and only then those events, as one batch ([`wire`]) on
+//! one zenoh key per direction and host (Reliable, `CongestionControl::Block`,
+//! one priority: FIFO end to end). In: writes each sample into the local
+//! service in the batch's order, and fires an event only where the batch
+//! has it, so a reader woken here finds every sample its writer published
+//! before the wake, as on one host.
 
-use crate::keys::RunKeys;
 use crate::route::Routes;
-use crate::wire::{self, GapCounter};
+use crate::wire::{self, Batch, GapCounter};
 use anyhow::{anyhow, Context, Result};
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
@@ -17,7 +17,6 @@ use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 use imarl_ipc::{self as ipc, Isolation as _, RunIpc, Svc};
-use std::collections::HashMap;
 use std::fmt::Debug;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{mpsc, Arc};
@@ -34,17 +33,20 @@ const IDLE: Duration = Duration::from_millis(5);
 /// What one side of a link counted.
 #[derive(Debug, Default)]
 pub struct Counters {
-    /// Messages sent.
+    /// Batches sent (zenoh puts).
     pub sent: AtomicU64,
+    /// Records sent (samples and events, in those batches).
+    pub records_sent: AtomicU64,
     /// Bytes sent (sequence numbers included).
     pub bytes_sent: AtomicU64,
-    /// Messages received.
+    /// Batches received.
     pub received: AtomicU64,
     /// Bytes received (sequence numbers included).
     pub bytes_received: AtomicU64,
-    /// Messages the incoming stream skipped (by sequence number).
+    /// Batches the incoming stream skipped (by sequence number).
     pub gaps: AtomicU64,
-    /// Received messages of the wrong size for their service (dropped).
+    /// Received records of the wrong size or of no route, and batches cut
+    /// short (dropped).
     pub malformed: AtomicU64,
 }
 
@@ -114,6 +116,16 @@ fn sink(ipc: &RunIpc, node: &Node<Svc>, r: &crate::route::SampleRoute) -> Result
     })
 }
 
+/// The zenoh keys of one side of a link: where its batches go, where the
+/// other side's come from.
+#[derive(Debug, Clone)]
+pub struct Stream {
+    /// The key this side puts on.
+    pub out: String,
+    /// The key this side subscribes to.
+    pub into: String,
+}
+
 /// One side of a running link: its two threads.
 pub struct Pump {
     stop: Arc<AtomicBool>,
@@ -129,7 +141,7 @@ impl Pump {
     pub fn start(
         session: &Session,
         ipc: &RunIpc,
-        keys: &RunKeys,
+        stream: &Stream,
         outgoing: Routes,
         incoming: Routes,
         name: &str,
@@ -138,14 +150,14 @@ impl Pump {
         let counters = Arc::new(Counters::default());
         let (ids_tx, ids_rx) = mpsc::channel::<Result<Vec<u128>>>();
         let inbound = {
-            let (session, ipc, keys) = (session.clone(), ipc.clone(), keys.clone());
+            let (session, ipc, key) = (session.clone(), ipc.clone(), stream.into.clone());
             let (stop, counters) = (stop.clone(), counters.clone());
             let node_name = format!("{name}-in");
             std::thread::Builder::new()
                 .name(node_name.clone())
                 .spawn(move || {
                     inbound(
-                        &session, &ipc, &keys, &incoming, &node_name, &stop, &counters, ids_tx,
+                        &session, &ipc, &key, &incoming, &node_name, &stop, &counters, ids_tx,
                     )
                 })?
         };
@@ -162,14 +174,14 @@ impl Pump {
         };
         let (ready_tx, ready_rx) = mpsc::channel::<Result<()>>();
         let outbound = {
-            let (session, ipc, keys) = (session.clone(), ipc.clone(), keys.clone());
+            let (session, ipc, key) = (session.clone(), ipc.clone(), stream.out.clone());
             let (stop, counters) = (stop.clone(), counters.clone());
             let node_name = format!("{name}-out");
             std::thread::Builder::new()
                 .name(node_name.clone())
                 .spawn(move || {
                     outbound(
-                        &session, &ipc, &keys, &outgoing, &node_name, &skip, &stop, &counters,
+                        &session, &ipc, &key, &outgoing, &node_name, &skip, &stop, &counters,
                         ready_tx,
                     )
                 })?
@@ -218,7 +230,7 @@ impl Pump {
 fn inbound(
     session: &Session,
     ipc: &RunIpc,
-    keys: &RunKeys,
+    key: &str,
     routes: &Routes,
     name: &str,
     stop: &AtomicBool,
@@ -227,19 +239,19 @@ fn inbound(
 ) -> Result<()> {
     let setup = || -> Result<_> {
         let node = ipc.node(name)?;
-        let mut sinks: HashMap<String, Box<dyn Sink>> = HashMap::new();
+        let mut sinks: Vec<Box<dyn Sink>> = Vec::new();
         for r in &routes.samples {
-            sinks.insert(r.topic.clone(), sink(ipc, &node, r)?);
+            sinks.push(sink(ipc, &node, r)?);
         }
-        let mut notifiers: HashMap<String, Notifier<Svc>> = HashMap::new();
+        let mut notifiers: Vec<Notifier<Svc>> = Vec::new();
         for e in &routes.events {
-            notifiers.insert(e.clone(), ipc::notifier(ipc, &node, e)?);
+            notifiers.push(ipc::notifier(ipc, &node, e)?);
         }
         let subscriber = session
-            .declare_subscriber(keys.all_services())
+            .declare_subscriber(key)
             .allowed_origin(Locality::Remote)
             .wait()
-            .map_err(|e| anyhow!("cannot subscribe to {}: {e}", keys.all_services()))?;
+            .map_err(|e| anyhow!("cannot subscribe to {key}: {e}"))?;
         Ok((node, sinks, notifiers, subscriber))
     };
     let (_node, sinks, notifiers, subscriber) = match setup() {
@@ -249,13 +261,13 @@ fn inbound(
             return Err(e);
         }
     };
-    ids.send(Ok(sinks.values().map(|s| s.id()).collect())).ok();
+    ids.send(Ok(sinks.iter().map(|s| s.id()).collect())).ok();
     let mut gaps = GapCounter::default();
     let mut connected_at = Instant::now();
     while !stop.load(Ordering::Relaxed) {
         // Late subscribers (a restarted agent) get their history.
         if connected_at.elapsed() >= IDLE {
-            sinks.values().for_each(|s| s.update_connections());
+            sinks.iter().for_each(|s| s.update_connections());
             connected_at = Instant::now();
         }
         let Some(sample) = subscriber
@@ -269,27 +281,26 @@ fn inbound(
         counters
             .bytes_received
             .fetch_add(bytes.len() as u64, Ordering::Relaxed);
-        let Some((seq, body)) = wire::unframe(&bytes) else {
+        let Some((seq, records)) = wire::unbatch(&bytes) else {
             counters.malformed.fetch_add(1, Ordering::Relaxed);
             continue;
         };
         gaps.see(seq);
         counters.gaps.store(gaps.gaps, Ordering::Relaxed);
-        let Some(service) = keys.service_of(sample.key_expr().as_str()) else {
-            counters.malformed.fetch_add(1, Ordering::Relaxed);
-            continue;
-        };
-        if let Some(sink) = sinks.get(&service) {
-            if !sink.write(body)? {
+        for (index, body) in records {
+            let index = usize::from(index);
+            if let Some(sink) = sinks.get(index) {
+                if !sink.write(body)? {
+                    counters.malformed.fetch_add(1, Ordering::Relaxed);
+                }
+            } else if let Some(notifier) = notifiers.get(index - sinks.len()) {
+                notifier
+                    .notify()
+                    .with_context(|| format!("notify {}", routes.events[index - sinks.len()]))?;
+            } else {
+                // A service that does not cross this way: not ours to write.
                 counters.malformed.fetch_add(1, Ordering::Relaxed);
             }
-        } else if let Some(notifier) = notifiers.get(&service) {
-            notifier
-                .notify()
-                .with_context(|| format!("notify {service}"))?;
-        } else {
-            // A service that does not cross this way: not ours to write.
-            counters.malformed.fetch_add(1, Ordering::Relaxed);
         }
     }
     Ok(())
@@ -299,7 +310,7 @@ fn inbound(
 fn outbound(
     session: &Session,
     ipc: &RunIpc,
-    keys: &RunKeys,
+    key: &str,
     routes: &Routes,
     name: &str,
     skip: &[u128],
@@ -307,27 +318,28 @@ fn outbound(
     counters: &Counters,
     ready: mpsc::Sender<Result<()>>,
 ) -> Result<()> {
-    let declare = |service: &str| {
-        session
-            .declare_publisher(keys.service(service))
-            .congestion_control(CongestionControl::Block)
-            .wait()
-            .map_err(|e| anyhow!("cannot declare {}: {e}", keys.service(service)))
-    };
     let setup = || -> Result<_> {
         let node = ipc.node(name)?;
         let mut sources = Vec::new();
         for r in &routes.samples {
-            sources.push((source(ipc, &node, r)?, declare(&r.topic)?));
+            sources.push(source(ipc, &node, r)?);
         }
-        let mut events: Vec<(Listener<Svc>, _)> = Vec::new();
+        let mut events: Vec<Listener<Svc>> = Vec::new();
         for e in &routes.events {
-            events.push((ipc::listener(ipc, &node, e)?, declare(e)?));
+            events.push(ipc::listener(ipc, &node, e)?);
         }
         let waitset = WaitSetBuilder::new().create::<Svc>().context("waitset")?;
-        Ok((node, sources, events, waitset))
+        // Express: a batch is a whole drain already, so zenoh sends it at
+        // once instead of holding it for more.
+        let publisher = session
+            .declare_publisher(key.to_string())
+            .congestion_control(CongestionControl::Block)
+            .express(true)
+            .wait()
+            .map_err(|e| anyhow!("cannot declare {key}: {e}"))?;
+        Ok((node, sources, events, waitset, publisher))
     };
-    let (_node, sources, events, waitset) = match setup() {
+    let (_node, sources, events, waitset, publisher) = match setup() {
         Ok(ports) => ports,
         Err(e) => {
             ready.send(Err(anyhow!("{e:#}"))).ok();
@@ -335,7 +347,7 @@ fn outbound(
         }
     };
     let mut guards = Vec::new();
-    for (listener, _) in &events {
+    for listener in &events {
         guards.push(
             waitset
                 .attach_notification(listener)
@@ -344,18 +356,6 @@ fn outbound(
     }
     ready.send(Ok(())).ok();
     let mut seq = 0u64;
-    let mut put = |publisher: &zenoh::pubsub::Publisher<'_>, body: &[u8]| -> Result<()> {
-        let framed = wire::frame(seq, body);
-        seq += 1;
-        counters.sent.fetch_add(1, Ordering::Relaxed);
-        counters
-            .bytes_sent
-            .fetch_add(framed.len() as u64, Ordering::Relaxed);
-        publisher
-            .put(framed)
-            .wait()
-            .map_err(|e| anyhow!("relay put on {}: {e}", publisher.key_expr()))
-    };
     loop {
         let stopping = stop.load(Ordering::Relaxed);
         if !stopping {
@@ -365,18 +365,37 @@ fn outbound(
                 .context("waitset")?;
         }
         // Events first, then samples: every sample published before a wake
-        // collected here is in its subscriber now, and crosses before it.
+        // collected here is in its subscriber now, and goes in the batch
+        // before it.
         let fired: Vec<bool> = events
             .iter()
-            .map(|(l, _)| l.try_wait(|_| {}).map(|n| n > 0).unwrap_or(false))
+            .map(|l| l.try_wait(|_| {}).map(|n| n > 0).unwrap_or(false))
             .collect();
-        for (source, publisher) in &sources {
-            source.drain(skip, &mut |body| put(publisher, body))?;
+        let mut batch = Batch::new(seq);
+        for (index, source) in sources.iter().enumerate() {
+            source.drain(skip, &mut |body| {
+                batch.push(index as u16, body);
+                Ok(())
+            })?;
         }
-        for ((_, publisher), fired) in events.iter().zip(fired) {
+        for (index, fired) in fired.into_iter().enumerate() {
             if fired {
-                put(publisher, &[])?;
+                batch.push((sources.len() + index) as u16, &[]);
             }
+        }
+        if batch.records() > 0 {
+            let records = batch.records() as u64;
+            let bytes = batch.into_bytes();
+            seq += 1;
+            counters.sent.fetch_add(1, Ordering::Relaxed);
+            counters.records_sent.fetch_add(records, Ordering::Relaxed);
+            counters
+                .bytes_sent
+                .fetch_add(bytes.len() as u64, Ordering::Relaxed);
+            publisher
+                .put(bytes)
+                .wait()
+                .map_err(|e| anyhow!("relay put on {key}: {e}"))?;
         }
         if stopping {
             break;

@@ -44,7 +44,8 @@ pub struct Routes {
     /// sightings, then what the simulator publishes, then reports), so a
     /// reader woken on the other side finds what it wakes for.
     pub samples: Vec<SampleRoute>,
-    /// Event services whose notifications cross.
+    /// Event services whose notifications cross (after the samples in a
+    /// batch's route indices, `wire`).
     pub events: Vec<String>,
 }
 
@@ -93,6 +94,11 @@ fn drain_rank(kind: Kind) -> u8 {
 /// What crosses in `direction` for a run of `robots` robots whose agents
 /// `remote` run on the host.
 pub fn routes(robots: usize, remote: &[usize], direction: Direction) -> Routes {
+    // Both sides index records by this list: the same on both, whatever
+    // order each was given the robots in.
+    let mut remote = remote.to_vec();
+    remote.sort_unstable();
+    let remote = remote.as_slice();
     let mut samples: Vec<SampleRoute> = channels::of_run(robots)
         .into_iter()
         .filter(|c| crossing(c, remote).contains(&direction))

@@ -1,7 +1,9 @@
-//! The run's side of the link: listens on the one address given, answers
-//! greetings, and while a host that brings the remote robots is there (its
-//! liveliness token), relays for it: the remote robots' stand-in on the
-//! simulator's iceoryx2 domain.
+//! The run's side of the links: listens on the one address given, answers
+//! greetings, and while a host that brings some of the remote robots is
+//! there (its liveliness token), relays for it, one relay per host: those
+//! robots' stand-in on the simulator's iceoryx2 domain. A robot's samples
+//! from one host reach the others through the run's domain, as they reach
+//! the run's own agents.
 
 use crate::greeting::{self, Ask, Greeting};
 use crate::keys::{self, RunKeys};
@@ -26,11 +28,11 @@ pub struct RunHosts {
     pub listen: String,
     /// The robots whose agents run on another host.
     pub remote: Vec<usize>,
-    /// How long to wait for the host, seconds.
+    /// How long to wait for the hosts, seconds.
     pub join_timeout_s: f64,
 }
 
-/// What happened to the host.
+/// What happened to a host.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum LinkEvent {
     /// A host brought these robots; the run relays for them.
@@ -113,18 +115,21 @@ impl RunLink {
         Ok(events)
     }
 
-    /// Waits up to `timeout` for the host to leave (after the run's end it
-    /// stops its agents and goes); true when it did.
-    pub fn await_leave(&mut self, timeout: Duration) -> bool {
+    /// Waits up to `timeout` for the hosts of `robots` to leave (after the
+    /// run's end each stops its agents and goes); true when all did.
+    pub fn await_leave(&mut self, timeout: Duration, mut robots: Vec<usize>) -> bool {
         let deadline = std::time::Instant::now() + timeout;
-        while let Some(left) = deadline.checked_duration_since(std::time::Instant::now()) {
+        while !robots.is_empty() {
+            let Some(left) = deadline.checked_duration_since(std::time::Instant::now()) else {
+                return false;
+            };
             match self.events.recv_timeout(left) {
-                Ok(LinkEvent::Lost(_)) => return true,
+                Ok(LinkEvent::Lost(gone)) => robots.retain(|r| !gone.contains(r)),
                 Ok(_) => {}
                 Err(_) => return false,
             }
         }
-        false
+        true
     }
 
     /// Messages the host→run streams skipped so far.
@@ -170,6 +175,45 @@ struct Hosted {
     _token: zenoh::liveliness::LivelinessToken,
 }
 
+/// The robots of every host the run relays for.
+fn taken(hosted: &[Hosted]) -> Vec<usize> {
+    hosted
+        .iter()
+        .flat_map(|h| h.robots.iter().copied())
+        .collect()
+}
+
+/// Answers the greetings that came.
+fn answer(
+    queryable: &zenoh::query::Queryable<zenoh::handlers::FifoChannelHandler<zenoh::query::Query>>,
+    greeting: &Greeting,
+    answer: &[u8],
+    remote: &[usize],
+    hosted: &[Hosted],
+) -> Result<()> {
+    while let Ok(Some(query)) = queryable.try_recv() {
+        let ask = query
+            .payload()
+            .map(|p| p.to_bytes().into_owned())
+            .and_then(|b| serde_json::from_slice::<Ask>(&b).ok());
+        let verdict = match &ask {
+            Some(ask) => greeting::judge(ask, remote, &taken(hosted)),
+            None => Err("a host must say its schema version and robots".to_string()),
+        };
+        match verdict {
+            Ok(()) => query
+                .reply(keys::greeting(&greeting.run_id), answer.to_vec())
+                .wait(),
+            Err(why) => {
+                warn!("refused a host: {why}");
+                query.reply_err(why).wait()
+            }
+        }
+        .map_err(|e| anyhow!("cannot answer a greeting: {e}"))?;
+    }
+    Ok(())
+}
+
 #[allow(clippy::too_many_arguments)]
 fn manage(
     session: &Session,
@@ -182,7 +226,7 @@ fn manage(
     events: &mpsc::Sender<LinkEvent>,
 ) -> Result<()> {
     let keys = RunKeys::new(&greeting.run_id);
-    let answer = serde_json::to_vec(greeting)?;
+    let answer_bytes = serde_json::to_vec(greeting)?;
     let queryable = session
         .declare_queryable(keys::greeting(&greeting.run_id))
         .wait()
@@ -194,37 +238,22 @@ fn manage(
         .wait()
         .map_err(|e| anyhow!("cannot watch for hosts: {e}"))?;
     let robots = greeting.spec.agents;
-    let mut hosted: Option<Hosted> = None;
+    let mut hosted: Vec<Hosted> = Vec::new();
+    // What the hosts that left had counted.
     let mut gaps_before = 0;
     let mut bytes_before = 0;
     while !stop.load(Ordering::Relaxed) {
-        while let Ok(Some(query)) = queryable.try_recv() {
-            let ask = query
-                .payload()
-                .map(|p| p.to_bytes().into_owned())
-                .and_then(|b| serde_json::from_slice::<Ask>(&b).ok());
-            let verdict = match &ask {
-                Some(ask) => greeting::judge(ask, remote),
-                None => Err("a host must say its schema version and robots".to_string()),
-            };
-            match verdict {
-                Ok(()) => query
-                    .reply(keys::greeting(&greeting.run_id), answer.clone())
-                    .wait(),
-                Err(why) => {
-                    warn!("refused a host: {why}");
-                    query.reply_err(why).wait()
-                }
-            }
-            .map_err(|e| anyhow!("cannot answer a greeting: {e}"))?;
-        }
-        if let Some(h) = &hosted {
-            gaps.store(
-                gaps_before + h.pump.counters.gaps.load(Ordering::Relaxed),
-                Ordering::Relaxed,
-            );
-            bytes.store(bytes_before + link_bytes(&h.pump), Ordering::Relaxed);
-        }
+        answer(&queryable, greeting, &answer_bytes, remote, &hosted)?;
+        let count = |hosted: &[Hosted], gaps_before: u64, bytes_before: u64| {
+            let live_gaps: u64 = hosted
+                .iter()
+                .map(|h| h.pump.counters.gaps.load(Ordering::Relaxed))
+                .sum();
+            gaps.store(gaps_before + live_gaps, Ordering::Relaxed);
+            let live_bytes: u64 = hosted.iter().map(|h| link_bytes(&h.pump)).sum();
+            bytes.store(bytes_before + live_bytes, Ordering::Relaxed);
+        };
+        count(&hosted, gaps_before, bytes_before);
         let Some(sample) = hosts
             .recv_timeout(Duration::from_millis(10))
             .map_err(|e| anyhow!("the host watch closed: {e}"))?
@@ -235,16 +264,19 @@ fn manage(
             continue;
         };
         theirs.sort_unstable();
-        let mut wanted = remote.to_vec();
-        wanted.sort_unstable();
+        let taken = taken(&hosted);
+        let ours = !theirs.is_empty()
+            && theirs
+                .iter()
+                .all(|r| remote.contains(r) && !taken.contains(r));
         match sample.kind() {
-            SampleKind::Put if hosted.is_none() && theirs == wanted => {
+            SampleKind::Put if ours => {
                 let pump = Pump::start(
                     session,
                     ipc,
-                    &keys,
-                    routes(robots, remote, Direction::ToHost),
-                    routes(robots, remote, Direction::ToRun),
+                    &keys.run_stream(&theirs),
+                    routes(robots, &theirs, Direction::ToHost),
+                    routes(robots, &theirs, Direction::ToRun),
                     "relay",
                 )?;
                 let token = session
@@ -253,7 +285,7 @@ fn manage(
                     .wait()
                     .map_err(|e| anyhow!("cannot declare the link: {e}"))?;
                 info!(robots = ?theirs, "a host joined");
-                hosted = Some(Hosted {
+                hosted.push(Hosted {
                     robots: theirs.clone(),
                     pump,
                     _token: token,
@@ -261,26 +293,33 @@ fn manage(
                 events.send(LinkEvent::Joined(theirs)).ok();
             }
             SampleKind::Put => {
-                warn!(robots = ?theirs, "a host joined for robots this run does not wait for; ignored")
+                warn!(robots = ?theirs, "a host joined for robots this run does not wait for or another host has; ignored")
             }
-            SampleKind::Delete if hosted.as_ref().is_some_and(|h| h.robots == theirs) => {
-                if let Some(h) = hosted.take() {
-                    gaps_before += h.pump.counters.gaps.load(Ordering::Relaxed);
-                    bytes_before += link_bytes(&h.pump);
-                    gaps.store(gaps_before, Ordering::Relaxed);
-                    bytes.store(bytes_before, Ordering::Relaxed);
-                    if let Err(e) = h.pump.stop() {
-                        warn!("the relay for robots {theirs:?} ended: {e:#}");
-                    }
+            SampleKind::Delete => {
+                let Some(i) = hosted.iter().position(|h| h.robots == theirs) else {
+                    continue;
+                };
+                let h = hosted.remove(i);
+                let counters = h.pump.counters.clone();
+                if let Err(e) = h.pump.stop() {
+                    warn!("the relay for robots {theirs:?} ended: {e:#}");
                 }
+                gaps_before += counters.gaps.load(Ordering::Relaxed);
+                bytes_before += counters.bytes_sent.load(Ordering::Relaxed)
+                    + counters.bytes_received.load(Ordering::Relaxed);
+                // Counted before the run hears of it: its summary is whole.
+                count(&hosted, gaps_before, bytes_before);
                 info!(robots = ?theirs, "the host left");
                 events.send(LinkEvent::Lost(theirs)).ok();
             }
-            SampleKind::Delete => {}
         }
     }
-    if let Some(h) = hosted.take() {
-        h.pump.stop()?;
+    let mut first = Ok(());
+    for h in hosted {
+        let r = h.pump.stop();
+        if first.is_ok() {
+            first = r;
+        }
     }
-    Ok(())
+    first
 }

@@ -1,23 +1,70 @@
-//! One relayed message as bytes: the stream's sequence number, then the
-//! message exactly as iceoryx2 holds it (both hosts run the same schema
-//! version, checked at the greeting, so the layout is the same; readers
-//! validate the content as they do a local sample).
+//! One relayed batch as bytes: the stream's sequence number, then every
+//! record one drain of the relay collected, in order: samples first, the
+//! events they imply after them. A record is the index of its service in
+//! the stream's [`Routes`](crate::route::Routes) (samples, then events; both
+//! sides derive the same list from the run's channel table) and the message
+//! exactly as iceoryx2 holds it (both hosts run the same schema version,
+//! checked at the greeting, so the layout is the same; readers validate the
+//! content as they do a local sample). One zenoh message per drain instead
+//! of one per sample: a decision tick's call, camera, frame and wake cross
+//! as one put, one wake of the receiving thread.
 
-/// Bytes of the sequence number in front of every message.
+/// Bytes of the sequence number in front of every batch.
 pub const SEQ_BYTES: usize = 8;
 
-/// `seq` then `body`.
-pub fn frame(seq: u64, body: &[u8]) -> Vec<u8> {
-    let mut v = Vec::with_capacity(SEQ_BYTES + body.len());
-    v.extend_from_slice(&seq.to_le_bytes());
-    v.extend_from_slice(body);
-    v
+/// Bytes in front of every record: its route index (u16) and length (u32).
+pub const RECORD_HEAD: usize = 6;
+
+/// A batch being filled.
+#[derive(Debug, Clone)]
+pub struct Batch {
+    bytes: Vec<u8>,
+    records: usize,
 }
 
-/// The sequence number and body of a framed message.
-pub fn unframe(bytes: &[u8]) -> Option<(u64, &[u8])> {
-    let (seq, body) = bytes.split_at_checked(SEQ_BYTES)?;
-    Some((u64::from_le_bytes(seq.try_into().ok()?), body))
+impl Batch {
+    /// An empty batch of sequence number `seq`.
+    pub fn new(seq: u64) -> Batch {
+        let mut bytes = Vec::with_capacity(1024);
+        bytes.extend_from_slice(&seq.to_le_bytes());
+        Batch { bytes, records: 0 }
+    }
+
+    /// Appends the message `body` of route `index`.
+    pub fn push(&mut self, index: u16, body: &[u8]) {
+        self.bytes.extend_from_slice(&index.to_le_bytes());
+        self.bytes
+            .extend_from_slice(&(body.len() as u32).to_le_bytes());
+        self.bytes.extend_from_slice(body);
+        self.records += 1;
+    }
+
+    /// Records pushed so far.
+    pub fn records(&self) -> usize {
+        self.records
+    }
+
+    /// The batch's bytes.
+    pub fn into_bytes(self) -> Vec<u8> {
+        self.bytes
+    }
+}
+
+/// The sequence number and records (route index, message) of a batch;
+/// `None` when it is cut short or overlong.
+pub fn unbatch(bytes: &[u8]) -> Option<(u64, Vec<(u16, &[u8])>)> {
+    let (seq, mut rest) = bytes.split_at_checked(SEQ_BYTES)?;
+    let seq = u64::from_le_bytes(seq.try_into().ok()?);
+    let mut records = Vec::new();
+    while !rest.is_empty() {
+        let (head, tail) = rest.split_at_checked(RECORD_HEAD)?;
+        let index = u16::from_le_bytes([head[0], head[1]]);
+        let len = u32::from_le_bytes([head[2], head[3], head[4], head[5]]) as usize;
+        let (body, tail) = tail.split_at_checked(len)?;
+        records.push((index, body));
+        rest = tail;
+    }
+    Some((seq, records))
 }
 
 /// The bytes of a message.
@@ -67,19 +114,28 @@ mod tests {
     use imarl_schemas::AgentCall;
 
     #[test]
-    fn a_message_comes_back_as_it_went_and_a_short_one_is_refused() {
+    fn a_batch_comes_back_as_it_went_and_a_cut_one_is_refused() {
         let call = AgentCall {
             tick: 77,
             reward: 1.5,
             ..AgentCall::default()
         };
-        let framed = frame(9, bytes_of(&call));
-        let (seq, body) = unframe(&framed).unwrap();
+        let mut batch = Batch::new(9);
+        batch.push(3, bytes_of(&call));
+        batch.push(5, &[]);
+        assert_eq!(batch.records(), 2);
+        let bytes = batch.into_bytes();
+        let (seq, records) = unbatch(&bytes).unwrap();
         assert_eq!(seq, 9);
-        let back: AgentCall = value_of(body).unwrap();
+        assert_eq!(records.len(), 2);
+        assert_eq!(records[0].0, 3);
+        let back: AgentCall = value_of(records[0].1).unwrap();
         assert_eq!(bytes_of(&back), bytes_of(&call));
-        assert!(value_of::<AgentCall>(&body[1..]).is_none());
-        assert!(unframe(&[1, 2, 3]).is_none());
+        assert_eq!(records[1], (5, &[][..]));
+        assert!(value_of::<AgentCall>(&records[0].1[1..]).is_none());
+        assert!(unbatch(&[1, 2, 3]).is_none());
+        assert!(unbatch(&bytes[..bytes.len() - RECORD_HEAD - 1]).is_none());
+        assert_eq!(unbatch(&Batch::new(4).into_bytes()), Some((4, vec![])));
     }
 
     #[test]

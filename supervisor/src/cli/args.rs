@@ -106,15 +106,16 @@ pub(super) struct CommonArgs {
 /// Robots on other hosts (`imarl join` runs their agents there).
 #[derive(Debug, Args)]
 pub(super) struct HostsArgs {
-    /// Listen here for the host of the remote robots: `tcp/ADDR:PORT`, this
+    /// Listen here for the hosts of the remote robots: `tcp/ADDR:PORT`, this
     /// address only (needs --remote-robots).
     #[arg(long, requires = "remote_robots")]
     pub(super) listen: Option<String>,
     /// The robots whose agents run on another host, comma-separated: the
-    /// run starts none of them and waits for `imarl join --robots` to.
+    /// run starts none of them and waits for `imarl join --robots` to, on
+    /// one host or several (each some of them).
     #[arg(long, value_delimiter = ',', requires = "listen")]
     pub(super) remote_robots: Vec<usize>,
-    /// How long to wait for that host, seconds (at most 50: the simulator
+    /// How long to wait for those hosts, seconds (at most 50: the simulator
     /// waits 60 s for every agent to join).
     #[arg(long, default_value_t = 30.0)]
     pub(super) join_timeout: f64,
