@@ -222,6 +222,15 @@ impl Pump {
                 first = r;
             }
         }
+        // What a profile of the link starts from: puts per record.
+        let c = &self.counters;
+        tracing::debug!(
+            batches_sent = c.sent.load(Ordering::Relaxed),
+            records_sent = c.records_sent.load(Ordering::Relaxed),
+            bytes_sent = c.bytes_sent.load(Ordering::Relaxed),
+            batches_received = c.received.load(Ordering::Relaxed),
+            "relay stopped"
+        );
         first
     }
 }
