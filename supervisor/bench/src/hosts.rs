@@ -336,7 +336,18 @@ fn train(imarl: &Path, out: &Path, remote: Option<&str>) -> Result<Trained> {
     let ok = run.finish(Duration::from_secs(5))?;
     let wall_s = start.elapsed().as_secs_f64();
     if !ok {
-        bail!("imarl train failed:\n{}", run.tail.join("\n"));
+        // The join's words too: a run that waited for it in vain says only that.
+        let join_tail = join
+            .as_mut()
+            .map(|j| {
+                j.finish(Duration::from_secs(10)).ok();
+                j.tail.join("\n")
+            })
+            .unwrap_or_default();
+        bail!(
+            "imarl train failed:\n{}\nits join's stderr ends:\n{join_tail}",
+            run.tail.join("\n")
+        );
     }
     if let Some(mut j) = join {
         let ok = j.finish(Duration::from_secs(10));

@@ -57,13 +57,21 @@ pub fn token_path(spec: &RunSpec) -> PathBuf {
 }
 
 impl RunLink {
-    /// Writes a fresh join secret, listens, and waits for hosts in a thread.
+    /// Makes a fresh join secret, listens, writes the secret to
+    /// `DIR/join.token`, and waits for hosts in a thread.
     pub fn listen(hosts: &RunHosts, spec: &RunSpec, run_id: &str) -> Result<RunLink> {
         let users = spec.ipc.root.join("zenoh-users");
         std::fs::create_dir_all(&spec.ipc.root)
             .with_context(|| format!("cannot create {}", spec.ipc.root.display()))?;
-        session::make_secret(&token_path(spec), &users)?;
-        let session = session::listen(&hosts.listen, &users)?;
+        let token = token_path(spec);
+        let pending = token.with_extension("pending");
+        session::make_secret(&pending, &users)?;
+        let session = session::listen(&hosts.listen, &users)
+            .inspect_err(|_| drop(std::fs::remove_file(&pending)))?;
+        // The token appears only once the run listens: a host started on
+        // seeing it (a script, a test) finds the run there, never a refusal.
+        std::fs::rename(&pending, &token)
+            .with_context(|| format!("cannot write {}", token.display()))?;
         let scene_text = std::path::Path::new(&spec.scene)
             .is_file()
             .then(|| std::fs::read_to_string(&spec.scene))
