@@ -50,9 +50,12 @@ impl Batch {
     }
 }
 
-/// The sequence number and records (route index, message) of a batch;
-/// `None` when it is cut short or overlong.
-pub fn unbatch(bytes: &[u8]) -> Option<(u64, Vec<(u16, &[u8])>)> {
+/// One record of a batch: its route index and message.
+pub type Record<'a> = (u16, &'a [u8]);
+
+/// The sequence number and records of a batch; `None` when it is cut
+/// short or overlong.
+pub fn unbatch(bytes: &[u8]) -> Option<(u64, Vec<Record<'_>>)> {
     let (seq, mut rest) = bytes.split_at_checked(SEQ_BYTES)?;
     let seq = u64::from_le_bytes(seq.try_into().ok()?);
     let mut records = Vec::new();
