@@ -5,9 +5,9 @@
 //! and counted once in [`Rejects`]. No IPC here: the shell receives, this
 //! decides, so the tests feed it any bytes without processes.
 
-use imarl_agent::{Agent, PolicyUpdate, Sighting, Source};
+use imarl_agent::{Agent, PolicyUpdate, Sighting};
 use imarl_core::codec::{self, Reject, Rejects};
-use imarl_core::engine::in_window;
+use imarl_core::engine::window::Window;
 use imarl_schemas::{AgentCall, CallKind, Camera, Frame, PolicyUpdateMsg, SightingBatch};
 use imarl_sim::{HumanId, Pos, RobotId, RobotSet, Scene};
 use std::collections::BTreeMap;
@@ -56,7 +56,7 @@ pub struct Inbox {
     me: RobotId,
     robots: usize,
     scene: Arc<Scene>,
-    window: u64,
+    window: Window,
     /// The simulator epoch this agent follows.
     pub epoch: u32,
     /// The newest valid frame's tick of this epoch and of a few later ones: a
@@ -90,7 +90,7 @@ impl Inbox {
             me,
             robots,
             scene,
-            window,
+            window: Window::new(window),
             epoch: 0,
             newest_frame: BTreeMap::new(),
             last_call: None,
@@ -314,39 +314,30 @@ impl Inbox {
         Ok(())
     }
 
-    /// Feeds `agent` everything staged that a call at `t` may use; keeps
-    /// later samples staged (see `engine::inproc` for the same rule).
+    /// Feeds `agent` everything staged that is due at a call at `t` and
+    /// that its window holds ([`Window`], the rule the in-process engine
+    /// follows too); keeps later samples staged and forgets the rest.
     pub fn ingest(&mut self, t: u64, agent: &mut Agent) {
         let (w, epoch) = (self.window, self.epoch);
         self.frames.retain(|(e, tick, poses)| {
-            if *e != epoch || *tick > t {
+            if *e != epoch || !Window::own_due(*tick, t) {
                 return true;
             }
-            if in_window(*tick, t, w) {
-                for &(r, pos) in poses {
-                    agent.observe_robot(*tick, r, pos);
-                }
-            }
+            w.feed_frame(agent, t, *tick, poses);
             false
         });
         self.cameras.retain(|(e, tick, seen)| {
-            if *e != epoch || *tick > t {
+            if *e != epoch || !Window::own_due(*tick, t) {
                 return true;
             }
-            if in_window(*tick, t, w) {
-                for &(h, pos) in seen {
-                    agent.observe_human(*tick, h, pos, Source::Own);
-                }
-            }
+            w.feed_camera(agent, t, *tick, seen);
             false
         });
         self.batches.retain(|(e, tick, _, sightings)| {
-            if *e != epoch || *tick >= t {
+            if *e != epoch || !Window::shared_due(*tick, t) {
                 return true;
             }
-            for s in sightings.iter().filter(|s| in_window(s.tick, t, w)) {
-                agent.observe_human(s.tick, s.human, s.pos, Source::Teammate);
-            }
+            w.feed_shared(agent, t, sightings);
             false
         });
     }
@@ -364,12 +355,7 @@ impl Inbox {
     pub fn batches_at(&self, t: u64, from: RobotSet, agent: &mut Agent) {
         for (e, tick, robot, sightings) in &self.batches {
             if *e == self.epoch && *tick == t && from.contains(*robot) {
-                for s in sightings
-                    .iter()
-                    .filter(|s| in_window(s.tick, t, self.window))
-                {
-                    agent.observe_human(s.tick, s.human, s.pos, Source::Teammate);
-                }
+                self.window.feed_shared(agent, t, sightings);
             }
         }
     }

@@ -3,14 +3,15 @@
 //! as the processes. A lockstep multi-process run with the same seed gives the
 //! same ledger, the same goals and a bit-identical θ.
 
+use super::agent_seed;
 use super::replica::Replica;
-use super::{agent_seed, in_window};
+use super::window::Window;
 use crate::lockstep::Calls;
 use crate::report::{GoalLog, LedgerWriter};
 use crate::spec::RunSpec;
 use crate::town::Town;
 use anyhow::Result;
-use imarl_agent::{Agent, Policy, Sighting, Source};
+use imarl_agent::{Agent, Policy, Sighting};
 use imarl_sim::{HumanId, Pos, RobotId, Scene};
 use std::collections::VecDeque;
 use std::sync::Arc;
@@ -24,11 +25,11 @@ struct Stamped<T> {
 /// The last `window` ticks of something, reusing its buffers.
 struct Recent<T> {
     items: VecDeque<Stamped<T>>,
-    window: u64,
+    window: Window,
 }
 
 impl<T: Copy> Recent<T> {
-    fn new(window: u64) -> Self {
+    fn new(window: Window) -> Self {
         Recent {
             items: VecDeque::new(),
             window,
@@ -37,7 +38,7 @@ impl<T: Copy> Recent<T> {
 
     fn push(&mut self, tick: u64, data: impl Iterator<Item = T>) {
         let mut slot = match self.items.front() {
-            Some(front) if front.tick + self.window <= tick => self.items.pop_front().unwrap(),
+            Some(front) if self.window.expired(front.tick, tick) => self.items.pop_front().unwrap(),
             _ => Stamped {
                 tick,
                 data: Vec::new(),
@@ -49,12 +50,11 @@ impl<T: Copy> Recent<T> {
         self.items.push_back(slot);
     }
 
-    /// Items with tick in `(after, upto]` and inside the window of `upto`.
-    fn since(&self, after: Option<u64>, upto: u64) -> impl Iterator<Item = &Stamped<T>> {
-        let window = self.window;
+    /// Items after tick `after` that are due at a call at `call`.
+    fn since(&self, after: Option<u64>, call: u64) -> impl Iterator<Item = &Stamped<T>> {
         self.items
             .iter()
-            .filter(move |s| after.is_none_or(|a| s.tick > a) && in_window(s.tick, upto, window))
+            .filter(move |s| after.is_none_or(|a| s.tick > a) && Window::own_due(s.tick, call))
     }
 }
 
@@ -71,7 +71,7 @@ struct Feed<'a> {
     frames: &'a Recent<(RobotId, Pos)>,
     camera: &'a Recent<(HumanId, Pos)>,
     batches: &'a VecDeque<Batch>,
-    window: u64,
+    window: Window,
     after: Option<u64>,
     robot: RobotId,
     t: u64,
@@ -80,30 +80,20 @@ struct Feed<'a> {
 impl Feed<'_> {
     /// Gives it to `agent`.
     fn into(self, agent: &mut Agent) {
-        let (after, t) = (self.after, self.t);
+        let (after, t, window) = (self.after, self.t, self.window);
         for frame in self.frames.since(after, t) {
-            for &(r, pos) in &frame.data {
-                agent.observe_robot(frame.tick, r, pos);
-            }
+            window.feed_frame(agent, t, frame.tick, &frame.data);
         }
         for seen in self.camera.since(after, t) {
-            for &(h, pos) in &seen.data {
-                agent.observe_human(seen.tick, h, pos, Source::Own);
-            }
+            window.feed_camera(agent, t, seen.tick, &seen.data);
         }
         let from = after.unwrap_or(0);
         for b in self
             .batches
             .iter()
-            .filter(|b| b.robot != self.robot && b.tick >= from && b.tick < t)
+            .filter(|b| b.robot != self.robot && b.tick >= from && Window::shared_due(b.tick, t))
         {
-            for s in b
-                .sightings
-                .iter()
-                .filter(|s| in_window(s.tick, t, self.window))
-            {
-                agent.observe_human(s.tick, s.human, s.pos, Source::Teammate);
-            }
+            window.feed_shared(agent, t, &b.sightings);
         }
     }
 }
@@ -118,7 +108,7 @@ pub struct Engine {
     cameras: Vec<Recent<(HumanId, Pos)>>,
     batches: VecDeque<Batch>,
     replica: Replica,
-    window: u64,
+    window: Window,
     ledger: Option<LedgerWriter>,
     goals: Option<GoalLog>,
     unshared: Vec<Sighting>,
@@ -129,12 +119,12 @@ impl Engine {
     /// A town with every agent joined, starting from `policy`. With `files`,
     /// the ledger and the goal timeline are written into the run directory.
     pub fn new(spec: &RunSpec, scene: Arc<Scene>, policy: Policy, files: bool) -> Result<Self> {
-        let window = spec.window();
+        let window = Window::new(spec.window());
         let mut town = Town::new(
             scene.clone(),
             spec.seed,
             spec.agents,
-            window,
+            window.ticks(),
             spec.end_rule(),
         );
         let mut agents = Vec::with_capacity(spec.agents);
@@ -249,7 +239,7 @@ impl Engine {
         while self
             .batches
             .front()
-            .is_some_and(|b| b.tick + window <= tick)
+            .is_some_and(|b| window.expired(b.tick, tick))
         {
             self.batches.pop_front();
         }
@@ -268,13 +258,7 @@ impl Engine {
                 .iter()
                 .filter(|b| b.tick == t && b.robot != robot && calls.sharers.contains(b.robot))
             {
-                for s in b
-                    .sightings
-                    .iter()
-                    .filter(|s| in_window(s.tick, t, self.window))
-                {
-                    agent.observe_human(s.tick, s.human, s.pos, Source::Teammate);
-                }
+                self.window.feed_shared(agent, t, &b.sightings);
             }
             let decision = agent.decide(t);
             let updates = decision.update.is_some() as usize;
