@@ -16,6 +16,7 @@
 //! The point cost is the Euclidean distance in metres; the result is the
 //! summed cost of the best path (the caller divides by `len(Γ_o)`).
 
+use crate::simd::with_avx;
 use imarl_sim::Pos;
 
 /// Reusable buffers for [`dtw`]: no allocation once sized.
@@ -115,12 +116,12 @@ pub fn dtw_lanes(
         return [0.0; LANES];
     }
     let band = band.max(n.abs_diff(m));
-    #[cfg(any(target_arch = "x86", target_arch = "x86_64"))]
-    if std::arch::is_x86_feature_detected!("avx") {
-        // SAFETY: the CPU has AVX, checked just above.
-        return unsafe { rows_avx(a, bx, by, band, scratch) };
-    }
-    rows(a, bx, by, band, scratch)
+    rows_fastest(a, bx, by, band, scratch)
+}
+
+with_avx! {
+    /// [`rows`] in AVX when the CPU has it.
+    fn rows_fastest(a: &[Pos], bx: &[Lanes], by: &[Lanes], band: usize, scratch: &mut LaneScratch) -> Lanes => rows
 }
 
 /// [`finite_rows`] when every coordinate is finite, else [`general_rows`].
@@ -144,18 +145,6 @@ fn all_finite(a: &[Pos], bx: &[Lanes], by: &[Lanes]) -> bool {
         lanes = std::array::from_fn(|k| lanes[k] + x[k] * 0.0 + y[k] * 0.0);
     }
     points == 0.0 && lanes.iter().all(|&v| v == 0.0)
-}
-
-#[cfg(any(target_arch = "x86", target_arch = "x86_64"))]
-#[target_feature(enable = "avx")]
-unsafe fn rows_avx(
-    a: &[Pos],
-    bx: &[Lanes],
-    by: &[Lanes],
-    band: usize,
-    scratch: &mut LaneScratch,
-) -> Lanes {
-    rows(a, bx, by, band, scratch)
 }
 
 /// The recurrence of [`dtw_lanes`] (`band` already widened). The rows are

@@ -44,6 +44,7 @@
 use crate::dtw::{dtw_lanes, LaneScratch, Lanes, LANES};
 use crate::history::{History, HumanSlot, Observation};
 use crate::policy::Theta;
+use crate::simd::with_avx;
 use crate::Prior;
 use imarl_sim::{Goal, GoalType, HumanId, Pos, RobotId, Scene, TargetId, TargetKind};
 
@@ -313,23 +314,11 @@ impl Beliefs {
     }
 }
 
-/// `log p(g) − β·d` of every goal in [`Scratch::goal_pos`] for the robot
-/// whose track is in the scratch, [`LANES`] goals at a time; in AVX when the
-/// CPU has it (detected at run time: the same IEEE operations on wider
-/// registers, so the same bits).
-fn robot_log_weights(s: &mut Scratch, speed: f32, params: &InferenceParams) {
-    #[cfg(any(target_arch = "x86", target_arch = "x86_64"))]
-    if std::arch::is_x86_feature_detected!("avx") {
-        // SAFETY: the CPU has AVX, checked just above.
-        return unsafe { robot_log_weights_avx(s, speed, params) };
-    }
-    robot_log_weights_in(s, speed, params)
-}
-
-#[cfg(any(target_arch = "x86", target_arch = "x86_64"))]
-#[target_feature(enable = "avx")]
-unsafe fn robot_log_weights_avx(s: &mut Scratch, speed: f32, params: &InferenceParams) {
-    robot_log_weights_in(s, speed, params)
+with_avx! {
+    /// `log p(g) − β·d` of every goal in [`Scratch::goal_pos`] for the robot
+    /// whose track is in the scratch, [`LANES`] goals at a time; in AVX when
+    /// the CPU has it ([`crate::simd`]).
+    fn robot_log_weights(s: &mut Scratch, speed: f32, params: &InferenceParams) => robot_log_weights_in
 }
 
 #[inline(always)]

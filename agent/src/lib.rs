@@ -34,6 +34,7 @@ pub mod learning;
 pub mod patrol;
 pub mod policy;
 pub mod rnn;
+mod simd;
 pub mod synthetic;
 
 pub use agent::{Agent, AgentCreateError};
