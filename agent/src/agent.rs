@@ -17,7 +17,18 @@ use std::sync::Arc;
 pub enum AgentCreateError {
     /// The config fails [`AgentConfig::validate`] (the message names the key).
     #[error("invalid agent config: {0}")]
-    Config(String),
+    Config(crate::ConfigValidateError),
+    /// A patrol agent's config names no posts.
+    #[error("invalid agent config: posts: a patrol agent needs its posts")]
+    NoPosts,
+    /// A patrol agent's post is not a target of the scene.
+    #[error("invalid agent config: posts: {post:?} is no target of scene {scene}")]
+    UnknownPost {
+        /// The post as the config names it.
+        post: String,
+        /// The scene's name.
+        scene: String,
+    },
     /// The scene has no target to monitor.
     #[error("scene {0} has no target")]
     NoTarget(String),
@@ -122,15 +133,14 @@ impl Agent {
                 let name = config
                     .posts
                     .get(robot.index() % config.posts.len().max(1))
-                    .ok_or_else(|| {
-                        AgentCreateError::Config("posts: a patrol agent needs its posts".into())
-                    })?;
-                let target = scene.target_by_name(name).ok_or_else(|| {
-                    AgentCreateError::Config(format!(
-                        "posts: {name:?} is no target of scene {}",
-                        scene.name
-                    ))
-                })?;
+                    .ok_or(AgentCreateError::NoPosts)?;
+                let target =
+                    scene
+                        .target_by_name(name)
+                        .ok_or_else(|| AgentCreateError::UnknownPost {
+                            post: name.clone(),
+                            scene: scene.name.clone(),
+                        })?;
                 Some(target.id)
             }
             _ => None,

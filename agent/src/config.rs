@@ -302,13 +302,13 @@ impl AgentConfig {
         }
     }
 
-    /// Checks ranges; the message names the offending key.
-    pub fn validate(&self) -> Result<(), String> {
-        let unit = |name: &str, v: f64| {
-            if (0.0..=1.0).contains(&v) {
+    /// Checks ranges; the error names the offending key.
+    pub fn validate(&self) -> Result<(), ConfigValidateError> {
+        let unit = |key: &'static str, value: f64| {
+            if (0.0..=1.0).contains(&value) {
                 Ok(())
             } else {
-                Err(format!("{name} must be in [0, 1], got {v}"))
+                Err(ConfigValidateError::NotAProbability { key, value })
             }
         };
         unit("keep-goal-probability", self.keep_goal_probability)?;
@@ -317,7 +317,7 @@ impl AgentConfig {
         unit("decay", self.decay)?;
         unit("rnn.gamma", self.rnn.gamma)?;
         unit("rnn.epsilon", self.rnn.epsilon)?;
-        for (name, v) in [
+        for (key, v) in [
             ("alpha", self.alpha),
             ("beta", self.beta),
             ("inverse-temperature", self.inverse_temperature),
@@ -327,26 +327,27 @@ impl AgentConfig {
             ("rnn.beta", self.rnn.beta),
         ] {
             if !(v.is_finite() && v >= 0.0) {
-                return Err(format!("{name} must be finite and >= 0, got {v}"));
+                return Err(ConfigValidateError::Negative { key, value: v });
             }
         }
         if !self.rnn.checkpoints.windows(2).all(|w| w[0] < w[1]) {
-            return Err(format!(
-                "rnn.checkpoints must be increasing, got {:?}",
-                self.rnn.checkpoints
+            return Err(ConfigValidateError::CheckpointsNotIncreasing(
+                self.rnn.checkpoints.clone(),
             ));
         }
-        if self.decay_every == 0 {
-            return Err("decay-every must be >= 1".into());
-        }
-        if self.n_step == 0 {
-            return Err("n-step must be >= 1".into());
+        for (key, count) in [
+            ("decay-every", self.decay_every),
+            ("n-step", self.n_step as u64),
+        ] {
+            if count == 0 {
+                return Err(ConfigValidateError::Zero(key));
+            }
         }
         if !(1..=1024).contains(&self.window) {
-            return Err(format!("window must be in 1..=1024, got {}", self.window));
+            return Err(ConfigValidateError::Window(self.window));
         }
         if self.track_recent == 0 {
-            return Err("track-recent must be >= 1".into());
+            return Err(ConfigValidateError::Zero("track-recent"));
         }
         Ok(())
     }
@@ -356,6 +357,37 @@ impl AgentConfig {
         let steps = (tick / self.decay_every).min(i32::MAX as u64) as i32;
         value * self.decay.powi(steps)
     }
+}
+
+/// Why [`AgentConfig::validate`] refused a config; each names the key, as
+/// the config file spells it.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ConfigValidateError {
+    /// A probability (or a decay factor) outside `[0, 1]`.
+    #[error("{key} must be in [0, 1], got {value}")]
+    NotAProbability {
+        /// The key.
+        key: &'static str,
+        /// Its value.
+        value: f64,
+    },
+    /// A step size, temperature or cost that is negative or not finite.
+    #[error("{key} must be finite and >= 0, got {value}")]
+    Negative {
+        /// The key.
+        key: &'static str,
+        /// Its value.
+        value: f64,
+    },
+    /// `rnn.checkpoints` not strictly increasing.
+    #[error("rnn.checkpoints must be increasing, got {0:?}")]
+    CheckpointsNotIncreasing(Vec<u64>),
+    /// A count that must be at least one is zero.
+    #[error("{0} must be >= 1")]
+    Zero(&'static str),
+    /// A belief window beyond what the history keeps.
+    #[error("window must be in 1..=1024, got {0}")]
+    Window(u64),
 }
 
 #[cfg(test)]
@@ -419,6 +451,17 @@ mod tests {
             keep_goal_probability: 1.5,
             ..AgentConfig::default()
         };
-        assert!(c.validate().unwrap_err().contains("keep-goal-probability"));
+        let e = c.validate().unwrap_err();
+        assert!(matches!(
+            e,
+            ConfigValidateError::NotAProbability {
+                key: "keep-goal-probability",
+                ..
+            }
+        ));
+        assert_eq!(
+            e.to_string(),
+            "keep-goal-probability must be in [0, 1], got 1.5"
+        );
     }
 }

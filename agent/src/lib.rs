@@ -39,7 +39,9 @@ pub mod synthetic;
 
 pub use agent::{Agent, AgentCreateError};
 pub use checkpoint::{CheckpointLoadError, CheckpointSaveError};
-pub use config::{AgentConfig, PolicyKind, Prior, RnnConfig, EVAL_MOVEMENT_COST};
+pub use config::{
+    AgentConfig, ConfigValidateError, PolicyKind, Prior, RnnConfig, EVAL_MOVEMENT_COST,
+};
 pub use inference::Beliefs;
 pub use policy::{AgentType, Policy, PolicyUpdate, Theta, THETA_LAYOUT_ID, THETA_LEN};
 

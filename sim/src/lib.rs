@@ -30,8 +30,8 @@ pub use scene::{
     fnv1a64, HumanParams, NearestRoad, RoadGraph, RoadPoint, Scene, SceneError, Target, TownParams,
 };
 pub use world::{
-    EntryEvent, HumanSnapshot, HumanTruth, RestoreError, RobotSnapshot, StepOutcome, World,
-    WorldSnapshot, WORLD_RNG_STREAM,
+    EntryEvent, GoalSetError, HumanSnapshot, HumanTruth, RestoreError, RobotSnapshot, StepOutcome,
+    World, WorldSnapshot, WORLD_RNG_STREAM,
 };
 
 /// A point or displacement in the town, in metres (x east, y north).

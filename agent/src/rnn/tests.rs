@@ -209,7 +209,11 @@ fn rnn_configs_are_the_authors_values_and_read_from_an_rnn_table() {
         },
         ..t
     };
-    assert!(bad.validate().unwrap_err().contains("rnn.gamma"));
+    assert!(bad
+        .validate()
+        .unwrap_err()
+        .to_string()
+        .contains("rnn.gamma"));
 }
 
 #[test]
@@ -238,6 +242,9 @@ fn an_rnn_agent_saves_w_once_at_each_checkpoint_the_team_passes() {
     assert!(!checkpoint_path(&d.join("rnn-0.bin"), 2).exists());
     let mut bad = AgentConfig::training(PolicyKind::Rnn);
     bad.rnn.checkpoints = vec![5, 2];
-    assert!(bad.validate().unwrap_err().contains("rnn.checkpoints"));
+    assert!(matches!(
+        bad.validate(),
+        Err(crate::ConfigValidateError::CheckpointsNotIncreasing(_))
+    ));
     std::fs::remove_dir_all(&d).unwrap();
 }

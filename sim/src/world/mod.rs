@@ -49,6 +49,36 @@ mod tests;
 pub use outcome::{EntryEvent, StepOutcome};
 pub use snapshot::{HumanSnapshot, RestoreError, RobotSnapshot, WorldSnapshot};
 
+/// Why [`World::set_goal`] or [`World::clear_goal`] refused a goal.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum GoalSetError {
+    /// The robot has not joined the world (or has left it).
+    RobotAbsent(RobotId),
+    /// A monitor goal names a target the scene does not have.
+    UnknownTarget {
+        /// The target asked for.
+        target: TargetId,
+        /// How many targets the scene has.
+        targets: usize,
+    },
+    /// A track goal names a human who is not in the world.
+    HumanAbsent(HumanId),
+}
+
+impl std::fmt::Display for GoalSetError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            GoalSetError::RobotAbsent(r) => write!(f, "robot {} is not in the world", r.0),
+            GoalSetError::UnknownTarget { target, targets } => {
+                write!(f, "unknown target {} (the scene has {targets})", target.0)
+            }
+            GoalSetError::HumanAbsent(h) => write!(f, "human {} is not in the world", h.0),
+        }
+    }
+}
+
+impl std::error::Error for GoalSetError {}
+
 use crate::goal::Goal;
 use crate::ids::{HumanId, RobotId, RobotSet, TargetId, MAX_ROBOTS};
 use crate::rng::Rng;
@@ -158,20 +188,19 @@ impl World {
     }
 
     /// Sets a robot's goal for the next steps; refuses an absent robot, unknown target or unknown human.
-    pub fn set_goal(&mut self, robot: RobotId, goal: Goal) -> Result<(), String> {
+    pub fn set_goal(&mut self, robot: RobotId, goal: Goal) -> Result<(), GoalSetError> {
         if !self.is_present(robot) {
-            return Err(format!("robot {} is not in the world", robot.0));
+            return Err(GoalSetError::RobotAbsent(robot));
         }
         match goal {
             Goal::Monitor(t) if t.index() >= self.scene.targets.len() => {
-                return Err(format!(
-                    "unknown target {} (the scene has {})",
-                    t.0,
-                    self.scene.targets.len()
-                ));
+                return Err(GoalSetError::UnknownTarget {
+                    target: t,
+                    targets: self.scene.targets.len(),
+                });
             }
             Goal::Track(h) if self.human_index(h).is_none() => {
-                return Err(format!("human {} is not in the world", h.0));
+                return Err(GoalSetError::HumanAbsent(h));
             }
             _ => {}
         }
@@ -180,9 +209,9 @@ impl World {
     }
 
     /// Clears a robot's goal: it hovers where it is. Refuses an absent robot.
-    pub fn clear_goal(&mut self, robot: RobotId) -> Result<(), String> {
+    pub fn clear_goal(&mut self, robot: RobotId) -> Result<(), GoalSetError> {
         if !self.is_present(robot) {
-            return Err(format!("robot {} is not in the world", robot.0));
+            return Err(GoalSetError::RobotAbsent(robot));
         }
         self.robots[robot.index()].goal = None;
         Ok(())

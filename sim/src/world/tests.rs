@@ -472,20 +472,24 @@ fn a_tracker_that_never_reaches_its_human_is_not_paid_for_its_entry() {
 fn set_goal_refuses_absent_robots_unknown_targets_and_humans() {
     let mut world = World::new(tiny(""), 12, 2);
     world.remove_robot(RobotId(1));
-    assert!(world
-        .set_goal(RobotId(1), Goal::Monitor(B))
-        .unwrap_err()
-        .contains("robot 1"));
+    let absent = world.set_goal(RobotId(1), Goal::Monitor(B)).unwrap_err();
+    assert_eq!(absent, GoalSetError::RobotAbsent(RobotId(1)));
+    assert_eq!(absent.to_string(), "robot 1 is not in the world");
     assert!(world.set_goal(RobotId(63), Goal::Monitor(B)).is_err());
     assert!(world.set_goal(RobotId(500), Goal::Monitor(B)).is_err());
-    assert!(world
-        .set_goal(RobotId(0), Goal::Monitor(TargetId(4)))
-        .unwrap_err()
-        .contains("target 4"));
-    assert!(world
+    let unknown = world.set_goal(RobotId(0), Goal::Monitor(TargetId(4)));
+    assert!(matches!(
+        unknown,
+        Err(GoalSetError::UnknownTarget {
+            target: TargetId(4),
+            ..
+        })
+    ));
+    assert!(unknown.unwrap_err().to_string().contains("target 4"));
+    let human = world
         .set_goal(RobotId(0), Goal::Track(HumanId(0)))
-        .unwrap_err()
-        .contains("human 0"));
+        .unwrap_err();
+    assert_eq!(human.to_string(), "human 0 is not in the world");
     assert!(world.clear_goal(RobotId(1)).is_err());
     world.set_goal(RobotId(0), Goal::Monitor(B)).unwrap();
     assert_eq!(world.goal(RobotId(0)), Some(Goal::Monitor(B)));

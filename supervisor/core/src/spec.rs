@@ -191,51 +191,45 @@ impl RunSpec {
     /// What a process cannot run with, named by field: robot counts beyond
     /// θ's masks, one config per robot that validates, clock and restart
     /// durations a `Duration` can hold, a prefix iceoryx2 can name files with.
-    pub fn validate(&self) -> std::result::Result<(), String> {
+    pub fn validate(&self) -> std::result::Result<(), RunSpecError> {
         let robots = imarl_schemas::MAX_ROBOTS;
         if !(1..=robots).contains(&self.agents) {
-            return Err(format!("agents: {}, must be in 1..={robots}", self.agents));
+            return Err(RunSpecError::Agents(self.agents));
         }
         if self.agent_configs.len() != self.agents {
-            return Err(format!(
-                "agent_configs: {} configs for {} agents",
-                self.agent_configs.len(),
-                self.agents
-            ));
+            return Err(RunSpecError::Configs {
+                configs: self.agent_configs.len(),
+                agents: self.agents,
+            });
         }
-        for (i, c) in self.agent_configs.iter().enumerate() {
+        for (index, c) in self.agent_configs.iter().enumerate() {
             c.validate()
-                .map_err(|problem| format!("agent_configs[{i}]: {problem}"))?;
+                .map_err(|problem| RunSpecError::AgentConfig { index, problem })?;
         }
         if let Clock::Realtime { tick_hz } = self.clock {
             if !(tick_hz.is_finite() && tick_hz > 0.0 && tick_hz <= 100_000.0) {
-                return Err(format!(
-                    "clock.realtime.tick_hz: {tick_hz}, must be in (0, 100000]"
-                ));
+                return Err(RunSpecError::TickHz(tick_hz));
             }
         }
         let r = &self.restart;
-        for (name, v) in [
+        for (key, value) in [
             ("restart.window_s", r.window_s),
             ("restart.delay_s", r.delay_s),
             ("restart.max_delay_s", r.max_delay_s),
         ] {
-            if !(v.is_finite() && (0.0..=MAX_SECONDS).contains(&v)) {
-                return Err(format!("{name}: {v}, must be in [0, {MAX_SECONDS}]"));
+            if !(value.is_finite() && (0.0..=MAX_SECONDS).contains(&value)) {
+                return Err(RunSpecError::Seconds { key, value });
             }
         }
         if self.ipc.robots < self.agents {
-            return Err(format!(
-                "ipc.robots: {}, fewer than the {} agents",
-                self.ipc.robots, self.agents
-            ));
+            return Err(RunSpecError::IpcRobots {
+                robots: self.ipc.robots,
+                agents: self.agents,
+            });
         }
         let name_ok = |c: char| c.is_ascii_alphanumeric() || c == '_' || c == '-';
         if self.ipc.prefix.is_empty() || !self.ipc.prefix.chars().all(name_ok) {
-            return Err(format!(
-                "ipc.prefix: {:?}, must be letters, digits, '_' or '-'",
-                self.ipc.prefix
-            ));
+            return Err(RunSpecError::Prefix(self.ipc.prefix.clone()));
         }
         Ok(())
     }
@@ -252,6 +246,52 @@ impl RunSpec {
     pub fn window(&self) -> u64 {
         self.agent_configs.first().map(|c| c.window).unwrap_or(16)
     }
+}
+
+/// Why [`RunSpec::validate`] refused a spec; each names the field.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum RunSpecError {
+    /// More robots than θ's masks hold, or none.
+    #[error("agents: {0}, must be in 1..={max}", max = imarl_schemas::MAX_ROBOTS)]
+    Agents(usize),
+    /// Not one agent config per robot.
+    #[error("agent_configs: {configs} configs for {agents} agents")]
+    Configs {
+        /// Configs given.
+        configs: usize,
+        /// Robots of the run.
+        agents: usize,
+    },
+    /// One robot's config fails [`AgentConfig::validate`].
+    #[error("agent_configs[{index}]: {problem}")]
+    AgentConfig {
+        /// The robot.
+        index: usize,
+        /// What is wrong with its config.
+        problem: imarl_agent::ConfigValidateError,
+    },
+    /// A real-time tick rate a `Duration` cannot hold.
+    #[error("clock.realtime.tick_hz: {0}, must be in (0, 100000]")]
+    TickHz(f64),
+    /// A restart duration beyond a day or not finite.
+    #[error("{key}: {value}, must be in [0, {max}]", max = MAX_SECONDS)]
+    Seconds {
+        /// The field.
+        key: &'static str,
+        /// Its value.
+        value: f64,
+    },
+    /// Fewer IPC robot slots than agents.
+    #[error("ipc.robots: {robots}, fewer than the {agents} agents")]
+    IpcRobots {
+        /// Slots.
+        robots: usize,
+        /// Agents.
+        agents: usize,
+    },
+    /// A prefix iceoryx2 cannot name files with.
+    #[error("ipc.prefix: {0:?}, must be letters, digits, '_' or '-'")]
+    Prefix(String),
 }
 
 fn default_stall_ticks() -> u64 {
