@@ -33,23 +33,73 @@ pub(super) fn build_spec(
     theta_in: Option<PathBuf>,
 ) -> Result<RunSpec> {
     let agents = c.agents as usize;
-    let scene_arg = if Scene::builtin_names().contains(&c.scene.as_str()) {
-        c.scene.clone()
+    let (scene_arg, scene) = resolve_scene(&c.scene, stop)?;
+    let policy = policy_kind(c.policy);
+    let mut agent_configs = agent_configs(mode, c, policy, &scene)?;
+    let clock = resolve_clock(c)?;
+    let (theta_in, rnn_in) = checkpoints(mode, policy, theta_in)?;
+    crate::supervise::check_writable(&out).map_err(bad_input)?;
+    let out = std::fs::canonicalize(&out)?;
+    if policy == PolicyKind::Rnn {
+        give_rnn_files(&mut agent_configs, mode, c.seed, rnn_in, &out);
+    }
+    Ok(RunSpec {
+        mode,
+        scene: scene_arg,
+        agents,
+        seed: c.seed,
+        policy,
+        stop,
+        stall_ticks: c.stall_ticks,
+        clock,
+        agent_configs,
+        theta_in: theta_in.map(|p| std::fs::canonicalize(&p).unwrap_or(p)),
+        out,
+        ipc: RunIpc::fresh(&run_id(), agents),
+        restart: RestartPolicy {
+            restart: c.restart,
+            max_restarts: c.max_restarts,
+            window_s: c.restart_window,
+            delay_s: c.restart_delay,
+            max_delay_s: 2.0,
+        },
+        snapshot_every: c.snapshot_every,
+        supervisor_pid: std::process::id(),
+    })
+}
+
+/// The scene as the processes will name it (a built-in name, or the file's
+/// canonical path) and the scene itself. A run that waits for entries or
+/// reward iterations on a scene that can have none would never end: refused
+/// up front.
+fn resolve_scene(arg: &str, stop: StopAt) -> Result<(String, Scene)> {
+    let scene_arg = if Scene::builtin_names().contains(&arg) {
+        arg.to_owned()
     } else {
-        let path = Path::new(&c.scene);
+        let path = Path::new(arg);
         std::fs::canonicalize(path)
             .map_err(|e| bad_input(anyhow::anyhow!("scene file {}: {e}", path.display())))?
             .to_string_lossy()
             .into_owned()
     };
-    // A run that waits for entries or reward iterations on a scene that can
-    // have none would never end: refused up front.
     let scene = match stop {
         StopAt::Ticks(_) => Scene::load(&scene_arg),
         StopAt::Iterations(_) | StopAt::Entries(_) => Scene::load_for_entries(&scene_arg),
     }
     .map_err(bad_input)?;
-    let policy = policy_kind(c.policy);
+    Ok((scene_arg, scene))
+}
+
+/// One validated config per agent: the mode's defaults for the policy, the
+/// agent config file over them, the patrol posts, and `--keep-goal` (one
+/// value for all, or one per agent).
+fn agent_configs(
+    mode: Mode,
+    c: &CommonArgs,
+    policy: PolicyKind,
+    scene: &Scene,
+) -> Result<Vec<AgentConfig>> {
+    let agents = c.agents as usize;
     let mut base = match mode {
         Mode::Train => AgentConfig::training(policy),
         Mode::Eval => AgentConfig::evaluation(policy),
@@ -70,9 +120,9 @@ pub(super) fn build_spec(
         )));
     }
     if policy == PolicyKind::Patrol {
-        resolve_posts(&mut base, &scene, agents, c.config.as_deref()).map_err(bad_input)?;
+        resolve_posts(&mut base, scene, agents, c.config.as_deref()).map_err(bad_input)?;
     }
-    let mut agent_configs = Vec::with_capacity(agents);
+    let mut configs = Vec::with_capacity(agents);
     for i in 0..agents {
         let mut config = base.clone();
         if let Some(&p) = c.keep_goal.get(i).or(c.keep_goal.first()) {
@@ -86,9 +136,14 @@ pub(super) fn build_spec(
         config
             .validate()
             .map_err(|problem| bad_input(anyhow::anyhow!("agent {i}: {problem}")))?;
-        agent_configs.push(config);
+        configs.push(config);
     }
-    let clock = match c.clock {
+    Ok(configs)
+}
+
+/// The clock: lockstep, or real time at a tick rate a `Duration` can hold.
+fn resolve_clock(c: &CommonArgs) -> Result<Clock> {
+    Ok(match c.clock {
         ClockKind::Lockstep => Clock::Lockstep,
         ClockKind::Realtime => {
             if !(c.tick_hz.is_finite() && c.tick_hz > 0.0 && c.tick_hz <= 100_000.0) {
@@ -99,7 +154,18 @@ pub(super) fn build_spec(
             }
             Clock::Realtime { tick_hz: c.tick_hz }
         }
-    };
+    })
+}
+
+/// The team's θ and the RNN's W (`--theta` names W for the RNN policy: it is
+/// per robot, loaded by each agent), each loaded once here so that a bad
+/// file is refused before anything starts. Evaluating a learned policy needs
+/// its θ.
+fn checkpoints(
+    mode: Mode,
+    policy: PolicyKind,
+    theta_in: Option<PathBuf>,
+) -> Result<(Option<PathBuf>, Option<PathBuf>)> {
     if mode == Mode::Eval
         && matches!(policy, PolicyKind::Intent | PolicyKind::Anticipate)
         && theta_in.is_none()
@@ -108,7 +174,6 @@ pub(super) fn build_spec(
             "eval --policy {policy} needs --theta FILE"
         )));
     }
-    // The RNN's W is per robot, loaded by each agent (not the team's θ).
     let (theta_in, rnn_in) = match (policy, theta_in) {
         (PolicyKind::Rnn, Some(path)) => (None, Some(path)),
         (_, t) => (t, None),
@@ -120,47 +185,37 @@ pub(super) fn build_spec(
     if let Some(path) = &rnn_in {
         imarl_agent::rnn::load(path).map_err(|e| bad_input(anyhow::Error::new(e)))?;
     }
-    crate::supervise::check_writable(&out).map_err(bad_input)?;
-    let out = std::fs::canonicalize(&out)?;
-    if policy == PolicyKind::Rnn {
-        let weights = rnn_in.map(|p| std::fs::canonicalize(&p).unwrap_or(p));
-        for (i, config) in agent_configs.iter_mut().enumerate() {
-            config.rnn.init_seed = c.seed;
-            config.rnn.weights = weights.clone();
-            config.rnn.save = (mode == Mode::Train).then(|| out.join(format!("rnn-{i}.bin")));
-        }
+    Ok((theta_in, rnn_in))
+}
+
+/// Each RNN agent's files: the seed of its initial W, the W it starts from
+/// and, when training, where it saves its own.
+fn give_rnn_files(
+    configs: &mut [AgentConfig],
+    mode: Mode,
+    seed: u64,
+    rnn_in: Option<PathBuf>,
+    out: &Path,
+) {
+    let weights = rnn_in.map(|p| std::fs::canonicalize(&p).unwrap_or(p));
+    for (i, config) in configs.iter_mut().enumerate() {
+        config.rnn.init_seed = seed;
+        config.rnn.weights = weights.clone();
+        config.rnn.save = (mode == Mode::Train).then(|| out.join(format!("rnn-{i}.bin")));
     }
-    let run_id = format!(
+}
+
+/// A name for this run's IPC resources that no other run on the host has:
+/// the supervisor's pid and the low bits of the clock.
+fn run_id() -> String {
+    format!(
         "{:x}{:x}",
         std::process::id(),
         std::time::SystemTime::now()
             .duration_since(std::time::UNIX_EPOCH)
             .map(|d| d.as_nanos() as u64 & 0xffff_ffff)
             .unwrap_or(0)
-    );
-    Ok(RunSpec {
-        mode,
-        scene: scene_arg,
-        agents,
-        seed: c.seed,
-        policy,
-        stop,
-        stall_ticks: c.stall_ticks,
-        clock,
-        agent_configs,
-        theta_in: theta_in.map(|p| std::fs::canonicalize(&p).unwrap_or(p)),
-        out,
-        ipc: RunIpc::fresh(&run_id, agents),
-        restart: RestartPolicy {
-            restart: c.restart,
-            max_restarts: c.max_restarts,
-            window_s: c.restart_window,
-            delay_s: c.restart_delay,
-            max_delay_s: 2.0,
-        },
-        snapshot_every: c.snapshot_every,
-        supervisor_pid: std::process::id(),
-    })
+    )
 }
 
 /// The patrol posts: those the agent config file names (each must be a
