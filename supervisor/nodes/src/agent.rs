@@ -9,6 +9,7 @@ pub use cli::{main, AgentArgs};
 
 use crate::inbox::{Inbox, Interim, Verdict};
 use anyhow::{anyhow, bail, Context, Result};
+use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
@@ -27,7 +28,7 @@ use imarl_schemas::{
     services, AgentCall, AgentReport, CallKind, Camera, Frame, PolicySnapshot, PolicyUpdateMsg,
     ReportKind, SharedSighting, SightingBatch, MAX_SHARED, SCHEMA_VERSION,
 };
-use imarl_sim::{RobotId, RobotSet};
+use imarl_sim::{RobotId, RobotSet, Scene};
 use std::path::Path;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -68,16 +69,7 @@ pub fn run(dir: &Path, robot: usize, child: bool) -> Result<()> {
     let _enter = span.enter();
     let scene = Arc::new(crate::sim::load_scene(&spec)?);
     let me = RobotId(robot as u16);
-    let config = spec.agent_configs[robot].clone();
-    // Made before any port: an RNN file that does not load is bad input.
-    let agent = Agent::try_new(me, scene.clone(), config, agent_seed(spec.seed, robot))
-        .with_context(|| {
-            format!(
-                "run spec {}: agent_configs[{robot}]",
-                RunSpec::path(dir).display()
-            )
-        })
-        .map_err(bad_input)?;
+    let mut agent = make_agent(dir, &spec, &scene, robot)?;
     let ipc = &spec.ipc;
     let node = ipc.node(&format!("agent-{robot}"))?;
     let ports = open_ports(ipc, &node, robot, spec.agents)?;
@@ -90,7 +82,6 @@ pub fn run(dir: &Path, robot: usize, child: bool) -> Result<()> {
     if agent.config().policy == imarl_agent::PolicyKind::Rnn {
         imarl_core::heap::keep_freed_memory();
     }
-    let mut agent = agent;
     let resumed = resume_policy(&ports, &mut agent)?;
     record_join(dir, robot, &resumed);
     let mut mind = Mind {
@@ -103,8 +94,37 @@ pub fn run(dir: &Path, robot: usize, child: bool) -> Result<()> {
     };
     send_report(&ports, me, ReportKind::Join.wire(), 0, None, 0, 0, 0)?;
     info!(pid = std::process::id(), "joined");
-    let mut called = false;
+    let supervisor = child.then_some(spec.supervisor_pid);
+    serve(&mut mind, &ports, &listener, &waitset, supervisor)?;
+    leave(mind, &ports, dir, robot)
+}
 
+/// The robot's agent, made before any port: a config or an RNN file that
+/// does not load is bad input, named by the run spec's field.
+fn make_agent(dir: &Path, spec: &RunSpec, scene: &Arc<Scene>, robot: usize) -> Result<Agent> {
+    let me = RobotId(robot as u16);
+    let config = spec.agent_configs[robot].clone();
+    Agent::try_new(me, scene.clone(), config, agent_seed(spec.seed, robot))
+        .with_context(|| {
+            format!(
+                "run spec {}: agent_configs[{robot}]",
+                RunSpec::path(dir).display()
+            )
+        })
+        .map_err(bad_input)
+}
+
+/// Sleeps on the wake event and obeys every call that came, until the
+/// simulator stops this agent, another agent takes the robot over, the
+/// process is asked to terminate or (for a child) the supervisor is gone.
+fn serve(
+    mind: &mut Mind,
+    ports: &Ports,
+    listener: &Listener<Svc>,
+    waitset: &WaitSet<Svc>,
+    supervisor: Option<u32>,
+) -> Result<()> {
+    let mut called = false;
     loop {
         // Until the first call, push the JOIN (history) to a simulator that
         // may subscribe after us.
@@ -114,20 +134,19 @@ pub fn run(dir: &Path, robot: usize, child: bool) -> Result<()> {
             ports.report.update_connections().ok();
             Duration::from_millis(10)
         };
-        let result = ipc::sleep_on(&waitset, &listener, timeout)?;
+        let result = ipc::sleep_on(waitset, listener, timeout)?;
         if matches!(
             result,
             WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt
         ) {
             info!("termination requested");
-            break;
+            return Ok(());
         }
-        if child && !lifeline::parent_alive(spec.supervisor_pid) {
+        if supervisor.is_some_and(|pid| !lifeline::parent_alive(pid)) {
             warn!("supervisor gone, leaving");
-            break;
+            return Ok(());
         }
-        let mut stop = false;
-        while let Some(verdict) = mind.next_call(&ports)? {
+        while let Some(verdict) = mind.next_call(ports)? {
             called = true;
             match verdict {
                 Verdict::Handle { call, new_epoch } => {
@@ -135,27 +154,27 @@ pub fn run(dir: &Path, robot: usize, child: bool) -> Result<()> {
                         // A restarted simulator resumed from a snapshot: ticks go back.
                         mind.agent.reset_history();
                     }
-                    mind.handle(&ports, &listener, &waitset, call)?;
+                    mind.handle(ports, listener, waitset, call)?;
                 }
                 Verdict::Stop => {
-                    stop = true;
-                    break;
+                    info!("stopped by the simulator");
+                    return Ok(());
                 }
                 Verdict::TakenOver(owner) => {
                     info!(owner, "another agent took this robot over");
-                    stop = true;
-                    break;
+                    info!("stopped by the simulator");
+                    return Ok(());
                 }
                 Verdict::Drop => {}
             }
         }
-        if stop {
-            info!("stopped by the simulator");
-            break;
-        }
     }
-    // What arrived since the last call is counted too (bad samples included).
-    mind.drain(&ports).ok();
+}
+
+/// Leaves the run: counts what arrived since the last call (bad samples
+/// included), saves an RNN agent's W (it lives only here) and says LEAVE.
+fn leave(mut mind: Mind, ports: &Ports, dir: &Path, robot: usize) -> Result<()> {
+    mind.drain(ports).ok();
     let rejects = mind.inbox.rejects;
     if rejects.total() > 0 {
         warn!(rejected = rejects.total(), "dropped invalid samples");
@@ -167,11 +186,10 @@ pub fn run(dir: &Path, robot: usize, child: bool) -> Result<()> {
             "dropped samples of a replaced simulator"
         );
     }
-    // An RNN agent's W lives only here: save it before leaving.
     let saved = mind.agent.save_rnn();
     send_report(
-        &ports,
-        me,
+        ports,
+        mind.me,
         ReportKind::Leave.wire(),
         0,
         None,
@@ -337,7 +355,7 @@ impl Mind {
     fn handle(
         &mut self,
         ports: &Ports,
-        listener: &iceoryx2::port::listener::Listener<Svc>,
+        listener: &Listener<Svc>,
         waitset: &WaitSet<Svc>,
         call: AgentCall,
     ) -> Result<()> {
