@@ -67,8 +67,23 @@ pub struct RobotSnapshot {
 
 /// Why a snapshot could not be restored.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("cannot restore world snapshot: {0}")]
-pub struct RestoreError(pub String);
+pub enum RestoreError {
+    /// The snapshot was taken on another scene (or another version of it).
+    #[error(
+        "cannot restore world snapshot: it was taken on another scene (fingerprint {snapshot:016x}, scene `{scene}` has {fingerprint:016x})"
+    )]
+    OtherScene {
+        /// The fingerprint the snapshot carries.
+        snapshot: u64,
+        /// The scene it was restored on.
+        scene: String,
+        /// That scene's fingerprint.
+        fingerprint: u64,
+    },
+    /// The snapshot contradicts itself or its scene; says how.
+    #[error("cannot restore world snapshot: {0}")]
+    Inconsistent(String),
+}
 
 impl World {
     /// The whole state.
@@ -111,13 +126,14 @@ impl World {
     /// tracking a human not in town, …). The cameras are recomputed; the last
     /// step's outcome is not part of the state and starts empty.
     pub fn restore(scene: Arc<Scene>, snapshot: WorldSnapshot) -> Result<World, RestoreError> {
-        let fail = |m: String| Err(RestoreError(m));
+        let fail = |m: String| Err(RestoreError::Inconsistent(m));
         let fingerprint = scene.fingerprint();
         if snapshot.scene_fingerprint != fingerprint {
-            return fail(format!(
-                "it was taken on another scene (fingerprint {:016x}, scene `{}` has {:016x})",
-                snapshot.scene_fingerprint, scene.name, fingerprint
-            ));
+            return Err(RestoreError::OtherScene {
+                snapshot: snapshot.scene_fingerprint,
+                scene: scene.name.clone(),
+                fingerprint,
+            });
         }
         if snapshot.last_spawn_tick > snapshot.tick {
             return fail(format!(

@@ -622,6 +622,7 @@ fn restore_refuses_a_snapshot_of_another_scene_or_an_inconsistent_one() {
     let world = World::new(training(), 17, 2);
     let testing = Arc::new(Scene::builtin("testing").unwrap());
     let e = World::restore(testing, world.snapshot()).unwrap_err();
+    assert!(matches!(e, RestoreError::OtherScene { .. }), "{e}");
     assert!(e.to_string().contains("another scene"), "{e}");
 
     let mut bad = world.snapshot();
