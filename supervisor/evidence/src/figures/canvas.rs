@@ -32,6 +32,23 @@ pub fn register_fonts() -> Result<()> {
         .map_err(|e| anyhow!(e))
 }
 
+/// The legend of a chart's labelled series, boxed on white in the corner
+/// `position`, in the figures' legend font.
+pub fn draw_legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
+    chart: &mut ChartContext<'a, DB, CT>,
+    position: SeriesLabelPosition,
+) -> Result<()> {
+    chart
+        .configure_series_labels()
+        .position(position)
+        .background_style(WHITE.mix(0.9))
+        .border_style(RGBColor(180, 180, 180))
+        .label_font(text(14))
+        .draw()
+        .map_err(plot_err)?;
+    Ok(())
+}
+
 /// A drawing error of any backend, as an error of this crate.
 pub fn plot_err<E: std::fmt::Display>(e: E) -> anyhow::Error {
     anyhow!("drawing failed: {e}")

@@ -2,7 +2,7 @@
 //! scene against training iterations (100 … 1000), its range over seeds, the
 //! non-learning baselines as horizontal lines, and Table I's numbers dashed.
 
-use super::canvas::{bold, plot_err, text, Figure, QUALITATIVE};
+use super::canvas::{bold, draw_legend, plot_err, text, Figure, QUALITATIVE};
 use crate::paper::{Method, ITERATIONS};
 use crate::table1::Table1;
 use anyhow::{Context, Result};
@@ -94,14 +94,7 @@ impl Figure for CurveFigure {
         for (method, colour) in [(Method::Random, RANDOM), (Method::Greedy, GREEDY)] {
             self.draw_baseline(&mut chart, method, colour)?;
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperLeft)
-            .background_style(WHITE.mix(0.9))
-            .border_style(RGBColor(180, 180, 180))
-            .label_font(text(14))
-            .draw()
-            .map_err(plot_err)?;
+        draw_legend(&mut chart, SeriesLabelPosition::UpperLeft)?;
         footer
             .draw(&Text::new(self.testing_note(), (80, 10), text(14)))
             .map_err(plot_err)?;

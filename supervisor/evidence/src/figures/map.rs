@@ -1,7 +1,7 @@
 //! The scene's map (roads, buildings, entrances and crossroads with their
 //! names) with the robots' paths over the start of a run.
 
-use super::canvas::{bold, plot_err, robot_colour, text, Figure};
+use super::canvas::{bold, draw_legend, plot_err, robot_colour, text, Figure};
 use super::recording::Recording;
 use anyhow::Result;
 use imarl_sim::{Scene, TargetKind};
@@ -41,14 +41,7 @@ impl Figure for MapFigure {
         draw_paths(&mut chart, &rec.paths)?;
         draw_targets(&mut chart, &rec.scene)?;
         draw_ends(&mut chart, &rec.paths)?;
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .background_style(WHITE.mix(0.9))
-            .border_style(RGBColor(180, 180, 180))
-            .label_font(text(14))
-            .draw()
-            .map_err(plot_err)?;
+        draw_legend(&mut chart, SeriesLabelPosition::UpperRight)?;
         self.draw_notes(&footer)
     }
 }
