@@ -257,6 +257,8 @@ impl Agent {
             a.chain.reset();
             a.reward = 0.0;
             a.camera.clear();
+            a.home = None;
+            a.posts.clear();
         }
         if let Some(rnn) = self.rnn.as_mut() {
             rnn.reset();
@@ -552,12 +554,15 @@ impl Agent {
     }
 
     /// The anticipating decision ([`crate::anticipation`]). The robot looks
-    /// every tick but decides only when something happened: no goal yet, the
-    /// world ended its goal, its camera lost the human it tracks, a human it
-    /// had not in view entered its camera, or its keep time ran out. Then it
-    /// updates the beliefs, takes the ε-greedy goal and makes the n-step
-    /// Sarsa step of the decision `n` back.
+    /// every tick; [`crate::anticipation::Moment::due`] says whether it
+    /// decides: a post when it has none or its keep time ran out, whether to
+    /// intercept when a human it had not in view entered its camera, and
+    /// after a tracking whom to take up next or nothing (it flies back). At a
+    /// decision it updates the beliefs, takes the ε-greedy goal among those
+    /// the decision may choose and makes the n-step Sarsa step of the
+    /// decision `n` back.
     fn decide_anticipate(&mut self, tick: u64) -> Decision {
+        use crate::anticipation::{Choice, Due, Moment};
         self.apply_updates(tick);
         let reward = self.learner.take_rewards(tick);
         self.history.prune();
@@ -566,27 +571,45 @@ impl Agent {
         self.history
             .own_sightings(tick.checked_sub(self.config.track_recent), tick, &mut seen);
         let previous = self.goal;
+        let tracking = matches!(previous, Some(Goal::Track(_)));
         let lost = matches!(previous, Some(Goal::Track(h)) if !seen.iter().any(|s| s.human == h));
         let a = self
             .anticipation
             .as_mut()
             .expect("an anticipating agent has its state");
         a.reward += reward;
+        a.posts.watch(&self.scene, &self.history);
         let before = std::mem::take(&mut a.camera);
         a.camera
             .extend(seen.iter().filter(|s| s.tick == tick).map(|s| s.human));
-        let appeared = a.camera.iter().any(|h| !before.contains(h));
+        let moment = Moment {
+            settled: previous.is_some() && a.home.is_some(),
+            tracking,
+            finished: a.ended || lost,
+            anyone_in_view: !seen.is_empty(),
+            appeared: a.camera.iter().any(|h| !before.contains(h)),
+            keep_over: tick >= a.next_post_tick,
+        };
         self.seen = seen;
-        let due = previous.is_none() || a.ended || lost || appeared || tick >= a.next_post_tick;
-        if !due {
-            self.next_decision_tick = Some(tick + 1);
-            return Decision {
-                tick,
-                goal: previous.expect("a robot with nothing due has a goal"),
-                next_decision_tick: tick + 1,
-                update: None,
-            };
-        }
+        let choice = match moment.due() {
+            Due::Decide(choice) => choice,
+            due => {
+                let goal = match (due, a.home) {
+                    (Due::Return, Some(home)) => Goal::Monitor(home),
+                    _ => previous.expect("a settled robot has a goal"),
+                };
+                a.ended = false;
+                self.goal = Some(goal);
+                self.next_decision_tick = Some(tick + 1);
+                return Decision {
+                    tick,
+                    goal,
+                    next_decision_tick: tick + 1,
+                    update: None,
+                };
+            }
+        };
+        a.choice = choice;
         self.update_beliefs(tick);
         let goal = self.choose_goal(tick);
         let i = self.chosen.expect("a goal was chosen");
@@ -594,8 +617,13 @@ impl Agent {
             .anticipation
             .as_mut()
             .expect("an anticipating agent has its state");
-        a.next_post_tick =
-            tick.saturating_add(self.rng.geometric(1.0 - self.config.keep_goal_probability));
+        if choice == Choice::Post {
+            a.next_post_tick =
+                tick.saturating_add(self.rng.geometric(1.0 - self.config.keep_goal_probability));
+        }
+        if let Goal::Monitor(t) = goal {
+            a.home = Some(t);
+        }
         // Every decision is a point of the chain, a kept goal too: a post
         // held for thousands of ticks as one point would be one long step
         // whose value is mostly how long it lasted.
@@ -625,10 +653,11 @@ impl Agent {
 
     /// The anticipating agent's goal from the current beliefs: every
     /// candidate's `Q = ⟨θ, φ⟩` ([`crate::anticipation::features`]) less the
-    /// movement cost, if any, tracking only a human its own camera saw within
-    /// `track_recent` ticks, and the ε-greedy choice with the tie rule of
-    /// eq. 4 (ε while learning, `eval_epsilon` otherwise; an exploratory goal
-    /// is drawn among the goals it may take).
+    /// movement cost, if any, among the goals of the pending choice (a post:
+    /// any target; an interception: the post, or a human its own camera saw
+    /// within `track_recent` ticks that no teammate follows), and the
+    /// ε-greedy choice with the tie rule of eq. 4 (ε while learning,
+    /// `eval_epsilon` otherwise; an exploratory goal is drawn among those).
     fn anticipate_goal(&mut self, tick: u64) -> Goal {
         let mut seen = std::mem::take(&mut self.seen);
         seen.clear();
@@ -647,6 +676,7 @@ impl Agent {
             history: &self.history,
             beliefs: &self.beliefs,
             in_camera: &in_camera,
+            posts: &a.posts,
         });
         self.values.clear();
         for &(goal, index) in &self.candidates {
@@ -656,12 +686,29 @@ impl Agent {
                 .q(&self.policy.theta);
             self.values.push((goal, q));
         }
+        let (choice, home) = (a.choice, a.home);
+        // A human a teammate already follows is no option: a second robot on
+        // it catches nothing more and leaves its post unwatched.
+        let followed: Vec<HumanId> = in_camera
+            .iter()
+            .copied()
+            .filter(|&h| a.situation.followed(h))
+            .collect();
         let own = self.history.latest_robot(self.robot).map(|o| o.pos);
         self.utilities.clear();
         for &(goal, q) in &self.values {
-            let u = match goal {
-                Goal::Track(h) if !in_camera.contains(&h) => f64::NEG_INFINITY,
-                _ => self.utility(goal, q, own),
+            let allowed = match (choice, goal) {
+                (crate::anticipation::Choice::Post, Goal::Monitor(_)) => true,
+                (crate::anticipation::Choice::Intercept, Goal::Monitor(t)) => home == Some(t),
+                (crate::anticipation::Choice::Intercept, Goal::Track(h)) => {
+                    in_camera.contains(&h) && !followed.contains(&h)
+                }
+                (crate::anticipation::Choice::Post, Goal::Track(_)) => false,
+            };
+            let u = if allowed {
+                self.utility(goal, q, own)
+            } else {
+                f64::NEG_INFINITY
             };
             self.utilities.push(u);
         }

@@ -10,13 +10,20 @@
 //! | slot | monitor a target `t` | track a human `h` |
 //! |---|---|---|
 //! | 0 / 8 | `flow(t)`: share of entries whose route passes within the camera of `t` | `p_h(building)` |
-//! | 1 / 9 | that flow not already seen from where teammates are believed to hover | `p_h(entrance)`: believed to be leaving |
+//! | 1 / 9 | that flow not already seen from teammates' posts (or, unknown, where they are believed to hover) | `p_h(entrance)`: believed to be leaving |
 //! | 2 / 10 | teammates' belief mass on monitoring `t` | `h` is in the own camera |
 //! | 3 / 11 | interception: belief mass of humans nobody is on that will pass `t` on their way into a building after this robot can be there | `taken_h`: teammates' belief mass on tracking `h`, or a teammate on top of it |
-//! | 4 / 12 | distance to `t` / 100 m | catchable: `(1 − taken_h) · Σ_d p_h(d)` over buildings `d` the robot reaches before `h` |
-//! | 5 / 13 | the robot is over `t` (within camera radius) | distance to `h` / 100 m |
-//! | 6 / 14 | — | `p_h(building) · in camera · (1 − taken_h)` |
+//! | 4 / 12 | — | catchable: `(1 − taken_h) · Σ_d p_h(d)` over buildings `d` the robot reaches before `h` |
+//! | 5 / 13 | — | distance to `h` / 100 m |
+//! | 6 / 14 | teammates whose post is `t` ([`super::posts`]) | `p_h(building) · in camera · (1 − taken_h)` |
 //! | 7 / 15 | — | `1 − taken_h` |
+//!
+//! A post's value has no distance or "already there" term: where the robot
+//! happens to be when it chooses a post says nothing of what the post is
+//! worth, and such a term also carries the value of declining an
+//! interception (a robot at its post that lets a human go is "over the
+//! target"), which drove robots off their posts. The flight there is paid
+//! for by the return, through the time it takes.
 //!
 //! "Reaches before": the robot's flight time to within camera radius of the
 //! point, `T_r = max(0, |t − x| − r) / v_robot`, against the human's walk along
@@ -79,6 +86,8 @@ struct Known {
     id: HumanId,
     pos: Pos,
     in_camera: bool,
+    /// A teammate is on top of it (within one flight step).
+    followed: bool,
     taken: f32,
     building_mass: f32,
     entrance_mass: f32,
@@ -92,6 +101,9 @@ pub struct Situation {
     monitor_mass: Vec<f32>,
     /// Uncovered flow of each target.
     uncovered: Vec<f32>,
+    /// How many teammates hold each target as their post.
+    posted: Vec<f32>,
+
     /// Interception mass of each target.
     intercept: Vec<f32>,
     /// Every known human (id order, the order of [`Beliefs::known_humans`]).
@@ -119,6 +131,8 @@ pub struct Inputs<'a> {
     pub beliefs: &'a Beliefs,
     /// The humans this robot's own camera saw within `track_recent` ticks.
     pub in_camera: &'a [HumanId],
+    /// Where each teammate was last seen holding still.
+    pub posts: &'a super::posts::Posts,
 }
 
 impl Situation {
@@ -131,6 +145,7 @@ impl Situation {
             history,
             beliefs,
             in_camera,
+            posts,
         } = inputs;
         let n = scene.targets.len();
         self.own = history.latest_robot(robot).map(|o| o.pos);
@@ -141,9 +156,20 @@ impl Situation {
         self.route_seen.clear();
         self.route_seen.resize(map.weight.len(), 0.0);
         let mut unseen = vec![1.0f32; map.weight.len()];
-        for (_, belief) in beliefs.robots() {
+        self.posted.clear();
+        self.posted.resize(n, 0.0);
+        for (mate, belief) in beliefs.robots() {
+            // A teammate's post, when its trajectory showed one, says what it
+            // watches better than its belief does while it is away tracking.
+            let post = posts.of(mate);
+            if let Some(p) = post {
+                self.posted[p.index()] += 1.0;
+            }
             for (r, u) in unseen.iter_mut().enumerate() {
-                let seen: f32 = (0..n).filter(|&t| map.sees[t][r]).map(|t| belief[t]).sum();
+                let seen: f32 = match post {
+                    Some(p) => f32::from(u8::from(map.sees[p.index()][r])),
+                    None => (0..n).filter(|&t| map.sees[t][r]).map(|t| belief[t]).sum(),
+                };
                 *u *= 1.0 - seen.min(1.0);
             }
             for (t, m) in self.monitor_mass.iter_mut().enumerate() {
@@ -189,6 +215,7 @@ impl Situation {
                 id,
                 pos: latest.unwrap_or(Pos::new(0.0, 0.0)),
                 in_camera: in_camera.contains(&id),
+                followed: on_top,
                 taken: if on_top { 1.0 } else { track_mass[i].min(1.0) },
                 building_mass: 0.0,
                 entrance_mass: 0.0,
@@ -266,11 +293,8 @@ impl Situation {
                 robot[1] = self.uncovered[t.index()];
                 robot[2] = self.monitor_mass[t.index()];
                 robot[3] = self.intercept[t.index()];
-                if let Some(own) = self.own {
-                    let d = (target.pos - own).norm();
-                    robot[4] = d / DISTANCE_SCALE;
-                    robot[5] = f32::from(u8::from(d <= scene.camera_radius));
-                }
+                robot[6] = self.posted[t.index()];
+
                 GoalType::from(target.kind)
             }
             Goal::Track(_) => {
@@ -298,6 +322,12 @@ impl Situation {
         }
     }
 
+    /// Whether a teammate is on top of `human` (within one flight step of
+    /// where it was last seen): it follows that human already.
+    pub fn followed(&self, human: HumanId) -> bool {
+        self.humans.iter().any(|k| k.id == human && k.followed)
+    }
+
     /// The known humans, in the order of [`Beliefs::known_humans`].
     pub fn human_ids(&self) -> impl Iterator<Item = HumanId> + '_ {
         self.humans.iter().map(|k| k.id)
@@ -306,13 +336,14 @@ impl Situation {
 
 /// What slot `s` of an own-goal type's 16 feature weights means (the table
 /// of this module's docs), for `imarl explain`.
-const MONITOR_SLOTS: [&str; 6] = [
+const MONITOR_SLOTS: [&str; 7] = [
     "flow: share of entry routes the camera sees",
-    "uncovered flow: not seen from teammates' believed posts",
+    "uncovered flow: not seen from teammates' posts",
     "teammates' belief mass on this target",
     "interception: free humans believed to pass here after the robot can",
-    "distance / 100 m",
-    "robot is over the target",
+    "",
+    "",
+    "teammates whose post this is",
 ];
 const TRACK_SLOTS: [&str; 8] = [
     "p(building): believed to head into a building",
@@ -344,7 +375,7 @@ pub fn explain(theta: &crate::Theta, epsilon: f32) -> String {
         } else {
             &MONITOR_SLOTS
         };
-        for (s, label) in slots.iter().enumerate() {
+        for (s, label) in slots.iter().enumerate().filter(|(_, l)| !l.is_empty()) {
             // Monitoring fills the "robot" slots, tracking the "human" ones.
             let a = if k == GoalType::Track {
                 AgentType::Human

@@ -1,6 +1,7 @@
 //! Scene-level tests of the agent (they need `imarl_sim::Scene`): shared
 //! fixtures here, the tests by topic in the submodules.
 
+mod anticipation;
 mod belief_reference;
 mod inference;
 mod learning;
