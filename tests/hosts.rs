@@ -64,31 +64,36 @@ fn await_file(path: &Path) {
     }
 }
 
-/// A lockstep train of 3 robots with `remote` on joined hosts, one per
-/// entry of `hosts` (its `--robots`); returns the run's directory after
-/// every process succeeded.
-fn train_across_hosts(name: &str, remote: &str, hosts: &[&str], seed: &str) -> PathBuf {
-    let run = fresh_dir(&format!("{name}-run"));
+/// A listening `imarl train` into `run` (stderr in `run/stderr.log`) with
+/// the `remote` robots on other hosts and `extra` arguments; its endpoint and
+/// process once it wrote the join secret (it listens by then).
+fn listening_train(run: &Path, remote: &str, extra: &[&str]) -> (String, Child) {
     let endpoint = format!("tcp/127.0.0.1:{}", free_port());
-    let run_log = run.join("stderr.log");
-    let runner = spawn(
-        &[
+    let runner = {
+        let mut args = vec![
             "train",
-            "--iterations",
-            "150",
-            "--seed",
-            seed,
             "--out",
             run.to_str().unwrap(),
             "--listen",
             &endpoint,
             "--remote-robots",
             remote,
-        ],
-        &run_log,
-    );
-    let token = run.join("join.token");
-    await_file(&token);
+        ];
+        args.extend(extra);
+        spawn(&args, &run.join("stderr.log"))
+    };
+    await_file(&run.join("join.token"));
+    (endpoint, runner)
+}
+
+/// A lockstep train of 3 robots with `remote` on joined hosts, one per
+/// entry of `hosts` (its `--robots`); returns the run's directory after
+/// every process succeeded.
+fn train_across_hosts(name: &str, remote: &str, hosts: &[&str], seed: &str) -> PathBuf {
+    let run = fresh_dir(&format!("{name}-run"));
+    let run_log = run.join("stderr.log");
+    let (endpoint, runner) =
+        listening_train(&run, remote, &["--iterations", "150", "--seed", seed]);
     // The control of the plain-run test: listening, the run holds a socket.
     assert!(
         tcp_sockets(runner.id()) > 0,
@@ -121,26 +126,11 @@ fn train_across_hosts(name: &str, remote: &str, hosts: &[&str], seed: &str) -> P
 fn a_realtime_run_works_across_hosts() {
     let run = fresh_dir("hosts-realtime-run");
     let host = fresh_dir("hosts-realtime-host");
-    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
-    let runner = spawn(
-        &[
-            "train",
-            "--clock",
-            "realtime",
-            "--tick-hz",
-            "100",
-            "--ticks",
-            "300",
-            "--out",
-            run.to_str().unwrap(),
-            "--listen",
-            &endpoint,
-            "--remote-robots",
-            "1",
-        ],
-        &run.join("stderr.log"),
+    let (endpoint, runner) = listening_train(
+        &run,
+        "1",
+        &["--clock", "realtime", "--tick-hz", "100", "--ticks", "300"],
     );
-    await_file(&run.join("join.token"));
     let joiner = join_host(&endpoint, &run, &host);
     let (status, log) = finish(runner, &run.join("stderr.log"));
     assert!(status.success(), "run: {status}\n{log}");
@@ -219,25 +209,9 @@ fn lockstep_with_robots_on_two_hosts_equals_inproc() {
 fn a_host_with_a_wrong_token_is_refused_and_the_run_gives_up_in_time() {
     let run = fresh_dir("hosts-token-run");
     let host = fresh_dir("hosts-token-host");
-    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
     let run_log = run.join("stderr.log");
-    let runner = spawn(
-        &[
-            "train",
-            "--iterations",
-            "50",
-            "--out",
-            run.to_str().unwrap(),
-            "--listen",
-            &endpoint,
-            "--remote-robots",
-            "2",
-            "--join-timeout",
-            "4",
-        ],
-        &run_log,
-    );
-    await_file(&run.join("join.token"));
+    let (endpoint, runner) =
+        listening_train(&run, "2", &["--iterations", "50", "--join-timeout", "4"]);
     let wrong = host.join("wrong.token");
     std::fs::write(&wrong, "0123456789abcdef0123456789abcdef\n").unwrap();
     let out = imarl()
@@ -431,22 +405,7 @@ fn start_with_robot_1_remote(
 ) -> (PathBuf, String, Child, PathBuf, Child) {
     let run = fresh_dir(&format!("{name}-run"));
     let host = fresh_dir(&format!("{name}-host"));
-    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
-    let runner = spawn(
-        &[
-            "train",
-            "--iterations",
-            iterations,
-            "--out",
-            run.to_str().unwrap(),
-            "--listen",
-            &endpoint,
-            "--remote-robots",
-            "1",
-        ],
-        &run.join("stderr.log"),
-    );
-    await_file(&run.join("join.token"));
+    let (endpoint, runner) = listening_train(&run, "1", &["--iterations", iterations]);
     let joiner = join_host(&endpoint, &run, &host);
     (run, endpoint, runner, host, joiner)
 }
@@ -574,22 +533,7 @@ fn join_refused(endpoint: &str, run: &Path, robots: &str, dir: &Path) -> (Option
 #[test]
 fn one_of_two_hosts_lost_downs_its_robots_only_and_is_taken_back() {
     let run = fresh_dir("hosts-two-lost-run");
-    let endpoint = format!("tcp/127.0.0.1:{}", free_port());
-    let runner = spawn(
-        &[
-            "train",
-            "--iterations",
-            "3000",
-            "--out",
-            run.to_str().unwrap(),
-            "--listen",
-            &endpoint,
-            "--remote-robots",
-            "1,2",
-        ],
-        &run.join("stderr.log"),
-    );
-    await_file(&run.join("join.token"));
+    let (endpoint, runner) = listening_train(&run, "1,2", &["--iterations", "3000"]);
     let (host1, host2) = (
         fresh_dir("hosts-two-lost-h1"),
         fresh_dir("hosts-two-lost-h2"),
