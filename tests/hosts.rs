@@ -465,15 +465,8 @@ fn a_remote_agent_killed_is_restarted_by_its_host_and_nothing_is_lost() {
 fn a_lost_host_is_a_robot_down_the_run_goes_on_and_a_rejoin_is_taken_back() {
     let (run, endpoint, runner, host, joiner) = start_with_robot_1_remote("hosts-lost", "3000");
     wait_until("training under way", || ledger(&run).len() >= 150);
-    kill9(joiner.id());
-    let (status, _) = finish(joiner, &host.join("stderr.log"));
-    assert!(!status.success());
     // Robot-down: the lockstep run goes on without robot 1.
-    let before = ledger(&run).len();
-    wait_until("the run going on without the host", || {
-        ledger(&run).len() >= before + 100
-    });
-    let back_at = ledger(&run).last().unwrap()["tick"].as_u64().unwrap();
+    let back_at = lose_host(&run, joiner, &host);
     let again = fresh_dir("hosts-lost-rejoin");
     let rejoined = join_host(&endpoint, &run, &again);
     let (status, log) = finish(runner, &run.join("stderr.log"));
@@ -488,20 +481,36 @@ fn a_lost_host_is_a_robot_down_the_run_goes_on_and_a_rejoin_is_taken_back() {
     // supervisor declared robot 1 down on losing its host.
     assert!(log.contains("lost the host of these robots"), "{log}");
     // Taken back: robot 1 decided again after the rejoin, from the team's θ.
-    let decided_after: usize = std::fs::read_to_string(run.join("goals.jsonl"))
-        .unwrap()
-        .lines()
-        .map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap())
-        .filter(|g| g["robot"] == 1 && g["tick"].as_u64().unwrap() > back_at)
-        .count();
-    assert!(decided_after > 0, "robot 1 never decided after the rejoin");
-    let starts = joins_of(&again, 1);
+    assert!(
+        decisions_of(&run, 1).iter().any(|&t| t > back_at),
+        "robot 1 never decided after the rejoin"
+    );
+    assert_rejoined_from_the_teams_theta(&again);
+    assert_no_leftovers(&run);
+}
+
+/// SIGKILLs a host supervisor and waits until the run has gone 100 ledger
+/// entries on without it; the tick of the last entry by then.
+fn lose_host(run: &Path, joiner: Child, host: &Path) -> u64 {
+    kill9(joiner.id());
+    let (status, _) = finish(joiner, &host.join("stderr.log"));
+    assert!(!status.success());
+    let before = ledger(run).len();
+    wait_until("the run going on without the host", || {
+        ledger(run).len() >= before + 100
+    });
+    ledger(run).last().unwrap()["tick"].as_u64().unwrap()
+}
+
+/// The rejoined host in `again` started robot 1's agent once, from the
+/// team's θ (it applied updates it never took part in).
+fn assert_rejoined_from_the_teams_theta(again: &Path) {
+    let starts = joins_of(again, 1);
     assert_eq!(starts.len(), 1, "{starts:?}");
     assert!(
         starts[0]["updates_applied"].as_u64().unwrap() > 0,
         "{starts:?}"
     );
-    assert_no_leftovers(&run);
 }
 
 /// The ticks at which `robot` chose a goal.
@@ -552,14 +561,7 @@ fn one_of_two_hosts_lost_downs_its_robots_only_and_is_taken_back() {
     let (code, stderr) = join_refused(&endpoint, &run, "0", &fresh_dir("hosts-two-lost-h4"));
     assert_eq!(code, Some(2), "{stderr}");
     assert!(stderr.contains("not [0]"), "{stderr}");
-    kill9(joiner1.id());
-    let (status, _) = finish(joiner1, &host1.join("stderr.log"));
-    assert!(!status.success());
-    let before = ledger(&run).len();
-    wait_until("the run going on without host 1", || {
-        ledger(&run).len() >= before + 100
-    });
-    let down_at = ledger(&run).last().unwrap()["tick"].as_u64().unwrap();
+    let down_at = lose_host(&run, joiner1, &host1);
     let again = fresh_dir("hosts-two-lost-rejoin");
     let rejoined = join_robots(&endpoint, &run, "1", &again);
     let (status, log) = finish(runner, &run.join("stderr.log"));
@@ -588,12 +590,7 @@ fn one_of_two_hosts_lost_downs_its_robots_only_and_is_taken_back() {
         one.iter().any(|&t| t > down_at),
         "robot 1 never decided after the rejoin"
     );
-    let starts = joins_of(&again, 1);
-    assert_eq!(starts.len(), 1, "{starts:?}");
-    assert!(
-        starts[0]["updates_applied"].as_u64().unwrap() > 0,
-        "{starts:?}"
-    );
+    assert_rejoined_from_the_teams_theta(&again);
     assert_no_leftovers(&run);
     assert_no_leftovers(&host2);
     assert_no_leftovers(&again);
