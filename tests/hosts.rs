@@ -26,6 +26,8 @@ fn free_port() -> u16 {
 fn spawn(args: &[&str], log: &Path) -> Child {
     imarl()
         .args(args)
+        // Warnings only, but how each host came and went: a leave or a loss.
+        .env("RUST_LOG", "warn,imarl_supervisor::hosts=info,imarl_relay=info")
         .stdout(Stdio::null())
         .stderr(std::fs::File::create(log).unwrap())
         .spawn()
@@ -112,6 +114,10 @@ fn train_across_hosts(name: &str, remote: &str, hosts: &[&str], seed: &str) -> P
     assert!(status.success(), "run: {status}\n{log}");
     // A run that went as planned says nothing at RUST_LOG=warn, zenoh included.
     assert!(!log.contains("WARN"), "run warned:\n{log}");
+    // Each host left in order once the run's stop reached it, also when
+    // that was before the supervisor saw the simulator end.
+    let left = log.matches("the host left: its agents ended").count();
+    assert_eq!(left, hosts.len(), "hosts that left in order:\n{log}");
     for (host, joiner) in joiners {
         let (status, log) = finish(joiner, &host.join("stderr.log"));
         assert!(status.success(), "join: {status}\n{log}");

@@ -71,6 +71,12 @@ impl Remote {
                     self.present.retain(|r| !robots.contains(r));
                     lost.extend(robots);
                 }
+                // Their agents ended on the run's stop, which can reach a
+                // host before this loop sees the simulator exit.
+                LinkEvent::Left(robots) => {
+                    info!(?robots, "the host of these robots left");
+                    self.present.retain(|r| !robots.contains(r));
+                }
             }
         }
         if self.join_by.is_some_and(|t| Instant::now() > t) {

@@ -162,10 +162,12 @@ fn supervise_host(
         c.spawn(spec, false)?;
     }
     write_processes_file(spec, &children)?;
+    // Ok(true) when the agents ended on the run's stop: the host then leaves
+    // in order; stopped by hand, its going is robots lost to the run.
     let outcome = loop {
         if node.wait(Duration::from_millis(5)).is_err() {
             info!("termination requested: stopping this host's agents");
-            break Ok(());
+            break Ok(false);
         }
         if !link.run_alive() {
             break Err(anyhow!("lost the run: its relay is gone"));
@@ -208,14 +210,17 @@ fn supervise_host(
             write_processes_file(spec, &children)?;
         }
         if children.iter().all(|c| c.done) {
-            break Ok(());
+            break Ok(true);
         }
     };
     kill_all(&mut children);
     let gaps = link.gaps();
-    link.stop()?;
+    match outcome {
+        Ok(true) => link.leave(zenoh)?,
+        _ => link.stop()?,
+    }
     if gaps > 0 {
         warn!(gaps, "the run's stream to this host skipped messages");
     }
-    outcome
+    outcome.map(|_| ())
 }

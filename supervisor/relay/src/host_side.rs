@@ -66,6 +66,8 @@ pub struct HostLink {
     _token: LivelinessToken,
     link: Subscriber<FifoChannelHandler<Sample>>,
     gone: std::cell::Cell<bool>,
+    /// The key of this host's leaving token.
+    leaving: String,
 }
 
 impl HostLink {
@@ -117,6 +119,7 @@ impl HostLink {
             _token: token,
             link,
             gone: std::cell::Cell::new(false),
+            leaving: keys.host_leaving(&sorted),
         })
     }
 
@@ -136,5 +139,18 @@ impl HostLink {
     /// Stops relaying (forwarding what is held first).
     pub fn stop(self) -> Result<()> {
         self.pump.stop()
+    }
+
+    /// Stops relaying because this host's agents ended: first tells the run
+    /// so (a token declared before this host's own goes), so that the run
+    /// counts the going as a leave, not as robots lost.
+    pub fn leave(self, session: &Session) -> Result<()> {
+        let _leaving = session
+            .liveliness()
+            .declare_token(self.leaving.as_str())
+            .wait()
+            .map_err(|e| anyhow!("cannot say this host leaves: {e}"))?;
+        // The host's token goes with `self`, while the leaving one stands.
+        self.stop()
     }
 }

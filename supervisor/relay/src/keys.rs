@@ -68,9 +68,21 @@ impl RunKeys {
         format!("{}/host/{}", self.root(), host_name(robots))
     }
 
-    /// Every host's liveliness token.
+    /// The token the host of `robots` declares just before it goes because
+    /// its agents ended: its going is then a leave, not a loss.
+    pub fn host_leaving(&self, robots: &[usize]) -> String {
+        format!("{}/leaving", self.host(robots))
+    }
+
+    /// Every host's tokens, both kinds: one subscriber sees them in the
+    /// order a host declared them.
     pub fn any_host(&self) -> String {
-        format!("{}/host/*", self.root())
+        format!("{}/host/**", self.root())
+    }
+
+    /// The robots of a leaving token made by [`RunKeys::host_leaving`].
+    pub fn leaving_of(&self, key: &str) -> Option<Vec<usize>> {
+        self.robots_of(key.strip_suffix("/leaving")?)
     }
 
     /// The robots of a host token made by [`RunKeys::host`].
@@ -122,6 +134,9 @@ mod tests {
         assert_ne!(k.to_run(&[1]), k.to_run(&[2]));
         assert_ne!(k.to_run(&[1]), RunKeys::new("other").to_run(&[1]));
         assert_eq!(k.robots_of(&k.host(&[2, 0])), Some(vec![0, 2]));
+        assert_eq!(k.leaving_of(&k.host_leaving(&[2, 0])), Some(vec![0, 2]));
+        assert_eq!(k.robots_of(&k.host_leaving(&[2, 0])), None);
+        assert_eq!(k.leaving_of(&k.host(&[2, 0])), None);
         assert_eq!(run_of_greeting(&greeting("ab12")), Some("ab12"));
     }
 }

@@ -37,8 +37,12 @@ pub struct RunHosts {
 pub enum LinkEvent {
     /// A host brought these robots; the run relays for them.
     Joined(Vec<usize>),
-    /// The host of these robots is gone (left, killed or cut off).
+    /// The host of these robots is gone without a word (killed, stopped
+    /// by hand, or cut off): its robots are down.
     Lost(Vec<usize>),
+    /// The host of these robots went because their agents ended (the run's
+    /// stop reached them): nothing is down.
+    Left(Vec<usize>),
 }
 
 /// The run's side of the link, running.
@@ -132,7 +136,9 @@ impl RunLink {
                 return false;
             };
             match self.events.recv_timeout(left) {
-                Ok(LinkEvent::Lost(gone)) => robots.retain(|r| !gone.contains(r)),
+                Ok(LinkEvent::Lost(gone) | LinkEvent::Left(gone)) => {
+                    robots.retain(|r| !gone.contains(r))
+                }
                 Ok(_) => {}
                 Err(_) => return false,
             }
@@ -247,6 +253,8 @@ fn manage(
         .map_err(|e| anyhow!("cannot watch for hosts: {e}"))?;
     let robots = greeting.spec.agents;
     let mut hosted: Vec<Hosted> = Vec::new();
+    // The hosts that said they are leaving, by their sorted robots.
+    let mut leaving: Vec<Vec<usize>> = Vec::new();
     // What the hosts that left had counted.
     let mut gaps_before = 0;
     let mut bytes_before = 0;
@@ -268,6 +276,13 @@ fn manage(
         else {
             continue;
         };
+        if let Some(mut theirs) = keys.leaving_of(sample.key_expr().as_str()) {
+            theirs.sort_unstable();
+            if sample.kind() == SampleKind::Put {
+                leaving.push(theirs);
+            }
+            continue;
+        }
         let Some(mut theirs) = keys.robots_of(sample.key_expr().as_str()) else {
             continue;
         };
@@ -279,6 +294,8 @@ fn manage(
                 .all(|r| remote.contains(r) && !taken.contains(r));
         match sample.kind() {
             SampleKind::Put if ours => {
+                // A leave said by an earlier host of these robots is not this one's.
+                leaving.retain(|l| *l != theirs);
                 let pump = Pump::start(
                     session,
                     ipc,
@@ -317,8 +334,18 @@ fn manage(
                     + counters.bytes_received.load(Ordering::Relaxed);
                 // Counted before the run hears of it: its summary is whole.
                 count(&hosted, gaps_before, bytes_before);
-                info!(robots = ?theirs, "the host left");
-                events.send(LinkEvent::Lost(theirs)).ok();
+                let event = match leaving.iter().position(|l| *l == theirs) {
+                    Some(j) => {
+                        leaving.remove(j);
+                        info!(robots = ?theirs, "the host left: its agents ended");
+                        LinkEvent::Left(theirs)
+                    }
+                    None => {
+                        info!(robots = ?theirs, "the host is gone");
+                        LinkEvent::Lost(theirs)
+                    }
+                };
+                events.send(event).ok();
             }
         }
     }
