@@ -351,7 +351,9 @@ impl Mind {
         Ok(Some(self.inbox.call(&call, std::process::id())))
     }
 
-    /// Handles a call [`Inbox::call`] let through.
+    /// Handles a call [`Inbox::call`] let through: takes in what it
+    /// carries and shares; when it asks for a decision, waits (lockstep) for
+    /// the teammates' batches, then decides.
     fn handle(
         &mut self,
         ports: &Ports,
@@ -359,6 +361,24 @@ impl Mind {
         waitset: &WaitSet<Svc>,
         call: AgentCall,
     ) -> Result<()> {
+        self.absorb(ports, &call)?;
+        if !call.kind.contains(CallKind::DECIDE) {
+            return Ok(());
+        }
+        let mut sync_with = RobotSet(call.sync_with);
+        sync_with.remove(self.me);
+        if !self.realtime && !call.kind.contains(CallKind::REALTIME) {
+            match self.await_batches(ports, listener, waitset, call.tick, sync_with)? {
+                Some(still) => sync_with = still,
+                None => return Ok(()),
+            }
+        }
+        self.decide(ports, call.tick, sync_with)
+    }
+
+    /// What every call carries (the iteration count, the tick's sightings,
+    /// a reward, the end of the goal), then the own sightings shared.
+    fn absorb(&mut self, ports: &Ports, call: &AgentCall) -> Result<()> {
         if let Err(e) = self.agent.reached_iterations(call.iterations as u64) {
             warn!("cannot write an RNN checkpoint: {e}");
         }
@@ -375,43 +395,56 @@ impl Mind {
             t,
             call.kind.contains(CallKind::SYNC),
             RobotSet(call.deciders),
-        )?;
-        if !call.kind.contains(CallKind::DECIDE) {
-            return Ok(());
-        }
-        let mut sync_with = RobotSet(call.sync_with);
-        sync_with.remove(self.me);
-        if !self.realtime && !call.kind.contains(CallKind::REALTIME) {
-            let deadline = Instant::now() + BATCH_TIMEOUT;
-            while !self.inbox.have_batches(t, sync_with) {
-                let left = deadline.saturating_duration_since(Instant::now());
-                if left.is_zero() {
-                    warn!(tick = t, "deciding without a teammate's batch");
-                    break;
-                }
-                // Sleep until a sharer wakes us (its notify is latched if it came first).
-                ipc::sleep_on(waitset, listener, left)?;
-                self.drain(ports)?;
-                while let Some(c) = ports.calls.receive()? {
-                    match self
-                        .inbox
-                        .call_while_deciding(c.payload(), std::process::id(), t)
-                    {
-                        // A sharer died: wait for fewer.
-                        Interim::Amend(c) => {
-                            sync_with = RobotSet(c.sync_with);
-                            sync_with.remove(self.me);
-                        }
-                        Interim::Abandon(verdict) => {
-                            debug!(tick = t, "decision abandoned: {verdict:?}");
-                            self.pending = Some(verdict);
-                            return Ok(());
-                        }
-                        Interim::Ignore => {}
+        )
+    }
+
+    /// Sleeps until the batches of tick `t` from `sync_with` are in (or a
+    /// timeout passed: decides without them, loudly). The teammates still
+    /// waited for (a call may say one died), or `None` when a newer call
+    /// abandoned this decision; that call is then `pending`.
+    fn await_batches(
+        &mut self,
+        ports: &Ports,
+        listener: &Listener<Svc>,
+        waitset: &WaitSet<Svc>,
+        t: u64,
+        mut sync_with: RobotSet,
+    ) -> Result<Option<RobotSet>> {
+        let deadline = Instant::now() + BATCH_TIMEOUT;
+        while !self.inbox.have_batches(t, sync_with) {
+            let left = deadline.saturating_duration_since(Instant::now());
+            if left.is_zero() {
+                warn!(tick = t, "deciding without a teammate's batch");
+                break;
+            }
+            // Sleep until a sharer wakes us (its notify is latched if it came first).
+            ipc::sleep_on(waitset, listener, left)?;
+            self.drain(ports)?;
+            while let Some(c) = ports.calls.receive()? {
+                match self
+                    .inbox
+                    .call_while_deciding(c.payload(), std::process::id(), t)
+                {
+                    // A sharer died: wait for fewer.
+                    Interim::Amend(c) => {
+                        sync_with = RobotSet(c.sync_with);
+                        sync_with.remove(self.me);
                     }
+                    Interim::Abandon(verdict) => {
+                        debug!(tick = t, "decision abandoned: {verdict:?}");
+                        self.pending = Some(verdict);
+                        return Ok(None);
+                    }
+                    Interim::Ignore => {}
                 }
             }
         }
+        Ok(Some(sync_with))
+    }
+
+    /// Decides at tick `t` with the batches of `sync_with`, publishes the θ
+    /// update the decision made (if any) and reports the goal.
+    fn decide(&mut self, ports: &Ports, t: u64, sync_with: RobotSet) -> Result<()> {
         self.inbox.batches_at(t, sync_with, &mut self.agent);
         let decision = self.agent.decide(t);
         self.inbox.decided(t);
