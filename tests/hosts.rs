@@ -27,7 +27,10 @@ fn spawn(args: &[&str], log: &Path) -> Child {
     imarl()
         .args(args)
         // Warnings only, but how each host came and went: a leave or a loss.
-        .env("RUST_LOG", "warn,imarl_supervisor::hosts=info,imarl_relay=info")
+        .env(
+            "RUST_LOG",
+            "warn,imarl_supervisor::hosts=info,imarl_relay=info",
+        )
         .stdout(Stdio::null())
         .stderr(std::fs::File::create(log).unwrap())
         .spawn()

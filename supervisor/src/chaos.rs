@@ -182,8 +182,7 @@ pub fn run(drill: &Drill) -> Result<ChaosReport> {
     let summary: serde_json::Value = serde_json::from_str(
         &std::fs::read_to_string(drill.out.join("summary.json")).context("no summary.json")?,
     )?;
-    let world: WorldEnd =
-        serde_json::from_str(&std::fs::read_to_string(WorldEnd::path(&drill.out))?)?;
+    let world = WorldEnd::read(&drill.out)?;
     let ledger = read_ledger(&drill.out)?;
     let last_kill_tick = kills.last().map_or(0, |k| k.1);
     let kills: Vec<Kill> = kills.into_iter().map(|k| k.0).collect();
@@ -343,10 +342,7 @@ fn median(xs: &[f64]) -> f64 {
 /// Whether the goal timeline shows every robot on its own building for a
 /// whole equilibrium window after `tick` by the run's end.
 pub fn reformed_after(dir: &Path, tick: u64) -> Result<bool> {
-    let end = std::fs::read_to_string(WorldEnd::path(dir))
-        .ok()
-        .and_then(|t| serde_json::from_str::<WorldEnd>(&t).ok())
-        .map_or(0, |w| w.ticks);
+    let end = WorldEnd::read(dir).map_or(0, |w| w.ticks);
     Ok(settled_since(dir, tick, end)?.is_some())
 }
 

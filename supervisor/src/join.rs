@@ -4,7 +4,7 @@
 //! and restarts its robots' agents with the run's restart policy and the
 //! supervisor's own code, and relays their services to the run.
 
-use crate::supervise::{clean_dead_nodes, kill_all, write_processes_file, Role, Supervised};
+use crate::children::{clean_dead_nodes, kill_all, write_processes_file, Role, Supervised};
 use anyhow::{anyhow, Context, Result};
 use imarl_core::errors::bad_input;
 use imarl_core::spec::{write_json, RunSpec};

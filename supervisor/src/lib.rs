@@ -8,6 +8,7 @@
 #![warn(missing_docs)]
 
 pub mod chaos;
+mod children;
 pub mod cli;
 mod hosts;
 pub mod join;

@@ -428,6 +428,14 @@ impl WorldEnd {
     pub fn path(dir: &Path) -> PathBuf {
         dir.join("world.json")
     }
+
+    /// The account the simulator of the run in `dir` left.
+    pub fn read(dir: &Path) -> Result<WorldEnd> {
+        let path = WorldEnd::path(dir);
+        let text = std::fs::read_to_string(&path)
+            .with_context(|| format!("the simulator left no {}", path.display()))?;
+        serde_json::from_str(&text).with_context(|| format!("malformed {}", path.display()))
+    }
 }
 
 /// What the engine knows at the end of a run, beyond the ledger.
