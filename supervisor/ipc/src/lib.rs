@@ -115,8 +115,13 @@ impl Isolation for RunIpc {
             .map_err(|e| anyhow!("invalid iceoryx2 root {root:?}: {e:?}"))?;
         config.global.set_root_path(&path);
         // One process (the supervisor) cleans dead nodes; children do not race
-        // it on creation (iceoryx2 issue #1880).
+        // it on creation (iceoryx2 issue #1880), nor each other on exit: at a
+        // run's end every process leaves at once, and cleanups of each other's
+        // half-removed nodes race with the last owner removing a service (the
+        // likely source of a rare "static storage was already removed" under
+        // load). The run's end removes whatever is left.
         config.global.node.cleanup_dead_nodes_on_creation = false;
+        config.global.node.cleanup_dead_nodes_on_destruction = false;
         config.global.service.cleanup_dead_nodes_on_open = false;
         config.global.creation_timeout = CREATION_TIMEOUT;
         // A subscriber keeps the unread samples of this many departed
