@@ -188,3 +188,32 @@ fn figures_refuses_a_missing_input() {
         String::from_utf8_lossy(&result.stderr)
     );
 }
+
+#[test]
+fn a_patrol_run_draws_a_robot_leaving_its_post_for_a_human_and_coming_back() {
+    // Patrol follows whoever passes its crossroad and then flies back to it,
+    // so an evaluation of 60 entries holds such an episode; `imarl figures`
+    // finds the first in its replay and draws it.
+    let run = fresh_dir("figures-intercept-run");
+    let r = run.to_str().unwrap();
+    run_ok(&[
+        "eval",
+        "--policy",
+        "patrol",
+        "--entries",
+        "60",
+        "--engine",
+        "inproc",
+        "--seed",
+        "1001",
+        "--out",
+        r,
+    ]);
+    let out = fresh_dir("figures-intercept");
+    let o = out.to_str().unwrap();
+    run_ok(&["figures", "--out", o, "--run", r]);
+    let dir = out.join("figures");
+    assert_png(&dir.join("map_interception.png"));
+    let svg = std::fs::read_to_string(dir.join("map_interception.svg")).unwrap();
+    assert!(svg.contains("leaves its post"), "no episode in the title");
+}

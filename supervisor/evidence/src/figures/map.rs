@@ -47,7 +47,8 @@ impl Figure for MapFigure {
 }
 
 /// The map's chart: metres on both axes, no grid.
-type MapChart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf32, RangedCoordf32>>;
+pub(super) type MapChart<'a, DB> =
+    ChartContext<'a, DB, Cartesian2d<RangedCoordf32, RangedCoordf32>>;
 
 impl MapFigure {
     /// The scene and the ticks the paths cover, and where the run came from.
@@ -97,7 +98,7 @@ impl MapFigure {
 }
 
 /// The chart over the scene, in metres, with its axes drawn.
-fn axes<'a, DB: DrawingBackend>(
+pub(super) fn axes<'a, DB: DrawingBackend>(
     plot: &'a DrawingArea<DB, Shift>,
     scene: &Scene,
 ) -> Result<MapChart<'a, DB>> {
@@ -122,7 +123,10 @@ fn axes<'a, DB: DrawingBackend>(
 }
 
 /// The road graph, one grey segment per road.
-fn draw_roads<DB: DrawingBackend>(chart: &mut MapChart<'_, DB>, scene: &Scene) -> Result<()> {
+pub(super) fn draw_roads<DB: DrawingBackend>(
+    chart: &mut MapChart<'_, DB>,
+    scene: &Scene,
+) -> Result<()> {
     let at = |t: imarl_sim::TargetId| {
         let p = scene.targets[t.index()].pos;
         (p.x, p.y)
@@ -161,7 +165,10 @@ fn draw_paths<DB: DrawingBackend>(
 }
 
 /// The targets by kind (square, triangle, dot) with their names.
-fn draw_targets<DB: DrawingBackend>(chart: &mut MapChart<'_, DB>, scene: &Scene) -> Result<()> {
+pub(super) fn draw_targets<DB: DrawingBackend>(
+    chart: &mut MapChart<'_, DB>,
+    scene: &Scene,
+) -> Result<()> {
     for t in &scene.targets {
         let p = (t.pos.x, t.pos.y);
         let (colour, label) = match t.kind {

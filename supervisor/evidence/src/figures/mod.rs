@@ -1,10 +1,12 @@
 //! The paper's figures from a reproduction's files, as PNG and SVG: the value
 //! landscape θ (Fig. 7), the learning curve of Table I, each robot's goal over
-//! a run (Fig. 8) and the scene's map with the robots' paths.
+//! a run (Fig. 8), the scene's map with the robots' paths, and the map of a
+//! robot leaving its post to follow a human and coming back (when the run has one).
 
 mod canvas;
 mod curve;
 mod goals;
+mod intercept;
 mod map;
 mod recording;
 mod theta;
@@ -99,5 +101,8 @@ fn run_figures(run: &Path, window: u64, dir: &Path) -> Result<Vec<PathBuf>> {
         source: source("run", run),
     };
     written.extend(canvas::save(&figure, dir, "map_paths")?);
+    if let Some(figure) = intercept::find(run, source("run", run))? {
+        written.extend(canvas::save(&figure, dir, "map_interception")?);
+    }
     Ok(written)
 }

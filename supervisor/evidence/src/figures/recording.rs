@@ -32,9 +32,12 @@ pub struct Recording {
     pub goal_mismatches: u64,
 }
 
-/// Replays the run in `run_dir` (its `run.json` and θ) in-process, sampling
-/// positions every `every` ticks up to tick `window`.
-pub fn record(run_dir: &Path, timeline: &Timeline, window: u64, every: u64) -> Result<Recording> {
+/// Replays the run in `run_dir` (its `run.json` and θ) in-process, calling
+/// `each` with the town after every tick; the run's scene and team size.
+pub fn replay(
+    run_dir: &Path,
+    each: impl FnMut(&imarl_core::town::Town),
+) -> Result<(Arc<Scene>, usize)> {
     let spec = RunSpec::load(run_dir)?;
     let scene = Arc::new(
         Scene::load(&spec.scene).with_context(|| format!("scene of {}", run_dir.display()))?,
@@ -46,12 +49,20 @@ pub fn record(run_dir: &Path, timeline: &Timeline, window: u64, every: u64) -> R
         })?,
     };
     let mut engine = Engine::new(&spec, scene.clone(), policy, false)?;
+    engine.run(each)?;
+    Ok((scene, spec.agents))
+}
+
+/// Replays the run in `run_dir` in-process, sampling positions every
+/// `every` ticks up to tick `window`.
+pub fn record(run_dir: &Path, timeline: &Timeline, window: u64, every: u64) -> Result<Recording> {
+    let spec = RunSpec::load(run_dir)?;
     let robots = spec.agents;
     let every = every.max(1);
     let mut paths = vec![Vec::new(); robots];
     let mut distinct = Vec::new();
     let mut goal_mismatches = 0;
-    engine.run(|town| {
+    let (scene, _) = replay(run_dir, |town| {
         let world = town.world();
         let tick = world.tick();
         distinct.push(imarl_core::town::distinct_buildings(world));
