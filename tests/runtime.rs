@@ -331,3 +331,45 @@ fn a_lockstep_anticipating_team_equals_the_in_process_engine() {
         assert_no_leftovers(&multi);
     }
 }
+
+#[test]
+fn train_keeps_the_try_that_caught_most_in_its_own_training() {
+    // `--tries`: each team in DIR/tries/i from seed + i·2³², the one with the
+    // highest training capture rate copied into DIR.
+    let dir = fresh_dir("anticipate-tries");
+    run_ok(&[
+        "train",
+        "--policy",
+        "anticipate",
+        "--iterations",
+        "30",
+        "--tries",
+        "3",
+        "--seed",
+        "7",
+        "--engine",
+        "inproc",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    let tries = json(&dir, "tries.json");
+    let listed = tries["tries"].as_array().unwrap();
+    assert_eq!(listed.len(), 3, "{tries}");
+    let rates: Vec<f64> = (0..3)
+        .map(|i| capture_rate(&dir.join("tries").join(i.to_string())))
+        .collect();
+    for (i, t) in listed.iter().enumerate() {
+        assert_eq!(t["seed"].as_u64(), Some(7 + ((i as u64) << 32)), "{tries}");
+        assert_eq!(t["capture_rate"].as_f64(), Some(rates[i]), "{tries}");
+    }
+    let best = rates.iter().cloned().fold(f64::MIN, f64::max);
+    let kept = rates.iter().position(|&r| r == best).unwrap();
+    let kept_dir = dir.join("tries").join(kept.to_string());
+    assert_eq!(tries["kept"].as_str(), kept_dir.to_str(), "{tries}");
+    for file in ["theta.bin", "summary.json", "goals.jsonl"] {
+        assert!(
+            std::fs::read(dir.join(file)).unwrap() == std::fs::read(kept_dir.join(file)).unwrap(),
+            "{file} is not the kept try's"
+        );
+    }
+}

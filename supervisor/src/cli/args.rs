@@ -145,6 +145,12 @@ pub(super) struct TrainArgs {
     /// file every robot starts from instead of the seeded W).
     #[arg(long)]
     pub(super) theta: Option<PathBuf>,
+    /// Train this many teams, from seeds `seed + i·2³²`, each in DIR/tries/i,
+    /// and keep the one whose training capture rate is highest (its files
+    /// are copied into DIR). Default: 8 for `anticipate` (a team can lock
+    /// into the gates early, and its own training shows it), else 1.
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=64))]
+    pub(super) tries: Option<u64>,
 }
 
 #[derive(Debug, Args)]

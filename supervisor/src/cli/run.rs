@@ -18,14 +18,86 @@ use std::time::Instant;
 use super::args::{EvalArgs, HostsArgs, TrainArgs};
 use super::spec::{build_spec, policy_kind};
 
-/// `imarl train`.
-pub(super) fn train(a: TrainArgs) -> Result<()> {
+/// `imarl train`: one team, or with `--tries` (the default for
+/// `anticipate`) several from different seeds, keeping the one that caught
+/// most in its own training. An anticipating team locks into the gates in
+/// about one training of three, and its own training capture rate shows it
+/// (about 0.60–0.65 against 0.79–0.86), so the choice reads nothing but the
+/// training runs.
+pub(super) fn train(mut a: TrainArgs) -> Result<()> {
+    let default = match policy_kind(a.common.policy) {
+        PolicyKind::Anticipate => ANTICIPATE_TRIES,
+        _ => 1,
+    };
+    let tries = a.tries.unwrap_or(default);
+    if tries == 1 {
+        return train_once(&a);
+    }
+    if a.common.hosts.listen.is_some() {
+        return Err(bad_input(anyhow::anyhow!(
+            "--listen: robots on other hosts join one run; pass --tries 1"
+        )));
+    }
+    let out = a.out.clone();
+    let seed = a.common.seed;
+    let mut best: Option<(f64, PathBuf)> = None;
+    let mut rates = Vec::new();
+    for i in 0..tries {
+        a.common.seed = seed.wrapping_add(i << 32);
+        a.out = out.join("tries").join(i.to_string());
+        train_once(&a)?;
+        let rate = capture_rate(&a.out)?;
+        rates.push(serde_json::json!({ "seed": a.common.seed, "capture_rate": rate }));
+        if best.as_ref().is_none_or(|(b, _)| rate > *b) {
+            best = Some((rate, a.out.clone()));
+        }
+    }
+    let (rate, dir) = best.expect("at least two tries");
+    for entry in
+        std::fs::read_dir(&dir).with_context(|| format!("cannot read {}", dir.display()))?
+    {
+        let path = entry?.path();
+        if path.is_file() {
+            let to = out.join(path.file_name().expect("a file has a name"));
+            std::fs::copy(&path, &to).with_context(|| format!("cannot write {}", to.display()))?;
+        }
+    }
+    write_json(
+        &out.join("tries.json"),
+        &serde_json::json!({ "kept": dir, "tries": rates }),
+    )?;
+    println!(
+        "kept {} (training capture rate {rate:.3}) in {}",
+        dir.display(),
+        out.display()
+    );
+    Ok(())
+}
+
+/// How many teams `imarl train --policy anticipate` trains by default: 67 of
+/// 180 trainings locked into the gates (tuning seeds 1–16 and 41–60, five
+/// each), so eight all lock in about once in 3000 (five did on one seed of 36).
+const ANTICIPATE_TRIES: u64 = 8;
+
+/// A run's training capture rate, from its summary.
+fn capture_rate(dir: &std::path::Path) -> Result<f64> {
+    let path = dir.join("summary.json");
+    let text = std::fs::read_to_string(&path)
+        .with_context(|| format!("cannot read {}", path.display()))?;
+    let v: serde_json::Value = serde_json::from_str(&text)?;
+    v["capture_rate"]
+        .as_f64()
+        .with_context(|| format!("{} has no capture_rate", path.display()))
+}
+
+/// One training run.
+fn train_once(a: &TrainArgs) -> Result<()> {
     let theta_in = a.theta.clone();
     let stop = a
         .common
         .ticks
         .map_or(StopAt::Iterations(a.iterations), StopAt::Ticks);
-    let spec = build_spec(Mode::Train, &a.common, stop, a.out, theta_in)?;
+    let spec = build_spec(Mode::Train, &a.common, stop, a.out.clone(), theta_in)?;
     let engine = a.common.engine;
     let hosts = remote_hosts(&a.common.hosts, &spec, engine)?;
     let record = a.common.record_options();
