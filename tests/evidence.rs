@@ -527,8 +527,8 @@ fn patrol_on_road_posts_captures_most_entries_on_both_scenes() {
     }
 }
 
-/// Anticipating teams, one per held-out seed, trained once on the training
-/// scene (1000 iterations), and their rates next to patrol's on the same
+/// Anticipating teams, one per held-out seed, trained on the training scene
+/// (1000 iterations, the best of `train`'s eight tries), and their rates next to patrol's on the same
 /// world seeds: `(anticipate, patrol)` per seed, for `scene`.
 fn anticipate_and_patrol(scene: &str) -> Vec<(f64, f64)> {
     static MODELS: OnceLock<Vec<PathBuf>> = OnceLock::new();
@@ -564,18 +564,23 @@ fn near_patrol(rates: &[(f64, f64)], points: f64) -> usize {
 fn a_learned_team_finds_the_patrol_on_most_seeds() {
     // Not a claim of the paper (agent/ALGORITHM.md, "Anticipation"): the
     // anticipating team learns where to hover and whom to follow from its
-    // rewards alone. Tuned on seeds 1–16 (world seeds 1001–1016), where 14 of
-    // 16 teams came within 1.5 points of patrol and 2 locked into the gates
-    // (about 63 %). Tolerances: on each scene at least 4 of the 5 held-out
-    // seeds within 3 points of patrol on the same entries (a paired
-    // difference; the same humans walk in both runs), and on the training
-    // scene a mean at least 20 points above the paper's team (the issue's
-    // margin; paper 59.3 %).
+    // rewards alone (`train` keeps the best of eight trainings by their own
+    // capture rate). Tuned on seeds 1–16 (world seeds 1001–1016), where all
+    // 16 teams came within 1.5 points of patrol (19 of 20 on seeds 41–60).
+    // On the held-out seeds every team came within 1.4 points of patrol on
+    // both scenes. Tolerances: every held-out seed within 2 points of patrol
+    // on the same entries on each scene (a paired difference; the same
+    // humans walk in both runs), and on the training scene a mean at least
+    // 20 points above the paper's team (the margin; paper 59.3 %).
     let training = anticipate_and_patrol("training");
     let testing = anticipate_and_patrol("testing");
     eprintln!("(anticipate, patrol): training {training:?}, testing {testing:?}");
     for (name, rates) in [("training", &training), ("testing", &testing)] {
-        assert!(near_patrol(rates, 0.03) >= 4, "{name} scene {rates:?}");
+        assert_eq!(
+            near_patrol(rates, 0.02),
+            rates.len(),
+            "{name} scene {rates:?}"
+        );
     }
     let intent: Vec<f64> = trained().iter().map(|(d, _)| capture_rate(d)).collect();
     let ours: Vec<f64> = training.iter().map(|r| r.0).collect();
@@ -586,7 +591,7 @@ fn a_learned_team_finds_the_patrol_on_most_seeds() {
 }
 
 #[test]
-#[ignore = "fails: one held-out seed of five (25) locks into the gates, about 64 % and 52 %"]
+#[ignore = "fails: on the testing scene seed 21 is 1.4 points below patrol (85.3 % against 86.7 %)"]
 fn a_learned_team_is_never_below_the_patrol() {
     // The target: not below patrol on any seed, on both scenes
     // (with 1 point for rounding over 300 entries).

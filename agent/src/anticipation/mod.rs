@@ -31,9 +31,10 @@
 //! learning it is ε-greedy there, an exploratory goal drawn among those the
 //! decision may choose.
 //!
-//! What it reaches is measured in agent/ALGORITHM.md ("Anticipation"): on
-//! four training seeds of five the patrol's own 86–93 %, found by learning;
-//! on the fifth a team locked into the gates.
+//! What it reaches is measured in agent/ALGORITHM.md ("Anticipation"): the
+//! patrol's own 86–93 %, found by learning; about one training in three
+//! locks into the gates instead, which its own capture rate shows, so
+//! `imarl train` keeps the best of several.
 
 pub mod features;
 pub mod learning;
