@@ -46,22 +46,14 @@ pub(super) fn train(mut a: TrainArgs) -> Result<()> {
         a.common.seed = seed.wrapping_add(i << 32);
         a.out = out.join("tries").join(i.to_string());
         train_once(&a)?;
-        let rate = capture_rate(&a.out)?;
+        let rate = Summary::load(&a.out)?.capture_rate;
         rates.push(serde_json::json!({ "seed": a.common.seed, "capture_rate": rate }));
         if best.as_ref().is_none_or(|(b, _)| rate > *b) {
             best = Some((rate, a.out.clone()));
         }
     }
     let (rate, dir) = best.expect("at least two tries");
-    for entry in
-        std::fs::read_dir(&dir).with_context(|| format!("cannot read {}", dir.display()))?
-    {
-        let path = entry?.path();
-        if path.is_file() {
-            let to = out.join(path.file_name().expect("a file has a name"));
-            std::fs::copy(&path, &to).with_context(|| format!("cannot write {}", to.display()))?;
-        }
-    }
+    keep(&dir, &out)?;
     write_json(
         &out.join("tries.json"),
         &serde_json::json!({ "kept": dir, "tries": rates }),
@@ -79,15 +71,19 @@ pub(super) fn train(mut a: TrainArgs) -> Result<()> {
 /// each), so eight all lock in about once in 3000 (five did on one seed of 36).
 const ANTICIPATE_TRIES: u64 = 8;
 
-/// A run's training capture rate, from its summary.
-fn capture_rate(dir: &std::path::Path) -> Result<f64> {
-    let path = dir.join("summary.json");
-    let text = std::fs::read_to_string(&path)
-        .with_context(|| format!("cannot read {}", path.display()))?;
-    let v: serde_json::Value = serde_json::from_str(&text)?;
-    v["capture_rate"]
-        .as_f64()
-        .with_context(|| format!("{} has no capture_rate", path.display()))
+/// Copies the files of the kept try `dir` into the run directory `out`,
+/// each whole or not at all (a temporary, then a rename).
+fn keep(dir: &std::path::Path, out: &std::path::Path) -> Result<()> {
+    for entry in std::fs::read_dir(dir).with_context(|| format!("cannot read {}", dir.display()))? {
+        let path = entry?.path();
+        if path.is_file() {
+            let to = out.join(path.file_name().expect("a file has a name"));
+            let bytes =
+                std::fs::read(&path).with_context(|| format!("cannot read {}", path.display()))?;
+            imarl_core::spec::write_atomic(&to, &bytes)?;
+        }
+    }
+    Ok(())
 }
 
 /// One training run.
