@@ -431,10 +431,7 @@ impl WorldEnd {
 
     /// The account the simulator of the run in `dir` left.
     pub fn read(dir: &Path) -> Result<WorldEnd> {
-        let path = WorldEnd::path(dir);
-        let text = std::fs::read_to_string(&path)
-            .with_context(|| format!("the simulator left no {}", path.display()))?;
-        serde_json::from_str(&text).with_context(|| format!("malformed {}", path.display()))
+        crate::spec::read_json(&WorldEnd::path(dir))
     }
 }
 
@@ -551,10 +548,7 @@ impl Summary {
 
     /// Reads `DIR/summary.json`.
     pub fn load(dir: &Path) -> Result<Summary> {
-        let path = dir.join("summary.json");
-        let text = std::fs::read_to_string(&path)
-            .with_context(|| format!("cannot read {}", path.display()))?;
-        serde_json::from_str(&text).with_context(|| format!("malformed {}", path.display()))
+        crate::spec::read_json(&dir.join("summary.json"))
     }
 
     /// The short human summary printed at the end of a run.
@@ -692,10 +686,7 @@ impl Processes {
 
     /// Reads it.
     pub fn load(dir: &Path) -> Result<Processes> {
-        let path = Self::path(dir);
-        let text = std::fs::read_to_string(&path)
-            .with_context(|| format!("cannot read {}", path.display()))?;
-        serde_json::from_str(&text).with_context(|| format!("malformed {}", path.display()))
+        crate::spec::read_json(&Self::path(dir))
     }
 
     /// The children of the run in `dir`, none if it has no readable file

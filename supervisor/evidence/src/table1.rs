@@ -4,7 +4,7 @@
 use super::experiment::{RunRecord, Settings};
 use super::paper::{Method, COLUMNS, ITERATIONS};
 use super::stats::Spread;
-use anyhow::{Context, Result};
+use anyhow::Result;
 use imarl_core::spec::write_json;
 use imarl_core::spec::EngineKind;
 use serde::{Deserialize, Serialize};
@@ -208,8 +208,6 @@ impl Table1 {
 
     /// Reads a `table1.json`.
     pub fn load(path: &Path) -> Result<Table1> {
-        let text = std::fs::read_to_string(path)
-            .with_context(|| format!("cannot read {}", path.display()))?;
-        serde_json::from_str(&text).with_context(|| format!("malformed {}", path.display()))
+        imarl_core::spec::read_json(path)
     }
 }

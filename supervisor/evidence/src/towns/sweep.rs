@@ -215,9 +215,7 @@ impl Sweep {
 
     /// Reads a `sweep.json`.
     pub fn load(path: &Path) -> Result<Sweep> {
-        let text = std::fs::read_to_string(path)
-            .with_context(|| format!("cannot read {}", path.display()))?;
-        serde_json::from_str(&text).with_context(|| format!("malformed {}", path.display()))
+        imarl_core::spec::read_json(path)
     }
 }
 
