@@ -194,3 +194,34 @@ mod tests {
         assert_eq!(colours.len(), legend.len());
     }
 }
+
+/// A figure's title in bold and, under it, where its data came from.
+pub fn draw_heading<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    title: String,
+    size: u32,
+    source: &str,
+) -> Result<()> {
+    area.draw(&Text::new(title, (20, 8), bold(size)))
+        .map_err(plot_err)?;
+    area.draw(&Text::new(source.to_string(), (20, 36), text(13)))
+        .map_err(plot_err)?;
+    Ok(())
+}
+
+/// Lines of notes under a figure, one below the other from `top` pixels.
+pub fn draw_notes<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    lines: &[String],
+    top: i32,
+) -> Result<()> {
+    for (i, line) in lines.iter().enumerate() {
+        area.draw(&Text::new(
+            line.clone(),
+            (20, top + 22 * i as i32),
+            text(13),
+        ))
+        .map_err(plot_err)?;
+    }
+    Ok(())
+}

@@ -3,7 +3,7 @@
 //! back to the same post (the option of `--policy anticipate`, and what
 //! `--policy patrol` does by rule). Found in an in-process replay of the run.
 
-use super::canvas::{bold, plot_err, robot_colour, text, Figure};
+use super::canvas::{draw_heading, draw_notes, plot_err, robot_colour, text, Figure};
 use super::map::{axes, draw_roads, draw_targets};
 use super::recording::replay;
 use anyhow::Result;
@@ -228,7 +228,7 @@ impl Figure for InterceptFigure {
             + Circle::new((0, 0), 6, colour.filled())
             + Text::new("human gone", (9, 4), text(13).color(&colour));
         area.draw(&end).map_err(plot_err)?;
-        self.draw_notes(&footer)
+        self.draw_footer(&footer)
     }
 }
 
@@ -240,16 +240,10 @@ impl InterceptFigure {
             "robot {} leaves its post {post} at tick {} to follow human {}, and is back at tick {}",
             e.robot, e.left, e.human.0, e.back
         );
-        title
-            .draw(&Text::new(line, (20, 8), bold(20)))
-            .map_err(plot_err)?;
-        title
-            .draw(&Text::new(self.source.clone(), (20, 36), text(13)))
-            .map_err(plot_err)?;
-        Ok(())
+        draw_heading(title, line, 20, &self.source)
     }
 
-    fn draw_notes<DB: DrawingBackend>(&self, footer: &DrawingArea<DB, Shift>) -> Result<()> {
+    fn draw_footer<DB: DrawingBackend>(&self, footer: &DrawingArea<DB, Shift>) -> Result<()> {
         let e = &self.episode;
         let notes = [
             format!(
@@ -262,12 +256,7 @@ impl InterceptFigure {
                 e.ended
             ),
         ];
-        for (i, line) in notes.iter().enumerate() {
-            footer
-                .draw(&Text::new(line.clone(), (20, 12 + 22 * i as i32), text(13)))
-                .map_err(plot_err)?;
-        }
-        Ok(())
+        draw_notes(footer, &notes, 12)
     }
 }
 

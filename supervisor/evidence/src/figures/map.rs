@@ -1,7 +1,9 @@
 //! The scene's map (roads, buildings, entrances and crossroads with their
 //! names) with the robots' paths over the start of a run.
 
-use super::canvas::{bold, draw_legend, plot_err, robot_colour, text, Figure};
+use super::canvas::{
+    bold, draw_heading, draw_legend, draw_notes, plot_err, robot_colour, text, Figure,
+};
 use super::recording::Recording;
 use anyhow::Result;
 use imarl_sim::{Scene, TargetKind};
@@ -42,7 +44,7 @@ impl Figure for MapFigure {
         draw_targets(&mut chart, &rec.scene)?;
         draw_ends(&mut chart, &rec.paths)?;
         draw_legend(&mut chart, SeriesLabelPosition::UpperRight)?;
-        self.draw_notes(&footer)
+        self.draw_footer(&footer)
     }
 }
 
@@ -54,24 +56,15 @@ impl MapFigure {
     /// The scene and the ticks the paths cover, and where the run came from.
     fn draw_title<DB: DrawingBackend>(&self, title: &DrawingArea<DB, Shift>) -> Result<()> {
         let rec = &self.recording;
-        title
-            .draw(&Text::new(
-                format!(
-                    "{} scene: the robots' paths over ticks 0–{}",
-                    rec.scene.name, rec.window
-                ),
-                (20, 8),
-                bold(22),
-            ))
-            .map_err(plot_err)?;
-        title
-            .draw(&Text::new(self.source.clone(), (20, 36), text(13)))
-            .map_err(plot_err)?;
-        Ok(())
+        let line = format!(
+            "{} scene: the robots' paths over ticks 0–{}",
+            rec.scene.name, rec.window
+        );
+        draw_heading(title, line, 22, &self.source)
     }
 
     /// The legend of the markers and how the paths were obtained.
-    fn draw_notes<DB: DrawingBackend>(&self, footer: &DrawingArea<DB, Shift>) -> Result<()> {
+    fn draw_footer<DB: DrawingBackend>(&self, footer: &DrawingArea<DB, Shift>) -> Result<()> {
         let rec = &self.recording;
         let notes = [
             format!(
@@ -88,12 +81,7 @@ impl MapFigure {
                 }
             ),
         ];
-        for (i, line) in notes.iter().enumerate() {
-            footer
-                .draw(&Text::new(line.clone(), (20, 14 + 22 * i as i32), text(13)))
-                .map_err(plot_err)?;
-        }
-        Ok(())
+        draw_notes(footer, &notes, 14)
     }
 }
 
