@@ -14,9 +14,9 @@ use serde::{de::DeserializeOwned, Deserialize, Serialize};
 use serde_json::{json, Value};
 use std::fmt::Debug;
 
-/// The MCAP schema name of a channel's kind: its type's [`Wire::SCHEMA`].
+/// The MCAP schema name of a channel's kind: its type's [`Wire::schema`].
 pub fn schema_name(kind: imarl_ipc::channels::Kind) -> &'static str {
-    imarl_ipc::with_wire_type!(kind, T => <T as Wire>::SCHEMA)
+    imarl_ipc::with_wire_type!(kind, T => <T as Wire>::schema())
 }
 
 /// The kind of an MCAP schema name.
@@ -28,8 +28,13 @@ pub fn kind_of_schema(name: &str) -> Option<imarl_ipc::channels::Kind> {
 
 /// A wire message that can be recorded as JSON and replayed.
 pub trait Wire: Copy + Debug + Default + ZeroCopySend + 'static {
-    /// The iceoryx2 type name, also the MCAP schema name.
-    const SCHEMA: &'static str;
+    /// The iceoryx2 type name (`#[type_name]` in schemas), also the MCAP
+    /// schema name: one name for a type on both.
+    fn schema() -> &'static str {
+        // SAFETY: only reads the name the derive gave the type; the layout
+        // guarantee the call's contract is about is the derive's.
+        unsafe { <Self as ZeroCopySend>::type_name() }
+    }
     /// Its JSON mirror.
     type Json: Serialize + DeserializeOwned;
     /// The mirror of a message.
@@ -58,8 +63,8 @@ pub fn encode_into<T: Wire>(m: &T, out: &mut Vec<u8>) {
 
 /// Decodes a message from its JSON bytes.
 pub fn decode<T: Wire>(data: &[u8]) -> Result<T> {
-    let j: T::Json =
-        serde_json::from_slice(data).with_context(|| format!("malformed {} message", T::SCHEMA))?;
+    let j: T::Json = serde_json::from_slice(data)
+        .with_context(|| format!("malformed {} message", T::schema()))?;
     T::from_json(j)
 }
 
@@ -139,7 +144,6 @@ pub struct FrameJ {
 }
 
 impl Wire for Frame {
-    const SCHEMA: &'static str = "imarl.Frame.v1";
     type Json = FrameJ;
     fn to_json(&self) -> FrameJ {
         FrameJ {
@@ -172,7 +176,7 @@ impl Wire for Frame {
     }
     fn json_schema() -> Value {
         object(
-            Self::SCHEMA,
+            Self::schema(),
             json!({
                 "epoch": INT(), "tick": INT(),
                 "robots": array(json!({"type": "array", "description": "[robot, present, x, y]",
@@ -197,7 +201,6 @@ pub struct CameraJ {
 }
 
 impl Wire for Camera {
-    const SCHEMA: &'static str = "imarl.Camera.v1";
     type Json = CameraJ;
     fn to_json(&self) -> CameraJ {
         CameraJ {
@@ -227,7 +230,7 @@ impl Wire for Camera {
     }
     fn json_schema() -> Value {
         object(
-            Self::SCHEMA,
+            Self::schema(),
             json!({
                 "epoch": INT(), "robot": INT(), "tick": INT(),
                 "humans": array(json!({"type": "array", "description": "[human, x, y]",
@@ -255,7 +258,6 @@ pub struct AgentCallJ {
 }
 
 impl Wire for AgentCall {
-    const SCHEMA: &'static str = "imarl.AgentCall.v2";
     type Json = AgentCallJ;
     fn to_json(&self) -> AgentCallJ {
         AgentCallJ {
@@ -289,7 +291,7 @@ impl Wire for AgentCall {
     }
     fn json_schema() -> Value {
         object(
-            Self::SCHEMA,
+            Self::schema(),
             json!({
                 "epoch": INT(), "kind": INT(), "tick": INT(), "sync_with": INT(),
                 "deciders": INT(), "reward": NUM(), "rewarded": INT(), "goal_ended": INT(),
@@ -315,7 +317,6 @@ pub struct AgentReportJ {
 }
 
 impl Wire for AgentReport {
-    const SCHEMA: &'static str = "imarl.AgentReport.v1";
     type Json = AgentReportJ;
     fn to_json(&self) -> AgentReportJ {
         AgentReportJ {
@@ -345,7 +346,7 @@ impl Wire for AgentReport {
     }
     fn json_schema() -> Value {
         object(
-            Self::SCHEMA,
+            Self::schema(),
             json!({
                 "schema": INT(), "kind": INT(), "robot": INT(), "pid": INT(), "tick": INT(),
                 "goal": goal_schema(), "next_decision_tick": INT(), "updates": INT(),
@@ -367,7 +368,6 @@ pub struct SightingBatchJ {
 }
 
 impl Wire for SightingBatch {
-    const SCHEMA: &'static str = "imarl.SightingBatch.v1";
     type Json = SightingBatchJ;
     fn to_json(&self) -> SightingBatchJ {
         SightingBatchJ {
@@ -397,7 +397,7 @@ impl Wire for SightingBatch {
     }
     fn json_schema() -> Value {
         object(
-            Self::SCHEMA,
+            Self::schema(),
             json!({
                 "epoch": INT(), "robot": INT(), "tick": INT(),
                 "entries": array(json!({"type": "array", "description": "[human, tick, x, y]",
@@ -421,7 +421,6 @@ pub struct PolicyUpdateJ {
 }
 
 impl Wire for PolicyUpdateMsg {
-    const SCHEMA: &'static str = "imarl.PolicyUpdate.v1";
     type Json = PolicyUpdateJ;
     fn to_json(&self) -> PolicyUpdateJ {
         PolicyUpdateJ {
@@ -455,7 +454,7 @@ impl Wire for PolicyUpdateMsg {
     }
     fn json_schema() -> Value {
         object(
-            Self::SCHEMA,
+            Self::schema(),
             json!({
                 "tick": INT(), "robot": INT(), "epoch": INT(), "alpha_delta": NUM(),
                 "beta_delta": NUM(), "own_type": INT(),
@@ -476,7 +475,6 @@ pub struct PolicySnapshotJ {
 }
 
 impl Wire for PolicySnapshot {
-    const SCHEMA: &'static str = "imarl.PolicySnapshot.v1";
     type Json = PolicySnapshotJ;
     fn to_json(&self) -> PolicySnapshotJ {
         PolicySnapshotJ {
@@ -504,7 +502,7 @@ impl Wire for PolicySnapshot {
     }
     fn json_schema() -> Value {
         object(
-            Self::SCHEMA,
+            Self::schema(),
             json!({
                 "through_tick": INT(), "updates_applied": INT(), "average_reward": NUM(),
                 "theta": {"type": "array", "items": NUM(), "minItems": THETA_LEN, "maxItems": THETA_LEN},
@@ -522,7 +520,6 @@ pub struct ControlJ {
 }
 
 impl Wire for Control {
-    const SCHEMA: &'static str = "imarl.Control.v1";
     type Json = ControlJ;
     fn to_json(&self) -> ControlJ {
         ControlJ {
@@ -537,7 +534,7 @@ impl Wire for Control {
         })
     }
     fn json_schema() -> Value {
-        object(Self::SCHEMA, json!({ "kind": INT(), "robot": INT() }))
+        object(Self::schema(), json!({ "kind": INT(), "robot": INT() }))
     }
 }
 
@@ -557,7 +554,6 @@ pub struct StatusJ {
 }
 
 impl Wire for Status {
-    const SCHEMA: &'static str = "imarl.Status.v1";
     type Json = StatusJ;
     fn to_json(&self) -> StatusJ {
         StatusJ {
@@ -591,7 +587,7 @@ impl Wire for Status {
     }
     fn json_schema() -> Value {
         object(
-            Self::SCHEMA,
+            Self::schema(),
             json!({
                 "epoch": INT(), "finished": INT(), "tick": INT(), "entered": INT(),
                 "captured": INT(), "iterations": INT(), "live": INT(),
@@ -615,7 +611,6 @@ pub struct TruthJ {
 }
 
 impl Wire for Truth {
-    const SCHEMA: &'static str = "imarl.Truth.v1";
     type Json = TruthJ;
     fn to_json(&self) -> TruthJ {
         TruthJ {
@@ -648,7 +643,7 @@ impl Wire for Truth {
     }
     fn json_schema() -> Value {
         object(
-            Self::SCHEMA,
+            Self::schema(),
             json!({
                 "epoch": INT(), "tick": INT(),
                 "humans": array(json!({"type": "array",
@@ -665,6 +660,16 @@ impl Wire for Truth {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn every_kind_has_its_own_schema_name_and_is_found_by_it() {
+        for kind in imarl_ipc::channels::Kind::ALL {
+            let name = schema_name(kind);
+            assert!(name.starts_with("imarl.") && name.contains(".v"), "{name}");
+            assert_eq!(kind_of_schema(name), Some(kind), "{name}");
+        }
+        assert_eq!(Frame::schema(), "imarl.Frame.v1");
+    }
 
     #[test]
     fn a_frame_survives_json() {

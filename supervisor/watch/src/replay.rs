@@ -73,7 +73,7 @@ impl<T: Wire> TypedPub<T> {
         let m: T = json::decode(data)?;
         self.0
             .send_copy(m)
-            .with_context(|| format!("send {}", T::SCHEMA))?;
+            .with_context(|| format!("send {}", T::schema()))?;
         Ok(m)
     }
 }

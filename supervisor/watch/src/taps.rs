@@ -103,7 +103,7 @@ impl ChannelOut {
                 },
                 &sink.buffer,
             )
-            .with_context(|| format!("cannot write a {} message", T::SCHEMA))?;
+            .with_context(|| format!("cannot write a {} message", T::schema()))?;
         self.sequence = self.sequence.wrapping_add(1);
         self.stats.recorded += 1;
         Ok(())

@@ -96,11 +96,12 @@ impl ViewState {
         for m in mcap::MessageStream::new(bytes)? {
             let m = m?;
             let schema = m.channel.schema.as_ref().map(|s| s.name.as_str());
-            match schema {
-                Some(Frame::SCHEMA) => st.frame = Some(json::decode(&m.data)?),
-                Some(Status::SCHEMA) => st.status = Some(json::decode(&m.data)?),
-                Some(Truth::SCHEMA) => st.truth = Some(json::decode(&m.data)?),
-                _ => {}
+            if schema == Some(Frame::schema()) {
+                st.frame = Some(json::decode(&m.data)?);
+            } else if schema == Some(Status::schema()) {
+                st.status = Some(json::decode(&m.data)?);
+            } else if schema == Some(Truth::schema()) {
+                st.truth = Some(json::decode(&m.data)?);
             }
         }
         Ok(st)
