@@ -172,29 +172,6 @@ pub fn diverging(v: f32, max: f32) -> RGBColor {
     RGBColor(mix(end.0), mix(end.1), mix(end.2))
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn diverging_is_white_at_zero_and_saturates() {
-        assert_eq!(diverging(0.0, 1.0), RGBColor(255, 255, 255));
-        assert_eq!(diverging(2.0, 1.0), RGBColor(178, 24, 43));
-        assert_eq!(diverging(-1.0, 1.0), RGBColor(33, 102, 172));
-    }
-
-    #[test]
-    fn each_building_has_its_own_colour() {
-        let scene = Scene::builtin("training").unwrap();
-        let legend = goal_legend(&scene);
-        assert_eq!(legend.len(), scene.buildings().count() + 3);
-        let mut colours: Vec<_> = legend.iter().map(|(_, c)| (c.0, c.1, c.2)).collect();
-        colours.sort();
-        colours.dedup();
-        assert_eq!(colours.len(), legend.len());
-    }
-}
-
 /// A figure's title in bold and, under it, where its data came from.
 pub fn draw_heading<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
@@ -224,4 +201,27 @@ pub fn draw_notes<DB: DrawingBackend>(
         .map_err(plot_err)?;
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn diverging_is_white_at_zero_and_saturates() {
+        assert_eq!(diverging(0.0, 1.0), RGBColor(255, 255, 255));
+        assert_eq!(diverging(2.0, 1.0), RGBColor(178, 24, 43));
+        assert_eq!(diverging(-1.0, 1.0), RGBColor(33, 102, 172));
+    }
+
+    #[test]
+    fn each_building_has_its_own_colour() {
+        let scene = Scene::builtin("training").unwrap();
+        let legend = goal_legend(&scene);
+        assert_eq!(legend.len(), scene.buildings().count() + 3);
+        let mut colours: Vec<_> = legend.iter().map(|(_, c)| (c.0, c.1, c.2)).collect();
+        colours.sort();
+        colours.dedup();
+        assert_eq!(colours.len(), legend.len());
+    }
 }
