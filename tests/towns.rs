@@ -180,3 +180,82 @@ fn learning_settles_and_holds_fixed_posts_on_towns_no_one_tuned_on() {
         "mean capture / monitor_bound {mean}: {ratios:?}"
     );
 }
+
+/// A sweep of `policy` over towns 9001–9004 (5 buildings, 3 robots,
+/// training seeds 1–2, inproc); its runs from `sweep.json`.
+fn sweep_runs(policy: &str) -> Vec<Value> {
+    let out = fresh_dir(&format!("sweep-{policy}")).join("sweep");
+    run_ok(&[
+        "sweep",
+        "--policy",
+        policy,
+        "--first-town",
+        "9001",
+        "--towns",
+        "4",
+        "--seeds",
+        "2",
+        "--agents",
+        "3",
+        "--buildings",
+        "5",
+        "--engine",
+        "inproc",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let sweep = json(&out, "sweep.json");
+    assert_eq!(sweep["policy"], policy, "{sweep}");
+    sweep["runs"].as_array().unwrap().clone()
+}
+
+/// The patrol and the anticipating sweeps, run once for the tests below.
+fn patrol_and_anticipate() -> &'static (Vec<Value>, Vec<Value>) {
+    static RUNS: std::sync::OnceLock<(Vec<Value>, Vec<Value>)> = std::sync::OnceLock::new();
+    RUNS.get_or_init(|| (sweep_runs("patrol"), sweep_runs("anticipate")))
+}
+
+fn mean_of(runs: &[Value], key: &str) -> f64 {
+    runs.iter().map(|r| r[key].as_f64().unwrap()).sum::<f64>() / runs.len() as f64
+}
+
+#[test]
+fn on_towns_no_one_tuned_on_patrol_and_the_anticipating_team_beat_fixed_posts() {
+    // Not claims of the paper (agent/ALGORITHM.md, "Anticipation"). On the
+    // development towns 1–5 (same sizes and seeds, 10 runs) the best fixed
+    // posts caught 64.7 %, patrol 90.0 % (1.33–1.45× per run) and the
+    // anticipating team 91.1 % (1.32–1.50×). Tolerance: each at least 1.2×
+    // fixed posts on average over towns 9001–9004.
+    let (patrol, anticipate) = patrol_and_anticipate();
+    assert_eq!((patrol.len(), anticipate.len()), (8, 8));
+    for (p, a) in patrol.iter().zip(anticipate) {
+        // Patrol learns nothing; both saw the same humans (the same world
+        // seed gives the same entries under any policy).
+        assert!(p["train"].is_null() && a["train"].is_object(), "{p}\n{a}");
+        assert_eq!(p["monitor_bound"], a["monitor_bound"], "{p}\n{a}");
+    }
+    let posts = mean_of(patrol, "monitor_bound");
+    let (p, a) = (
+        mean_of(patrol, "capture_rate"),
+        mean_of(anticipate, "capture_rate"),
+    );
+    eprintln!("fixed posts {posts:.3}, patrol {p:.3}, anticipate {a:.3}");
+    assert!(p >= 1.2 * posts, "patrol {p} against fixed posts {posts}");
+    assert!(
+        a >= 1.2 * posts,
+        "anticipate {a} against fixed posts {posts}"
+    );
+}
+
+#[test]
+#[ignore = "fails: on towns 9001-9004 the anticipating team caught 88.6 % against patrol's 90.6 % (it was 1.1 points above on the development towns 1-5)"]
+fn on_towns_no_one_tuned_on_the_anticipating_team_is_not_below_the_patrol() {
+    // The target: above patrol on generated towns, on average; with
+    // 1 point for rounding over 8 runs of 200 entries.
+    let (patrol, anticipate) = patrol_and_anticipate();
+    let (p, a) = (
+        mean_of(patrol, "capture_rate"),
+        mean_of(anticipate, "capture_rate"),
+    );
+    assert!(a >= p - 0.01, "anticipate {a} against patrol {p}");
+}

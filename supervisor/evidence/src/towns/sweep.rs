@@ -20,9 +20,46 @@ use std::path::{Path, PathBuf};
 /// settled (the floor: no run below 0.8 × monitor_bound).
 pub const FLOOR: f64 = 0.8;
 
+/// The policies a sweep compares on generated towns.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum SweepPolicy {
+    /// The paper's intent-aware agent: trained on the town, then evaluated.
+    #[default]
+    Intent,
+    /// The anticipating extension: trained on the town, then evaluated.
+    Anticipate,
+    /// The hand-made patrol: nothing to train, evaluated as it is.
+    Patrol,
+}
+
+impl SweepPolicy {
+    /// The `--policy` value.
+    pub fn name(self) -> &'static str {
+        self.kind().name()
+    }
+
+    fn kind(self) -> PolicyKind {
+        match self {
+            SweepPolicy::Intent => PolicyKind::Intent,
+            SweepPolicy::Anticipate => PolicyKind::Anticipate,
+            SweepPolicy::Patrol => PolicyKind::Patrol,
+        }
+    }
+
+    /// Only the paper's team is meant to settle on distinct buildings; the
+    /// others scout and follow humans for ever.
+    fn settles(self) -> bool {
+        self == SweepPolicy::Intent
+    }
+}
+
 /// `imarl sweep`.
 #[derive(Debug, Clone, Args)]
 pub struct SweepArgs {
+    /// The policy to train (if it learns) and evaluate on every town.
+    #[arg(long, value_enum, default_value_t = SweepPolicy::Intent)]
+    pub policy: SweepPolicy,
     /// Towns per building count: town seeds FIRST..FIRST+N (`--first-town`).
     #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u64).range(1..=1000))]
     pub towns: u64,
@@ -104,10 +141,10 @@ pub struct SweepRun {
     pub goal_changes_per_1000: f64,
     /// Each robot's goal at the end of the evaluation.
     pub final_goals: Vec<String>,
-    /// Why the run fell short (unsettled or below [`FLOOR`]).
+    /// Why the run fell short (below [`FLOOR`], or an intent team unsettled).
     pub failure: Option<FailureClass>,
-    /// The training run's summary.
-    pub train: Summary,
+    /// The training run's summary (none for a policy that does not learn).
+    pub train: Option<Summary>,
 }
 
 /// Over the whole sweep.
@@ -117,6 +154,9 @@ pub struct SweepSummary {
     pub runs: usize,
     /// Runs that settled.
     pub settled: usize,
+    /// Mean capture rate.
+    #[serde(default)]
+    pub mean_capture: f64,
     /// Mean of capture / monitor_bound.
     pub mean_of_monitor: Option<f64>,
     /// Lowest capture / monitor_bound.
@@ -141,6 +181,8 @@ impl SweepSummary {
         SweepSummary {
             runs: runs.len(),
             settled: runs.iter().filter(|r| r.settled).count(),
+            mean_capture: runs.iter().map(|r| r.capture_rate).sum::<f64>()
+                / runs.len().max(1) as f64,
             mean_of_monitor: (!ratios.is_empty())
                 .then(|| ratios.iter().sum::<f64>() / ratios.len() as f64),
             min_of_monitor: ratios.iter().copied().reduce(f64::min),
@@ -158,8 +200,9 @@ impl SweepSummary {
             .map(|(c, n)| format!("{n} {}", c.label()))
             .collect();
         format!(
-            "{} runs: {} settled ({:.0} %), capture / fixed posts mean {} min {}, {} below {FLOOR}; failures: {}",
+            "{} runs: capture {:.1} %, {} settled ({:.0} %), capture / fixed posts mean {} min {}, {} below {FLOOR}; failures: {}",
             self.runs,
+            100.0 * self.mean_capture,
             self.settled,
             100.0 * self.settled as f64 / self.runs.max(1) as f64,
             f(self.mean_of_monitor),
@@ -177,6 +220,9 @@ impl SweepSummary {
 /// `sweep.json`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Sweep {
+    /// The policy swept.
+    #[serde(default)]
+    pub policy: SweepPolicy,
     /// Town seeds.
     pub towns: Vec<u64>,
     /// Training seeds.
@@ -306,6 +352,7 @@ pub fn sweep_cmd(args: SweepArgs) -> Result<()> {
     bar.finish_and_clear();
     let summary = SweepSummary::of(&runs);
     let sweep = Sweep {
+        policy: args.policy,
         towns,
         seeds,
         agents: args.agents.clone(),
@@ -363,7 +410,11 @@ fn one(args: &SweepArgs, out: &Path, runner: &Runner, c: &Cell) -> Result<SweepR
     let dir = out
         .join("runs")
         .join(format!("town-{}-b{}", c.town, c.buildings))
-        .join(format!("k{}-seed-{}", c.agents, c.seed));
+        .join(match args.policy {
+            // The paper's runs keep the directories they always had.
+            SweepPolicy::Intent => format!("k{}-seed-{}", c.agents, c.seed),
+            p => format!("{}-k{}-seed-{}", p.name(), c.agents, c.seed),
+        });
     let what = format!(
         "town {} ({} buildings), {} robots, seed {}",
         c.town, c.buildings, c.agents, c.seed
@@ -377,27 +428,32 @@ fn one(args: &SweepArgs, out: &Path, runner: &Runner, c: &Cell) -> Result<SweepR
         runner.run(&child).with_context(|| format!("sweep: {what}"))
     };
     let train_dir = dir.join("train");
-    let train = step(ChildRun {
-        command: Mode::Train,
-        policy: PolicyKind::Intent,
-        scene: scene.display().to_string(),
-        agents: Some(c.agents),
-        seed: c.seed,
-        stop: args.iterations,
-        theta: None,
-        config: args.train_config.clone(),
-        out: train_dir.clone(),
-    })?;
+    let learns = args.policy != SweepPolicy::Patrol;
+    let train = learns
+        .then(|| {
+            step(ChildRun {
+                command: Mode::Train,
+                policy: args.policy.kind(),
+                scene: scene.display().to_string(),
+                agents: Some(c.agents),
+                seed: c.seed,
+                stop: args.iterations,
+                theta: None,
+                config: args.train_config.clone(),
+                out: train_dir.clone(),
+            })
+        })
+        .transpose()?;
     let eval_dir = dir.join("eval");
     let eval_seed = crate::experiment::eval_seed(c.seed);
     let eval = step(ChildRun {
         command: Mode::Eval,
-        policy: PolicyKind::Intent,
+        policy: args.policy.kind(),
         scene: scene.display().to_string(),
         agents: Some(c.agents),
         seed: eval_seed,
         stop: args.entries,
-        theta: Some(train_dir.join("theta.bin")),
+        theta: learns.then(|| train_dir.join("theta.bin")),
         config: args.eval_config.clone(),
         out: eval_dir.clone(),
     })?;
@@ -408,7 +464,7 @@ fn one(args: &SweepArgs, out: &Path, runner: &Runner, c: &Cell) -> Result<SweepR
         .filter(|&m| m > 0.0)
         .map(|m| eval.capture_rate / m);
     let settled = eval.equilibrium_tick.is_some();
-    let short = !settled || of_monitor.is_some_and(|r| r < FLOOR);
+    let short = (args.policy.settles() && !settled) || of_monitor.is_some_and(|r| r < FLOOR);
     Ok(SweepRun {
         town: c.town,
         buildings: c.buildings,

@@ -10,7 +10,11 @@ fn percent(v: Option<f64>) -> String {
 /// The whole `sweep.md`.
 pub fn render(s: &Sweep) -> String {
     let mut out = String::new();
-    let _ = writeln!(out, "# Sweep over generated towns\n");
+    let _ = writeln!(
+        out,
+        "# Sweep over generated towns: policy {}\n",
+        s.policy.name()
+    );
     let _ = writeln!(out, "{}\n", s.summary.line());
     let _ = writeln!(
         out,
