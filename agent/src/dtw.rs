@@ -72,23 +72,30 @@ pub fn dtw(a: &[Pos], b: &[Pos], band: usize, scratch: &mut DtwScratch) -> f32 {
     prev[m - 1]
 }
 
-/// How many sequences [`dtw_lanes`] compares at once: one candidate goal
-/// per lane, a block the compiler keeps in vector registers.
+/// How many sequences [`dtw_lanes`] compares at once for a human's goals
+/// (one candidate goal per lane, one AVX register of `f32`).
 pub const LANES: usize = 8;
 
 /// One `f32` per lane.
 pub type Lanes = [f32; LANES];
 
-const INFINITE: Lanes = [f32::INFINITY; LANES];
-
-/// Reusable buffers for [`dtw_lanes`]: no allocation once sized.
-#[derive(Debug, Clone, Default)]
-pub struct LaneScratch {
-    prev: Vec<Lanes>,
-    cur: Vec<Lanes>,
+/// Reusable buffers for [`dtw_lanes`] of `L` lanes: no allocation once sized.
+#[derive(Debug, Clone)]
+pub struct LaneScratch<const L: usize = LANES> {
+    prev: Vec<[f32; L]>,
+    cur: Vec<[f32; L]>,
 }
 
-/// [`dtw`] of `a` against [`LANES`] sequences at once: point `j` of sequence
+impl<const L: usize> Default for LaneScratch<L> {
+    fn default() -> Self {
+        LaneScratch {
+            prev: Vec::new(),
+            cur: Vec::new(),
+        }
+    }
+}
+
+/// [`dtw`] of `a` against `L` sequences at once: point `j` of sequence
 /// `k` is `(bx[j][k], by[j][k])`. Lane `k` is bit for bit
 /// `dtw(a, b_k, band, _)`: the same costs (`√(dx² + dy²)`, as nalgebra's
 /// `norm`), summed along the same recurrence; the minimum of three cells is
@@ -96,37 +103,44 @@ pub struct LaneScratch {
 /// cells the scalar version leaves out. The lanes share the shape, so the
 /// band's bookkeeping is paid once for all of them and the arithmetic runs
 /// in SIMD (a belief update values every candidate goal of one agent against
-/// the same observed track).
+/// the same observed track). With `L` = 16 a cell is two registers whose
+/// dependency chains (each cell waits for its left neighbour) interleave.
 ///
 /// When every coordinate is finite no cost can be NaN (a difference of
 /// finite numbers is finite or infinite, never NaN), so the minimum needs no
-/// NaN handling and is one instruction; the rows then run in AVX when the
+/// NaN handling and is one instruction; the rows then run in AVX2 when the
 /// CPU has it (detected at run time; the same IEEE operations in wider
 /// registers, so the same bits). Any NaN or infinity takes the plain path.
-pub fn dtw_lanes(
+pub fn dtw_lanes<const L: usize>(
     a: &[Pos],
-    bx: &[Lanes],
-    by: &[Lanes],
+    bx: &[[f32; L]],
+    by: &[[f32; L]],
     band: usize,
-    scratch: &mut LaneScratch,
-) -> Lanes {
+    scratch: &mut LaneScratch<L>,
+) -> [f32; L] {
     assert_eq!(bx.len(), by.len(), "x and y of the same points");
     let (n, m) = (a.len(), bx.len());
     if n == 0 || m == 0 {
-        return [0.0; LANES];
+        return [0.0; L];
     }
     let band = band.max(n.abs_diff(m));
     rows_fastest(a, bx, by, band, scratch)
 }
 
 with_avx! {
-    /// [`rows`] in AVX when the CPU has it.
-    fn rows_fastest(a: &[Pos], bx: &[Lanes], by: &[Lanes], band: usize, scratch: &mut LaneScratch) -> Lanes => rows
+    /// [`rows`] in AVX2 when the CPU has it.
+    fn rows_fastest<const L: usize>(a: &[Pos], bx: &[[f32; L]], by: &[[f32; L]], band: usize, scratch: &mut LaneScratch<L>) -> [f32; L] => rows
 }
 
 /// [`finite_rows`] when every coordinate is finite, else [`general_rows`].
 #[inline(always)]
-fn rows(a: &[Pos], bx: &[Lanes], by: &[Lanes], band: usize, scratch: &mut LaneScratch) -> Lanes {
+fn rows<const L: usize>(
+    a: &[Pos],
+    bx: &[[f32; L]],
+    by: &[[f32; L]],
+    band: usize,
+    scratch: &mut LaneScratch<L>,
+) -> [f32; L] {
     if all_finite(a, bx, by) {
         finite_rows(a, bx, by, band, scratch)
     } else {
@@ -134,38 +148,54 @@ fn rows(a: &[Pos], bx: &[Lanes], by: &[Lanes], band: usize, scratch: &mut LaneSc
     }
 }
 
-/// Whether every coordinate of `a`, `bx` and `by` is finite: `v · 0` is ±0
-/// for a finite `v` and NaN for an infinite or NaN one, and the sums of
-/// those stay 0 only if every term is (no branch per value, so it runs in SIMD).
+/// The bits of `|v|`: below those of infinity exactly when `v` is finite.
 #[inline(always)]
-fn all_finite(a: &[Pos], bx: &[Lanes], by: &[Lanes]) -> bool {
-    let points = a.iter().fold(0.0f32, |acc, p| acc + p.x * 0.0 + p.y * 0.0);
-    let mut lanes = [0.0f32; LANES];
+fn magnitude(v: f32) -> u32 {
+    v.to_bits() & 0x7fff_ffff
+}
+
+/// Whether every coordinate of `a`, `bx` and `by` is finite: the largest
+/// magnitude's bits (an integer maximum, so no chain of dependent float
+/// operations and no branch per value: it runs in SIMD) stay below
+/// infinity's only if every value does (a NaN's are above).
+#[inline(always)]
+fn all_finite<const L: usize>(a: &[Pos], bx: &[[f32; L]], by: &[[f32; L]]) -> bool {
+    const INFINITY_BITS: u32 = 0x7f80_0000;
+    let points = a
+        .iter()
+        .fold(0u32, |acc, p| acc.max(magnitude(p.x)).max(magnitude(p.y)));
+    let mut lanes = [0u32; L];
     for (x, y) in bx.iter().zip(by) {
-        lanes = std::array::from_fn(|k| lanes[k] + x[k] * 0.0 + y[k] * 0.0);
+        // A plain loop: `array::from_fn` here was left out of line, in SSE.
+        for k in 0..L {
+            lanes[k] = lanes[k].max(magnitude(x[k])).max(magnitude(y[k]));
+        }
     }
-    points == 0.0 && lanes.iter().all(|&v| v == 0.0)
+    points < INFINITY_BITS && lanes.iter().all(|&v| v < INFINITY_BITS)
 }
 
 /// The recurrence of [`dtw_lanes`] (`band` already widened). The rows are
 /// stored one column to the right: column 0 is the infinite border left of
 /// cell 0, so every cell past the first row reads its three neighbours with
-/// no branch. No NaN can occur, so the minimum is a plain compare.
+/// no branch. No NaN can occur, so the minimum is a plain compare. Only the
+/// border is initialised: every cell a row reads was written by the row
+/// before it (its band, or the infinite cell just right of that band), so
+/// stale values from an earlier call are never read.
 #[inline(always)]
-fn finite_rows(
+fn finite_rows<const L: usize>(
     a: &[Pos],
-    bx: &[Lanes],
-    by: &[Lanes],
+    bx: &[[f32; L]],
+    by: &[[f32; L]],
     band: usize,
-    scratch: &mut LaneScratch,
-) -> Lanes {
+    scratch: &mut LaneScratch<L>,
+) -> [f32; L] {
+    let infinite = [f32::INFINITY; L];
     let m = bx.len();
     let LaneScratch { prev, cur } = scratch;
-    prev.clear();
-    prev.resize(m + 1, INFINITE);
-    cur.clear();
-    cur.resize(m + 1, INFINITE);
-    let (mut prev, mut cur) = (&mut prev[..], &mut cur[..]);
+    prev.resize(m + 1, infinite);
+    cur.resize(m + 1, infinite);
+    let (mut prev, mut cur) = (&mut prev[..=m], &mut cur[..=m]);
+    (prev[0], cur[0]) = (infinite, infinite);
     for (i, &ai) in a.iter().enumerate() {
         let lo = i.saturating_sub(band);
         let hi = (i + band).min(m - 1);
@@ -178,10 +208,10 @@ fn finite_rows(
             }
         } else {
             // The cell left of the band (column lo − 1) reads infinite.
-            cur[lo] = INFINITE;
+            cur[lo] = infinite;
             // The left cell is carried in registers: it is the only one on
             // the chain from one cell to the next, so up and diagonal first.
-            let mut left = INFINITE;
+            let mut left = infinite;
             let (bx, by) = (&bx[lo..=hi], &by[lo..=hi]);
             let (up_diag, row) = (&prev[lo..=hi + 1], &mut cur[lo + 1..=hi + 1]);
             for (((px, py), ud), out) in bx.iter().zip(by).zip(up_diag.windows(2)).zip(row) {
@@ -195,7 +225,7 @@ fn finite_rows(
             }
         }
         if hi + 1 < m {
-            cur[hi + 2] = INFINITE;
+            cur[hi + 2] = infinite;
         }
         std::mem::swap(&mut prev, &mut cur);
     }
@@ -214,24 +244,25 @@ fn min_finite(a: f32, b: f32) -> f32 {
 
 /// The recurrence of [`dtw_lanes`] (`band` already widened) for any input,
 /// NaN included: the minimum ignores a NaN as `f32::min` does.
-fn general_rows(
+fn general_rows<const L: usize>(
     a: &[Pos],
-    bx: &[Lanes],
-    by: &[Lanes],
+    bx: &[[f32; L]],
+    by: &[[f32; L]],
     band: usize,
-    scratch: &mut LaneScratch,
-) -> Lanes {
+    scratch: &mut LaneScratch<L>,
+) -> [f32; L] {
+    let infinite = [f32::INFINITY; L];
     let m = bx.len();
     let LaneScratch { prev, cur } = scratch;
     prev.clear();
-    prev.resize(m, INFINITE);
+    prev.resize(m, infinite);
     cur.clear();
-    cur.resize(m, INFINITE);
+    cur.resize(m, infinite);
     for (i, &ai) in a.iter().enumerate() {
         let lo = i.saturating_sub(band);
         let hi = (i + band).min(m - 1);
         if lo > 0 {
-            cur[lo - 1] = INFINITE;
+            cur[lo - 1] = infinite;
         }
         for j in lo..=hi {
             let cost = lane_distance(ai, &bx[j], &by[j]);
@@ -239,7 +270,7 @@ fn general_rows(
             // diag) over the cells that exist is the plain minimum of three.
             let best = if i == 0 {
                 if j == 0 {
-                    [0.0; LANES]
+                    [0.0; L]
                 } else {
                     cur[j - 1]
                 }
@@ -251,7 +282,7 @@ fn general_rows(
             cur[j] = std::array::from_fn(|k| cost[k] + best[k]);
         }
         if hi + 1 < m {
-            cur[hi + 1] = INFINITE;
+            cur[hi + 1] = infinite;
         }
         std::mem::swap(prev, cur);
     }
@@ -260,7 +291,7 @@ fn general_rows(
 
 /// `|a − b_k|` per lane, as `(a − b).norm()` computes it.
 #[inline(always)]
-fn lane_distance(a: Pos, bx: &Lanes, by: &Lanes) -> Lanes {
+fn lane_distance<const L: usize>(a: Pos, bx: &[f32; L], by: &[f32; L]) -> [f32; L] {
     std::array::from_fn(|k| {
         let dx = a.x - bx[k];
         let dy = a.y - by[k];
@@ -269,7 +300,7 @@ fn lane_distance(a: Pos, bx: &Lanes, by: &Lanes) -> Lanes {
 }
 
 #[inline(always)]
-fn min3(up: &Lanes, left: &Lanes, diag: &Lanes) -> Lanes {
+fn min3<const L: usize>(up: &[f32; L], left: &[f32; L], diag: &[f32; L]) -> [f32; L] {
     std::array::from_fn(|k| up[k].min(left[k]).min(diag[k]))
 }
 
@@ -331,10 +362,22 @@ mod tests {
                 .collect();
             let bx: Vec<Lanes> = (0..m).map(|j| std::array::from_fn(|k| b[k][j].x)).collect();
             let by: Vec<Lanes> = (0..m).map(|j| std::array::from_fn(|k| b[k][j].y)).collect();
-            let got = dtw_lanes(&a, &bx, &by, band, &mut LaneScratch::default());
+            // A scratch left by another call (other lengths, another band)
+            // must not leak into the next one.
+            let mut scratch = LaneScratch::default();
+            let rev: Vec<Pos> = a.iter().rev().map(|p| Pos::new(p.y, p.x)).collect();
+            dtw_lanes(&rev, &by[..m / 2], &bx[..m / 2], band + 1, &mut scratch);
+            let got = dtw_lanes(&a, &bx, &by, band, &mut scratch);
+            // Two blocks side by side (16 lanes) give each block's results.
+            let wide = |v: &[Lanes]| -> Vec<[f32; 2 * LANES]> {
+                v.iter().map(|p| std::array::from_fn(|k| p[k % LANES])).collect()
+            };
+            let got_wide = dtw_lanes(&a, &wide(&bx), &wide(&by), band, &mut LaneScratch::default());
             for (k, bk) in b.iter().enumerate() {
                 let want = dtw(&a, bk, band, &mut DtwScratch::default());
                 proptest::prop_assert_eq!(got[k].to_bits(), want.to_bits(), "lane {}", k);
+                proptest::prop_assert_eq!(got_wide[k].to_bits(), want.to_bits(), "wide lane {}", k);
+                proptest::prop_assert_eq!(got_wide[k + LANES].to_bits(), want.to_bits(), "wide lane {}", k + LANES);
             }
         }
     }

@@ -39,6 +39,9 @@ struct Entry {
     own: bool,
 }
 
+// `History::robots_seen` has a bit per robot.
+const _: () = assert!(MAX_ROBOTS <= 64);
+
 const EMPTY: Entry = Entry {
     tick: u64::MAX,
     pos: Pos::new(0.0, 0.0),
@@ -51,6 +54,9 @@ pub struct History {
     window: u64,
     now: Option<u64>,
     robots: Vec<Entry>,
+    /// Bit `r`: robot `r`'s ring has held an observation since the last
+    /// [`History::clear`], so [`History::robots`] scans only those rings.
+    robots_seen: u64,
     humans: Vec<Entry>,
     /// `(id, slot)` of every known human, sorted by id.
     index: Vec<(HumanId, HumanSlot)>,
@@ -65,6 +71,7 @@ impl History {
             window,
             now: None,
             robots: vec![EMPTY; MAX_ROBOTS * window as usize],
+            robots_seen: 0,
             humans: Vec::new(),
             index: Vec::new(),
             free: Vec::new(),
@@ -85,6 +92,7 @@ impl History {
     pub fn clear(&mut self) {
         self.now = None;
         self.robots.fill(EMPTY);
+        self.robots_seen = 0;
         self.humans.fill(EMPTY);
         self.free.clear();
         self.free
@@ -107,6 +115,7 @@ impl History {
         let w = self.window as usize;
         let ring = &mut self.robots[robot.index() * w..(robot.index() + 1) * w];
         put(ring, tick, pos, false);
+        self.robots_seen |= 1 << robot.index();
     }
 
     /// Records `human` at `pos` at `tick`; `own`: seen by this robot's camera.
@@ -234,6 +243,7 @@ impl History {
     /// The robots with at least one observation in the window, ascending.
     pub fn robots(&self) -> impl Iterator<Item = RobotId> + '_ {
         (0..MAX_ROBOTS as u16)
+            .filter(|&r| self.robots_seen & (1 << r) != 0)
             .map(RobotId)
             .filter(|&r| self.any_in(self.robot_ring(r)))
     }

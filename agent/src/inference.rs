@@ -46,7 +46,9 @@ use crate::history::{History, HumanSlot, Observation};
 use crate::policy::Theta;
 use crate::simd::with_avx;
 use crate::Prior;
-use imarl_sim::{Goal, GoalType, HumanId, Pos, RobotId, Scene, TargetId, TargetKind};
+use imarl_sim::{
+    Goal, GoalType, HumanId, NearestRoad, Pos, RoadGraph, RobotId, Scene, TargetId, TargetKind,
+};
 
 /// The parameters of eq. 11–12.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -93,15 +95,26 @@ struct Scratch {
     goal_pos: Vec<Pos>,
     /// `log p(g)` of each of [`Beliefs::robot_goals`], once per update.
     goal_prior: Vec<f64>,
-    /// `Γ_p` of [`LANES`] goals, point by point (x and y apart).
+    /// `Γ_p` of a human's [`LANES`] goals, point by point (x and y apart).
     predicted_x: Vec<Lanes>,
     predicted_y: Vec<Lanes>,
+    /// How far a robot flies by each tick of its track (the same for every goal).
+    reach: Vec<f32>,
+    /// `Γ_p` of a robot's [`ROBOT_LANES`] goals, point by point.
+    flight_x: Vec<[f32; ROBOT_LANES]>,
+    flight_y: Vec<[f32; ROBOT_LANES]>,
     /// A human's walk toward [`LANES`] goals, tick by tick from its first observation.
     walks: Vec<[Pos; LANES]>,
     log_weight: Vec<f64>,
     weight: Vec<f64>,
     dtw: LaneScratch,
+    robot_dtw: LaneScratch<ROBOT_LANES>,
 }
+
+/// A robot's candidate goals are valued this many at a time: two AVX
+/// registers, so two DTW chains interleave (a robot has many goals, a
+/// human [`LANES`]: the town's buildings and entrances).
+const ROBOT_LANES: usize = 2 * LANES;
 
 impl Beliefs {
     /// The tick of the last update.
@@ -246,7 +259,7 @@ impl Beliefs {
         }
     }
 
-    /// Eq. 11–12 for the robot whose track is in the scratch, [`LANES`]
+    /// Eq. 11–12 for the robot whose track is in the scratch, [`ROBOT_LANES`]
     /// goals at a time.
     fn infer_robot(&mut self, scene: &Scene, params: &InferenceParams) {
         let s = &mut self.scratch;
@@ -279,68 +292,89 @@ impl Beliefs {
         s.walks.resize(span, [first.pos; LANES]);
         // Where the walker stands on the roads does not depend on its goal.
         let start = scene.roads.nearest_road(first.pos);
-        for goals in self.human_goals.chunks(LANES) {
-            let cost = if n < 2 {
-                [0.0; LANES]
-            } else {
-                s.predicted_x.clear();
-                s.predicted_x.resize(n, [first.pos.x; LANES]);
-                s.predicted_y.clear();
-                s.predicted_y.resize(n, [first.pos.y; LANES]);
-                scene
-                    .roads
-                    .predict_walks(&start, goals, speed, &mut s.walks);
-                for (j, o) in s.track.iter().enumerate() {
-                    let walks = &s.walks[(o.tick - first.tick) as usize];
-                    for (k, p) in walks[..goals.len()].iter().enumerate() {
-                        s.predicted_x[j][k] = p.x;
-                        s.predicted_y[j][k] = p.y;
-                    }
-                }
-                dtw_lanes(
-                    &s.observed,
-                    &s.predicted_x,
-                    &s.predicted_y,
-                    params.dtw_band,
-                    &mut s.dtw,
-                )
-            };
-            for &cost in &cost[..goals.len()] {
-                let d = mean_cost(cost, n);
-                s.log_weight.push(-params.inverse_temperature * d);
-            }
-        }
+        human_log_weights(s, &scene.roads, &start, &self.human_goals, speed, params);
         normalise(&s.log_weight, &mut s.weight, &mut self.human_belief);
     }
 }
 
 with_avx! {
-    /// `log p(g) − β·d` of every goal in [`Scratch::goal_pos`] for the robot
-    /// whose track is in the scratch, [`LANES`] goals at a time; in AVX when
-    /// the CPU has it ([`crate::simd`]).
-    fn robot_log_weights(s: &mut Scratch, speed: f32, params: &InferenceParams) => robot_log_weights_in
+    /// `−β·d` of each of `goals` for the human whose track is in the scratch,
+    /// walking from `start` at `speed`, [`LANES`] goals at a time; in AVX2
+    /// when the CPU has it (the walks too: `predict_walks` is inlined here).
+    fn human_log_weights(s: &mut Scratch, roads: &RoadGraph, start: &NearestRoad, goals: &[TargetId], speed: f32, params: &InferenceParams) => human_log_weights_in
 }
 
 #[inline(always)]
-fn robot_log_weights_in(s: &mut Scratch, speed: f32, params: &InferenceParams) {
+fn human_log_weights_in(
+    s: &mut Scratch,
+    roads: &RoadGraph,
+    start: &NearestRoad,
+    goals: &[TargetId],
+    speed: f32,
+    params: &InferenceParams,
+) {
     let n = s.track.len();
-    for (goals, priors) in s.goal_pos.chunks(LANES).zip(s.goal_prior.chunks(LANES)) {
+    let first = s.track[0];
+    for goals in goals.chunks(LANES) {
         let cost = if n < 2 {
             [0.0; LANES]
         } else {
-            predict_flights(
-                &s.track,
-                goals,
-                speed,
-                &mut s.predicted_x,
-                &mut s.predicted_y,
-            );
+            s.predicted_x.clear();
+            s.predicted_x.resize(n, [first.pos.x; LANES]);
+            s.predicted_y.clear();
+            s.predicted_y.resize(n, [first.pos.y; LANES]);
+            roads.predict_walks(start, goals, speed, &mut s.walks);
+            for (j, o) in s.track.iter().enumerate() {
+                let walks = &s.walks[(o.tick - first.tick) as usize];
+                for (k, p) in walks[..goals.len()].iter().enumerate() {
+                    s.predicted_x[j][k] = p.x;
+                    s.predicted_y[j][k] = p.y;
+                }
+            }
             dtw_lanes(
                 &s.observed,
                 &s.predicted_x,
                 &s.predicted_y,
                 params.dtw_band,
                 &mut s.dtw,
+            )
+        };
+        for &cost in &cost[..goals.len()] {
+            let d = mean_cost(cost, n);
+            s.log_weight.push(-params.inverse_temperature * d);
+        }
+    }
+}
+
+with_avx! {
+    /// `log p(g) − β·d` of every goal in [`Scratch::goal_pos`] for the robot
+    /// whose track is in the scratch, [`ROBOT_LANES`] goals at a time; in
+    /// AVX2 when the CPU has it ([`crate::simd`]).
+    fn robot_log_weights(s: &mut Scratch, speed: f32, params: &InferenceParams) => robot_log_weights_in
+}
+
+#[inline(always)]
+fn robot_log_weights_in(s: &mut Scratch, speed: f32, params: &InferenceParams) {
+    let n = s.track.len();
+    let start = s.track[0];
+    s.reach.clear();
+    s.reach
+        .extend(s.track.iter().map(|o| speed * (o.tick - start.tick) as f32));
+    for (goals, priors) in s
+        .goal_pos
+        .chunks(ROBOT_LANES)
+        .zip(s.goal_prior.chunks(ROBOT_LANES))
+    {
+        let cost = if n < 2 {
+            [0.0; ROBOT_LANES]
+        } else {
+            predict_flights(start.pos, &s.reach, goals, &mut s.flight_x, &mut s.flight_y);
+            dtw_lanes(
+                &s.observed,
+                &s.flight_x,
+                &s.flight_y,
+                params.dtw_band,
+                &mut s.robot_dtw,
             )
         };
         for (&prior, &cost) in priors.iter().zip(&cost) {
@@ -355,50 +389,52 @@ fn load_observed(s: &mut Scratch) {
     s.observed.extend(s.track.iter().map(|o| o.pos));
 }
 
-/// `Γ_p` of a robot flying straight from `track[0]` at `speed` toward each
-/// of `goals` (at most [`LANES`]; the lanes past them stay at the start) and
-/// stopping there, at the ticks of `track`: lane `k` of point `j` is
-/// `start + offset_k · (min(speed · Δt_j, |offset_k|) / |offset_k|)`.
+/// `Γ_p` of a robot flying straight from `start` toward each of `goals` (at
+/// most `L`; the lanes past them stay at the start) and stopping there, at
+/// the ticks of its track (`reach`: how far it has flown by each):
+/// lane `k` of point `j` is
+/// `start + offset_k · (min(reach_j, |offset_k|) / |offset_k|)`, or `start`
+/// when `|offset_k| ≤ 1e-6` (the goal is where the robot started).
 #[inline(always)]
-fn predict_flights(
-    track: &[Observation],
+fn predict_flights<const L: usize>(
+    start: Pos,
+    reach: &[f32],
     goals: &[Pos],
-    speed: f32,
-    x: &mut Vec<Lanes>,
-    y: &mut Vec<Lanes>,
+    x: &mut Vec<[f32; L]>,
+    y: &mut Vec<[f32; L]>,
 ) {
-    let start = track[0];
-    let (mut dx, mut dy, mut dist) = ([0.0f32; LANES], [0.0f32; LANES], [0.0f32; LANES]);
+    let (mut dx, mut dy, mut dist) = ([0.0f32; L], [0.0f32; L], [0.0f32; L]);
     for (k, &goal) in goals.iter().enumerate() {
-        let offset = goal - start.pos;
+        let offset = goal - start;
         (dx[k], dy[k], dist[k]) = (offset.x, offset.y, offset.norm());
     }
+    let moves: [bool; L] = std::array::from_fn(|k| dist[k] > 1e-6);
     x.clear();
     y.clear();
-    for o in track {
-        let reach = speed * (o.tick - start.tick) as f32;
-        // Every lane computed, then the stay-put ones (`dist ≤ 1e-6`: the goal
-        // is where the robot started) selected: no branch, so it runs in SIMD.
-        let along: Lanes = std::array::from_fn(|k| reach.min(dist[k]) / dist[k]);
-        let moves: [bool; LANES] = std::array::from_fn(|k| dist[k] > 1e-6);
-        let px: Lanes = std::array::from_fn(|k| {
-            let flown = start.pos.x + dx[k] * along[k];
+    for &reach in reach {
+        // Every lane computed, then the stay-put ones selected: no branch,
+        // so it runs in SIMD. The plain compare stands for `f32::min`: they
+        // differ only when `dist` is NaN, and then the lane stays put anyway.
+        let along: [f32; L] = std::array::from_fn(|k| {
+            let flown = if reach < dist[k] { reach } else { dist[k] };
+            flown / dist[k]
+        });
+        x.push(std::array::from_fn(|k| {
+            let flown = start.x + dx[k] * along[k];
             if moves[k] {
                 flown
             } else {
-                start.pos.x
+                start.x
             }
-        });
-        let py: Lanes = std::array::from_fn(|k| {
-            let flown = start.pos.y + dy[k] * along[k];
+        }));
+        y.push(std::array::from_fn(|k| {
+            let flown = start.y + dy[k] * along[k];
             if moves[k] {
                 flown
             } else {
-                start.pos.y
+                start.y
             }
-        });
-        x.push(px);
-        y.push(py);
+        }));
     }
 }
 

@@ -289,6 +289,77 @@ mod equal_to_the_batched_update {
         }
     }
 
+    /// An agent moving in a straight line: id, first tick, ticks seen,
+    /// start x and y, velocity x and y per tick, and a gap rule (with `g > 0`
+    /// every tick `t` with `t % (g + 2) == 1` is missed).
+    type Mover<Id> = (Id, u64, u64, f32, f32, f32, f32, u64);
+
+    fn mover<Id: std::fmt::Debug>(
+        id: impl Strategy<Value = Id>,
+    ) -> impl Strategy<Value = Mover<Id>> {
+        (
+            id,
+            0u64..30,
+            1u64..40,
+            -10.0f32..210.0,
+            -10.0f32..210.0,
+            -2.5f32..2.5,
+            -2.5f32..2.5,
+            0u64..4,
+        )
+    }
+
+    /// Where a mover is at `tick`, if it is seen then.
+    fn seen<Id: Copy>(m: &Mover<Id>, tick: u64) -> Option<(Id, Pos)> {
+        let &(id, first, ticks, x, y, vx, vy, gap) = m;
+        let missed = gap > 0 && tick % (gap + 2) == 1;
+        if tick < first || tick >= first + ticks || missed {
+            return None;
+        }
+        let dt = (tick - first) as f32;
+        Some((id, Pos::new(x + vx * dt, y + vy * dt)))
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(32))]
+        /// Tick after tick, one `Beliefs` updated at every tick while the
+        /// window fills, slides, loses ticks and agents come and go: the
+        /// same bits as the reference at every tick (nothing carried from one
+        /// update to the next may change a belief).
+        #[test]
+        fn tick_after_tick(
+            tiny in any::<bool>(),
+            window in 1u64..20,
+            band in 0usize..5,
+            beta in 0.05f64..3.0,
+            own_value_prior in any::<bool>(),
+            theta in vec(-2.0f32..2.0, THETA_LEN),
+            robots in vec(mover(0u16..8), 0..6),
+            humans in vec(mover(0u32..30), 0..12),
+        ) {
+            let scene = scenes()[tiny as usize].clone();
+            let params = InferenceParams {
+                inverse_temperature: beta,
+                dtw_band: band,
+                prior: if own_value_prior { Prior::OwnValue } else { Prior::Uniform },
+            };
+            let theta = Theta(theta.try_into().expect("THETA_LEN values"));
+            let mut history = History::new(window);
+            let mut beliefs = Beliefs::default();
+            let mut reference = Reference::default();
+            for tick in 0..75 {
+                for (id, pos) in robots.iter().filter_map(|m| seen(m, tick)) {
+                    history.observe_robot(tick, RobotId(id), pos);
+                }
+                for (id, pos) in humans.iter().filter_map(|m| seen(m, tick)) {
+                    history.observe_human(tick, HumanId(id), pos, false);
+                }
+                history.prune();
+                check(&mut beliefs, &mut reference, RobotId(0), &history, &scene, &theta, &params);
+            }
+        }
+    }
+
     fn feed(history: &mut History, robots: &[(u16, Track)], humans: &[(u32, Track)], half: bool) {
         for (id, track) in robots {
             let n = if half { track.len() / 2 } else { track.len() };

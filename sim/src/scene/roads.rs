@@ -286,6 +286,7 @@ impl RoadGraph {
     /// its order. The walks go in lock step, a lane per goal, so the square
     /// roots and divisions of a step are taken for every lane at once (SIMD)
     /// instead of one dependent chain after another.
+    #[inline(always)] // into the caller's SIMD-dispatched code
     pub fn predict_walks<const L: usize>(
         &self,
         start: &NearestRoad,
@@ -294,10 +295,13 @@ impl RoadGraph {
         out: &mut [[Pos; L]],
     ) {
         assert!(goals.len() <= L, "at most {L} goals at once");
+        assert!(L <= 64, "a lane mask has 64 bits");
         let Some((first, rest)) = out.split_first_mut() else {
             return;
         };
         let (mut x, mut y) = ([0.0f32; L], [0.0f32; L]);
+        // The node each lane walks to (`next`) and where that node is.
+        let (mut tx, mut ty) = ([0.0f32; L], [0.0f32; L]);
         let mut next = [0usize; L];
         let mut goal = [0usize; L];
         // A lane walks while false: lanes past the goals never do.
@@ -305,40 +309,69 @@ impl RoadGraph {
         for (g, &to) in goals.iter().enumerate() {
             let at = self.snap_nearest(start, to);
             (x[g], y[g], next[g], goal[g]) = (at.pos.x, at.pos.y, at.next.index(), to.index());
+            (tx[g], ty[g]) = (self.nodes[next[g]].x, self.nodes[next[g]].y);
             stopped[g] = false;
             first[g] = at.pos;
         }
+        let n = self.nodes.len();
         for slot in rest {
             let mut remaining = [step.max(0.0); L];
-            // Lanes still walking this step (past nodes until `remaining` ends).
-            let mut walking: [bool; L] = std::array::from_fn(|g| !stopped[g]);
-            while walking.contains(&true) {
-                let tx: [f32; L] = std::array::from_fn(|g| self.nodes[next[g]].x);
-                let ty: [f32; L] = std::array::from_fn(|g| self.nodes[next[g]].y);
-                let dx: [f32; L] = std::array::from_fn(|g| tx[g] - x[g]);
-                let dy: [f32; L] = std::array::from_fn(|g| ty[g] - y[g]);
-                // `(target − pos).norm()` and `remaining / d` of walk_toward.
-                let d: [f32; L] = std::array::from_fn(|g| (dx[g] * dx[g] + dy[g] * dy[g]).sqrt());
-                let r: [f32; L] = std::array::from_fn(|g| remaining[g] / d[g]);
+            // Lanes still walking this step (past nodes until `remaining`
+            // ends), as all-ones masks: bool arrays kept the loops scalar.
+            let mut walking = [0u32; L];
+            for g in 0..L {
+                walking[g] = if stopped[g] { 0 } else { u32::MAX };
+            }
+            while walking.iter().fold(0, |any, &w| any | w) != 0 {
+                // `(target − pos).norm()` and `remaining / d` of walk_toward,
+                // then its two outcomes selected per lane with no branch:
+                // stop short of the node, or stand on it and go on. Plain
+                // loops over the lanes, every value computed for every lane,
+                // so that each loop is one SIMD operation.
+                let (mut dx, mut dy, mut d) = ([0.0f32; L], [0.0f32; L], [0.0f32; L]);
+                let (mut short_x, mut short_y) = ([0.0f32; L], [0.0f32; L]);
                 for g in 0..L {
-                    if !walking[g] {
-                        continue;
-                    }
-                    if d[g] > remaining[g] {
-                        x[g] += dx[g] * r[g];
-                        y[g] += dy[g] * r[g];
-                        walking[g] = false;
-                        continue;
-                    }
-                    (x[g], y[g]) = (tx[g], ty[g]);
-                    remaining[g] -= d[g];
+                    dx[g] = tx[g] - x[g];
+                    dy[g] = ty[g] - y[g];
+                    d[g] = (dx[g] * dx[g] + dy[g] * dy[g]).sqrt();
+                    let r = remaining[g] / d[g];
+                    short_x[g] = x[g] + dx[g] * r;
+                    short_y[g] = y[g] + dy[g] * r;
+                }
+                let mut passes = [0u32; L];
+                for g in 0..L {
+                    let beyond = if d[g] > remaining[g] { u32::MAX } else { 0 };
+                    let short = walking[g] & beyond;
+                    passes[g] = walking[g] & !beyond;
+                    x[g] = if short != 0 { short_x[g] } else { x[g] };
+                    y[g] = if short != 0 { short_y[g] } else { y[g] };
+                    x[g] = if passes[g] != 0 { tx[g] } else { x[g] };
+                    y[g] = if passes[g] != 0 { ty[g] } else { y[g] };
+                    remaining[g] = if passes[g] != 0 {
+                        remaining[g] - d[g]
+                    } else {
+                        remaining[g]
+                    };
+                }
+                walking = passes;
+                // On a node: the goal, or on to the next hop (rare: per lane).
+                let mut on_node = passes
+                    .iter()
+                    .enumerate()
+                    .fold(0u64, |mask, (g, &p)| mask | ((p & 1) as u64) << g);
+                while on_node != 0 {
+                    let g = on_node.trailing_zeros() as usize;
+                    on_node &= on_node - 1;
                     if next[g] == goal[g] {
-                        (stopped[g], walking[g]) = (true, false);
+                        (stopped[g], walking[g]) = (true, 0);
                         continue;
                     }
-                    match self.next[next[g] * self.nodes.len() + goal[g]] {
-                        NO_HOP => walking[g] = false,
-                        hop => next[g] = hop as usize,
+                    match self.next[next[g] * n + goal[g]] {
+                        NO_HOP => walking[g] = 0,
+                        hop => {
+                            next[g] = hop as usize;
+                            (tx[g], ty[g]) = (self.nodes[next[g]].x, self.nodes[next[g]].y);
+                        }
                     }
                 }
             }
