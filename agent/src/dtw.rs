@@ -367,6 +367,7 @@ mod tests {
             let mut scratch = LaneScratch::default();
             let rev: Vec<Pos> = a.iter().rev().map(|p| Pos::new(p.y, p.x)).collect();
             dtw_lanes(&rev, &by[..m / 2], &bx[..m / 2], band + 1, &mut scratch);
+            dtw_lanes(&rev, &by, &bx, band + 2, &mut scratch);
             let got = dtw_lanes(&a, &bx, &by, band, &mut scratch);
             // Two blocks side by side (16 lanes) give each block's results.
             let wide = |v: &[Lanes]| -> Vec<[f32; 2 * LANES]> {
