@@ -18,4 +18,5 @@ pub mod lateness;
 pub mod lockstep;
 pub mod report;
 pub mod spec;
+pub mod team_wait;
 pub mod town;
