@@ -348,6 +348,54 @@ fn agents_killed_while_they_start_never_hang_the_run() {
     assert_no_leftovers(&dir);
 }
 
+#[test]
+fn a_realtime_run_whose_robot_never_joins_still_runs_to_its_end() {
+    // Robot 0's agent is killed as soon as it appears, before it can join
+    // (start-up takes 0.1-0.3 s here), and is not restarted. A realtime
+    // simulator waits for its team before it starts its clock, but a robot
+    // declared down counts as there (and the wait is bounded), so the run
+    // still ticks to its end without it.
+    let dir = fresh_dir("never-joins");
+    let child = start(&[
+        "eval",
+        "--policy",
+        "random",
+        "--clock",
+        "realtime",
+        "--tick-hz",
+        "200",
+        "--ticks",
+        "200",
+        "--restart",
+        "never",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    wait_until("robot 0's agent", || pid_of(&dir, 1).is_some());
+    let victim = pid_of(&dir, 1).unwrap();
+    kill9(victim);
+    finish_within(child, Duration::from_secs(120));
+    let joined: Vec<u64> = joins(&dir)
+        .iter()
+        .filter_map(|j| j["pid"].as_u64())
+        .collect();
+    assert!(
+        !joined.contains(&(victim as u64)),
+        "the kill came after robot 0 joined: the test needs a robot that never joins"
+    );
+    let s = json(&dir, "summary.json");
+    let (ticks, late) = (s["ticks"].as_u64().unwrap(), s["late_ticks"].as_u64());
+    assert_eq!(ticks, 200, "{s}");
+    assert!(late.is_some_and(|late| late <= ticks), "{s}");
+    let robot0 = read_goals(&dir)
+        .unwrap()
+        .iter()
+        .filter(|g| g.robot == 0)
+        .count();
+    assert_eq!(robot0, 0, "robot 0 never joined, yet decided");
+    assert_no_leftovers(&dir);
+}
+
 /// A 3000-iteration training (a snapshot every 200 ticks, `extra` args)
 /// whose simulator is killed once training is under way; returns its
 /// directory when the run has ended.

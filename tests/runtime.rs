@@ -193,6 +193,40 @@ fn a_realtime_run_that_cannot_keep_up_reports_its_late_ticks() {
 }
 
 #[test]
+fn a_realtime_clock_starts_once_the_team_joined_and_decided() {
+    // A realtime simulator starts its wall clock once its agents have joined
+    // and made their first decisions, so their start-up is not simulated
+    // time and never counts as lateness: every robot decides at tick 0
+    // (before, the clock ran while they joined and none was there at tick
+    // 0), and the summary counts the run's own ticks.
+    let dir = fresh_dir("realtime-team");
+    run_ok(&[
+        "train",
+        "--clock",
+        "realtime",
+        "--tick-hz",
+        "20",
+        "--agents",
+        "4",
+        "--ticks",
+        "20",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    let s = json(&dir, "summary.json");
+    let (ticks, late) = (s["ticks"].as_u64().unwrap(), s["late_ticks"].as_u64());
+    assert_eq!(ticks, 20, "{s}");
+    assert!(late.is_some_and(|late| late <= ticks), "{s}");
+    let goals = jsonl(&dir, "goals.jsonl");
+    for robot in 0..4u64 {
+        let first = goals.iter().find(|g| g["robot"].as_u64() == Some(robot));
+        let tick = first.and_then(|g| g["tick"].as_u64());
+        assert_eq!(tick, Some(0), "robot {robot}'s first goal: {first:?}");
+    }
+    assert_no_leftovers(&dir);
+}
+
+#[test]
 fn processes_json_names_every_child() {
     let dir = fresh_dir("procs");
     run_ok(&[

@@ -7,10 +7,12 @@ use std::time::Duration;
 
 /// The schedule a realtime simulator keeps and how far behind it fell.
 ///
-/// Tick k of an incarnation is due at `start + k / tick_hz` (the schedule
+/// Tick k of an incarnation is due at `start + k / tick_hz`, `start` being
+/// when its team had joined and made its first decisions (a bounded wait,
+/// [`crate::team_wait`]; a resumed incarnation starts at once). The schedule
 /// does not slip: a tick that starts late does not move the next one, so a
 /// loop that cannot keep up falls further behind every tick and each of its
-/// ticks counts). A tick is late when it starts more than
+/// ticks counts. A tick is late when it starts more than
 /// [`Lateness::tolerance`] after it was due: a tenth of a period, at most
 /// 1 ms. The cap keeps a 20 Hz tick (50 ms) that starts 1 ms late, an
 /// unnoticeable 2 % of its period, from hiding a real stall; the floor of a

@@ -17,6 +17,7 @@ use imarl_core::lateness::Lateness;
 use imarl_core::lockstep::Calls;
 use imarl_core::report::{GoalLog, LedgerWriter, WorldEnd};
 use imarl_core::spec::{write_json, Clock, RunSpec};
+use imarl_core::team_wait::{Gate, TeamWait};
 use imarl_core::town::{Town, TownSnapshot};
 use imarl_ipc::lifeline;
 use imarl_ipc::Isolation as _;
@@ -232,8 +233,15 @@ impl Sim {
         resume: bool,
     ) -> Result<()> {
         let lockstep = matches!(self.spec.clock, Clock::Lockstep);
-        if lockstep && !resume {
-            self.await_joins(waitset, listener)?;
+        // A resumed simulator's agents live on: it goes on at once.
+        if !resume {
+            let n = self.spec.agents;
+            let wait = if lockstep {
+                TeamWait::lockstep(n)
+            } else {
+                TeamWait::realtime(n)
+            };
+            self.await_team(waitset, listener, wait)?;
         }
         let tick_period = match self.spec.clock {
             Clock::Realtime { tick_hz } => Duration::from_secs_f64(1.0 / tick_hz),
@@ -243,10 +251,18 @@ impl Sim {
         self.snapshot()?;
         self.publish_tick()?;
         let mut calls = self.town.calls_now();
+        // Realtime: the team's first decisions are start-up too (64 agents
+        // deciding at once held a loaded simulator 0.25 s at its first
+        // ticks); the clock starts when they are in, or after a bounded wait.
+        let mut first = !resume;
         loop {
             self.call(&calls, lockstep)?;
             if lockstep {
-                self.await_decisions(waitset, listener, &calls)?;
+                self.await_decisions(waitset, listener, &calls, None)?;
+            } else if std::mem::take(&mut first) {
+                let until = Instant::now() + TeamWait::realtime(self.spec.agents).limit;
+                self.await_decisions(waitset, listener, &calls, Some(until))?;
+                next_tick_at = Instant::now();
             }
             self.write_records()?;
             let tick = self.town.world().tick();
@@ -304,8 +320,17 @@ impl Sim {
         self.finish()
     }
 
-    fn await_joins(&mut self, waitset: &WaitSet<Svc>, listener: &Listener<Svc>) -> Result<()> {
-        let deadline = Instant::now() + Duration::from_secs(60);
+    /// Waits until the team the run was launched with is there (lockstep:
+    /// joined; realtime: joined or declared down, so that an agent killed
+    /// while it starts does not hold the clock) or `wait` says to go on.
+    fn await_team(
+        &mut self,
+        waitset: &WaitSet<Svc>,
+        listener: &Listener<Svc>,
+        wait: TeamWait,
+    ) -> Result<()> {
+        let started = Instant::now();
+        let mut down = RobotSet::EMPTY;
         loop {
             // Look before sleeping, and nap briefly: an agent that joined
             // before this simulator subscribed reaches it through the
@@ -313,26 +338,49 @@ impl Sim {
             // 10 ms) delivers without a wake-up (measured: 100 ms naps made
             // start-up 0.1 s longer).
             self.drain_reports(None, &mut RobotSet::EMPTY.clone())?;
-            self.drain_control(None)?;
-            if self.stop_requested {
-                bail!("stopped before every agent joined");
-            }
-            if self.town.live().len() >= self.spec.agents {
-                break;
-            }
-            if Instant::now() > deadline {
-                bail!(
-                    "only {} of {} agents joined within 60 s",
-                    self.town.live().len(),
-                    self.spec.agents
-                );
+            down.0 |= self.drain_control(None)?.0;
+            let live = self.town.live();
+            let present = if wait.start_anyway {
+                RobotSet(live.0 | down.0).len()
+            } else {
+                live.len()
+            };
+            let waited = started.elapsed();
+            match wait.gate(present, self.stop_requested, waited) {
+                Gate::Wait => {}
+                Gate::Start => break,
+                Gate::StartShort => {
+                    warn!(
+                        joined = live.len(),
+                        agents = wait.team,
+                        waited_s = waited.as_secs_f64(),
+                        "starting the clock without the whole team"
+                    );
+                    return Ok(());
+                }
+                Gate::GiveUp if self.stop_requested => {
+                    bail!("stopped before every agent joined")
+                }
+                Gate::GiveUp => bail!(
+                    "only {} of {} agents joined within {} s",
+                    live.len(),
+                    wait.team,
+                    wait.limit.as_secs()
+                ),
             }
             let r = ipc::sleep_on(waitset, listener, Duration::from_millis(10))?;
             if matches!(r, WaitSetRunResult::TerminationRequest) {
-                bail!("terminated before every agent joined");
+                if !wait.start_anyway {
+                    bail!("terminated before every agent joined");
+                }
+                self.stop_requested = true;
             }
         }
-        info!(agents = self.spec.agents, "every agent joined");
+        info!(
+            agents = self.spec.agents,
+            joined = self.town.live().len(),
+            "the team is there"
+        );
         Ok(())
     }
 
@@ -470,10 +518,12 @@ impl Sim {
         waitset: &WaitSet<Svc>,
         listener: &Listener<Svc>,
         calls: &Calls,
+        until: Option<Instant>,
     ) -> Result<()> {
         let mut awaiting = RobotSet(calls.deciders.0 & self.town.live().0);
         let mut calls = *calls;
-        while !awaiting.is_empty() && !self.stop_requested {
+        let before_until = || until.is_none_or(|t| Instant::now() < t);
+        while !awaiting.is_empty() && !self.stop_requested && before_until() {
             let r = ipc::sleep_on(waitset, listener, Duration::from_millis(200))?;
             if matches!(r, WaitSetRunResult::TerminationRequest) {
                 self.stop_requested = true;
