@@ -99,8 +99,9 @@ pub fn measure(size: Size, imarl: &Path, results: &mut Results) -> Result<()> {
     realtime(size, imarl, &scratch, results)
 }
 
-/// `scaling_realtime_late_share.N`: a realtime run with the most agents,
-/// start-up included (a realtime simulator ticks while its agents join).
+/// `scaling_realtime_late_share.N`: a realtime run with the most agents
+/// (its clock starts once they joined and decided, so start-up is not
+/// counted; the cap still allows for it).
 fn realtime(size: Size, imarl: &Path, scratch: &Scratch, results: &mut Results) -> Result<()> {
     let n = AGENTS[AGENTS.len() - 1];
     let ticks = size.pick(200, 600);
