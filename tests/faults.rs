@@ -353,8 +353,9 @@ fn a_realtime_run_whose_robot_never_joins_still_runs_to_its_end() {
     // Robot 0's agent is killed as soon as it appears, before it can join
     // (start-up takes 0.1-0.3 s here), and is not restarted. A realtime
     // simulator waits for its team before it starts its clock, but a robot
-    // declared down counts as there (and the wait is bounded), so the run
-    // still ticks to its end without it.
+    // declared down counts as there, and the wait is bounded (30 s: a
+    // RobotDown sent before the simulator subscribed to control is not
+    // heard, and this kill is early), so the run still ticks to its end.
     let dir = fresh_dir("never-joins");
     let child = start(&[
         "eval",
