@@ -287,6 +287,33 @@ fn the_restart_limit_holds() {
     assert_no_leftovers(&dir);
 }
 
+/// A realtime evaluation of the random policy at `hz` for `ticks` ticks,
+/// with `restart` flags, started in the background.
+fn realtime_random_eval(dir: &Path, hz: &str, ticks: &str, restart: &[&str]) -> Child {
+    let mut args = vec![
+        "eval",
+        "--policy",
+        "random",
+        "--clock",
+        "realtime",
+        "--tick-hz",
+        hz,
+        "--ticks",
+        ticks,
+    ];
+    args.extend_from_slice(restart);
+    args.extend(["--out", dir.to_str().unwrap()]);
+    start(&args)
+}
+
+/// The pids of every agent that joined the run in `dir`.
+fn joined_pids(dir: &Path) -> Vec<u64> {
+    joins(dir)
+        .iter()
+        .filter_map(|j| j["pid"].as_u64())
+        .collect()
+}
+
 #[test]
 fn agents_killed_while_they_start_never_hang_the_run() {
     // Robot 0's agent is killed 30 times, each incarnation 0–29 ms after it
@@ -297,25 +324,19 @@ fn agents_killed_while_they_start_never_hang_the_run() {
     // must finish, count every restart, keep its ledger whole and leave
     // nothing behind.
     let dir = fresh_dir("kill-at-start");
-    let child = start(&[
-        "eval",
-        "--policy",
-        "random",
-        "--clock",
-        "realtime",
-        "--tick-hz",
+    let child = realtime_random_eval(
+        &dir,
         "1000",
-        "--ticks",
         "20000",
-        "--restart",
-        "always",
-        "--max-restarts",
-        "1000",
-        "--restart-delay",
-        "0",
-        "--out",
-        dir.to_str().unwrap(),
-    ]);
+        &[
+            "--restart",
+            "always",
+            "--max-restarts",
+            "1000",
+            "--restart-delay",
+            "0",
+        ],
+    );
     wait_until("the run under way", || pid_of(&dir, 1).is_some());
     let mut last = None;
     let mut victims = Vec::new();
@@ -335,10 +356,7 @@ fn agents_killed_while_they_start_never_hang_the_run() {
     // The kills landed during start-up: most incarnations never joined
     // (exec, scene, iceoryx2 ports and the policy snapshot take 0.1-0.3 s
     // here; each was killed 0-29 ms after it appeared).
-    let joined: Vec<u64> = joins(&dir)
-        .iter()
-        .filter_map(|j| j["pid"].as_u64())
-        .collect();
+    let joined = joined_pids(&dir);
     let unjoined = victims
         .iter()
         .filter(|&&v| !joined.contains(&(v as u64)))
@@ -357,29 +375,12 @@ fn a_realtime_run_whose_robot_never_joins_still_runs_to_its_end() {
     // RobotDown sent before the simulator subscribed to control is not
     // heard, and this kill is early), so the run still ticks to its end.
     let dir = fresh_dir("never-joins");
-    let child = start(&[
-        "eval",
-        "--policy",
-        "random",
-        "--clock",
-        "realtime",
-        "--tick-hz",
-        "200",
-        "--ticks",
-        "200",
-        "--restart",
-        "never",
-        "--out",
-        dir.to_str().unwrap(),
-    ]);
+    let child = realtime_random_eval(&dir, "200", "200", &["--restart", "never"]);
     wait_until("robot 0's agent", || pid_of(&dir, 1).is_some());
     let victim = pid_of(&dir, 1).unwrap();
     kill9(victim);
     finish_within(child, Duration::from_secs(120));
-    let joined: Vec<u64> = joins(&dir)
-        .iter()
-        .filter_map(|j| j["pid"].as_u64())
-        .collect();
+    let joined = joined_pids(&dir);
     assert!(
         !joined.contains(&(victim as u64)),
         "the kill came after robot 0 joined: the test needs a robot that never joins"

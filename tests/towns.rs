@@ -119,6 +119,29 @@ fn a_world_seed_gives_the_same_entries_under_every_policy() {
     }
 }
 
+/// `imarl sweep` over towns 9001–9004 with 5 buildings, training seeds
+/// 1–2, inproc, and `extra` arguments; its `sweep.json`.
+fn sweep_9001_to_9004(name: &str, extra: &[&str]) -> Value {
+    let out = fresh_dir(name).join("sweep");
+    let mut args = vec![
+        "sweep",
+        "--first-town",
+        "9001",
+        "--towns",
+        "4",
+        "--seeds",
+        "2",
+        "--buildings",
+        "5",
+        "--engine",
+        "inproc",
+    ];
+    args.extend_from_slice(extra);
+    args.extend(["--out", out.to_str().unwrap()]);
+    run_ok(&args);
+    json(&out, "sweep.json")
+}
+
 /// Towns 9001–9004 (no choice of the learner ever saw a town of 9001 or
 /// more), 5 buildings, teams of 3 and 4, training seeds 1–2: 16 runs of the
 /// real `imarl train` (with the town config, `agent/configs/town.toml`) and
@@ -126,29 +149,16 @@ fn a_world_seed_gives_the_same_entries_under_every_policy() {
 /// from `sweep.json`.
 #[test]
 fn learning_settles_and_holds_fixed_posts_on_towns_no_one_tuned_on() {
-    let dir = fresh_dir("sweep");
-    let out = dir.join("sweep");
     let config = Path::new(env!("CARGO_MANIFEST_DIR")).join("agent/configs/town.toml");
-    run_ok(&[
+    let sweep = sweep_9001_to_9004(
         "sweep",
-        "--train-config",
-        config.to_str().unwrap(),
-        "--first-town",
-        "9001",
-        "--towns",
-        "4",
-        "--seeds",
-        "2",
-        "--agents",
-        "3,4",
-        "--buildings",
-        "5",
-        "--engine",
-        "inproc",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    let sweep = json(&out, "sweep.json");
+        &[
+            "--train-config",
+            config.to_str().unwrap(),
+            "--agents",
+            "3,4",
+        ],
+    );
     let runs = sweep["runs"].as_array().unwrap();
     assert_eq!(runs.len(), 16, "{sweep}");
     let ratios: Vec<f64> = runs
@@ -184,27 +194,10 @@ fn learning_settles_and_holds_fixed_posts_on_towns_no_one_tuned_on() {
 /// A sweep of `policy` over towns 9001–9004 (5 buildings, 3 robots,
 /// training seeds 1–2, inproc); its runs from `sweep.json`.
 fn sweep_runs(policy: &str) -> Vec<Value> {
-    let out = fresh_dir(&format!("sweep-{policy}")).join("sweep");
-    run_ok(&[
-        "sweep",
-        "--policy",
-        policy,
-        "--first-town",
-        "9001",
-        "--towns",
-        "4",
-        "--seeds",
-        "2",
-        "--agents",
-        "3",
-        "--buildings",
-        "5",
-        "--engine",
-        "inproc",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    let sweep = json(&out, "sweep.json");
+    let sweep = sweep_9001_to_9004(
+        &format!("sweep-{policy}"),
+        &["--policy", policy, "--agents", "3"],
+    );
     assert_eq!(sweep["policy"], policy, "{sweep}");
     sweep["runs"].as_array().unwrap().clone()
 }
