@@ -254,6 +254,27 @@ mod equal_to_the_batched_update {
         [super::super::training(), super::super::tiny()]
     }
 
+    /// A property case's scene, inference parameters and θ.
+    fn inputs(
+        tiny: bool,
+        band: usize,
+        beta: f64,
+        own_value_prior: bool,
+        theta: Vec<f32>,
+    ) -> (Arc<Scene>, InferenceParams, Theta) {
+        let params = InferenceParams {
+            inverse_temperature: beta,
+            dtw_band: band,
+            prior: if own_value_prior {
+                Prior::OwnValue
+            } else {
+                Prior::Uniform
+            },
+        };
+        let theta = Theta(theta.try_into().expect("THETA_LEN values"));
+        (scenes()[tiny as usize].clone(), params, theta)
+    }
+
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(96))]
         #[test]
@@ -268,13 +289,7 @@ mod equal_to_the_batched_update {
             robots in vec((0u16..8, vec((0u64..40, -10.0f32..210.0, -10.0f32..210.0), 1..24)), 0..6),
             humans in vec((0u32..30, vec((0u64..40, -10.0f32..210.0, -10.0f32..210.0), 1..24)), 0..12),
         ) {
-            let scene = scenes()[tiny as usize].clone();
-            let params = InferenceParams {
-                inverse_temperature: beta,
-                dtw_band: band,
-                prior: if own_value_prior { Prior::OwnValue } else { Prior::Uniform },
-            };
-            let theta = Theta(theta.try_into().expect("THETA_LEN values"));
+            let (scene, params, theta) = inputs(tiny, band, beta, own_value_prior, theta);
             let me = RobotId(me);
             let mut history = History::new(window);
             let mut beliefs = Beliefs::default();
@@ -337,13 +352,7 @@ mod equal_to_the_batched_update {
             robots in vec(mover(0u16..8), 0..6),
             humans in vec(mover(0u32..30), 0..12),
         ) {
-            let scene = scenes()[tiny as usize].clone();
-            let params = InferenceParams {
-                inverse_temperature: beta,
-                dtw_band: band,
-                prior: if own_value_prior { Prior::OwnValue } else { Prior::Uniform },
-            };
-            let theta = Theta(theta.try_into().expect("THETA_LEN values"));
+            let (scene, params, theta) = inputs(tiny, band, beta, own_value_prior, theta);
             let mut history = History::new(window);
             let mut beliefs = Beliefs::default();
             let mut reference = Reference::default();
