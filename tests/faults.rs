@@ -371,15 +371,20 @@ fn a_realtime_run_whose_robot_never_joins_still_runs_to_its_end() {
     // Robot 0's agent is killed as soon as it appears, before it can join
     // (start-up takes 0.1-0.3 s here), and is not restarted. A realtime
     // simulator waits for its team before it starts its clock, but a robot
-    // declared down counts as there, and the wait is bounded (30 s: a
-    // RobotDown sent before the simulator subscribed to control is not
-    // heard, and this kill is early), so the run still ticks to its end.
+    // declared down counts as there: the supervisor holds the RobotDown
+    // until the simulator listens (often this kill comes before), so the
+    // clock starts with the team that is there, not at the wait's bound.
     let dir = fresh_dir("never-joins");
     let child = realtime_random_eval(&dir, "200", "200", &["--restart", "never"]);
     wait_until("robot 0's agent", || pid_of(&dir, 1).is_some());
     let victim = pid_of(&dir, 1).unwrap();
     kill9(victim);
-    finish_within(child, Duration::from_secs(120));
+    let out = finish_within(child, Duration::from_secs(120));
+    let log = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !log.contains("starting the clock without the whole team"),
+        "the simulator never heard that robot 0 is down:\n{log}"
+    );
     let joined = joined_pids(&dir);
     assert!(
         !joined.contains(&(victim as u64)),

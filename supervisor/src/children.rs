@@ -248,7 +248,7 @@ impl Children {
     pub(crate) fn reap(
         &mut self,
         spec: &RunSpec,
-        mut robot_down: impl FnMut(usize) -> Result<()>,
+        mut robot_down: impl FnMut(usize),
     ) -> Result<bool> {
         let mut changed = false;
         for i in 0..self.list.len() {
@@ -280,7 +280,7 @@ impl Children {
                 Role::Agent(r) => {
                     warn!(robot = r, %status, "agent died");
                     clean_dead_nodes(&spec.ipc);
-                    robot_down(r)?;
+                    robot_down(r);
                     if c.may_restart(spec, status) {
                         self.restarts += 1;
                     } else {
@@ -306,6 +306,14 @@ impl Children {
             }
         }
         Ok(changed)
+    }
+
+    /// The pid of the simulator running now.
+    pub(crate) fn sim_pid(&self) -> Option<u32> {
+        self.list
+            .iter()
+            .find(|c| c.role == Role::Sim && c.child.is_some())
+            .map(|c| c.pid)
     }
 
     /// Whether the run is over and every child gone.

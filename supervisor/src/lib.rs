@@ -10,6 +10,7 @@
 pub mod chaos;
 mod children;
 pub mod cli;
+mod control;
 mod hosts;
 pub mod join;
 pub mod supervise;

@@ -3,7 +3,6 @@
 //! watches its children, restarts them by policy, and writes the run's files.
 
 use anyhow::{Context, Result};
-use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::port::update_connections::UpdateConnections;
@@ -16,20 +15,19 @@ use imarl_core::spec::RunSpec;
 use imarl_ipc::resources::{clean_stale_runs, remove_run_resources};
 use imarl_ipc::Isolation as _;
 use imarl_ipc::{self as ipc, qos, Svc};
-use imarl_schemas::{services, Control, ControlKind, PolicySnapshot, PolicyUpdateMsg, Status};
+use imarl_schemas::{services, ControlKind, PolicySnapshot, PolicyUpdateMsg, Status};
 use std::path::Path;
 use std::time::{Duration, Instant};
 use tracing::{info, warn};
 
 use crate::children::{kill_all, write_processes_file, Children};
+use crate::control::ControlOut;
 use crate::hosts::Remote;
 
 /// The supervisor's ports on the run's services.
 struct Ports {
     updates: Subscriber<Svc, PolicyUpdateMsg, ()>,
     snapshot: Publisher<Svc, PolicySnapshot, ()>,
-    control: Publisher<Svc, Control, ()>,
-    sim_wake: Notifier<Svc>,
     status: Subscriber<Svc, Status, ()>,
 }
 
@@ -79,6 +77,7 @@ fn supervise(
     let node = spec.ipc.node("supervisor")?;
     let n = spec.agents;
     let ports = Ports::open(spec, &node)?;
+    let mut control = ControlOut::open(spec, &node)?;
     let mut replica = Replica::new(initial);
     let mut rejects = Rejects::default();
     std::fs::remove_file(imarl_core::report::rejects_path(&spec.out)).ok();
@@ -91,7 +90,7 @@ fn supervise(
         let interrupted = node.wait(Duration::from_millis(5)).is_err();
         if interrupted && !children.terminating {
             info!("termination requested: stopping the run");
-            send_control(&ports, ControlKind::Stop.wire(), 0)?;
+            control.send(ControlKind::Stop, 0);
             children.terminate();
         }
         // Status first, then updates: every update of a tick before the
@@ -105,7 +104,7 @@ fn supervise(
                 .inspect_err(|_| kill_all(&mut children.list))?;
             let ending = children.sim_finished || children.terminating;
             for r in lost.into_iter().filter(|_| !ending) {
-                send_control(&ports, ControlKind::RobotDown.wire(), r as u32)?;
+                control.send(ControlKind::RobotDown, r as u32);
             }
         }
         // Deliver the snapshot's history to (re)started agents as they subscribe.
@@ -114,9 +113,10 @@ fn supervise(
             applied = replica.policy().updates_applied;
             publish_snapshot(&ports, &replica)?;
         }
-        let robot_down = |r: usize| send_control(&ports, ControlKind::RobotDown.wire(), r as u32);
+        let robot_down = |r: usize| control.send(ControlKind::RobotDown, r as u32);
         let exited = children.reap(spec, robot_down)?;
         let restarted = children.restart_due(spec)?;
+        control.flush(children.sim_pid())?;
         if exited || restarted {
             write_processes_file(spec, &children.list)?;
         }
@@ -167,8 +167,6 @@ impl Ports {
                 services::POLICY_SNAPSHOT,
                 qos::policy_snapshot(n),
             )?,
-            control: ipc::publisher(ipc, node, services::CONTROL, qos::control(n))?,
-            sim_wake: ipc::notifier(ipc, node, services::SIM_WAKE)?,
             status: ipc::subscriber(ipc, node, services::STATUS, qos::status(n))?,
         })
     }
@@ -221,15 +219,6 @@ fn publish_snapshot(ports: &Ports, replica: &Replica) -> Result<()> {
         .snapshot
         .send_copy(snapshot)
         .context("policy snapshot")?;
-    Ok(())
-}
-
-fn send_control(ports: &Ports, kind: u32, robot: u32) -> Result<()> {
-    ports
-        .control
-        .send_copy(Control { kind, robot })
-        .context("control")?;
-    ports.sim_wake.notify().context("notify")?;
     Ok(())
 }
 
