@@ -10,6 +10,7 @@ use anyhow::Result;
 use imarl_sim::{Goal, HumanId, Pos, Scene, TargetId};
 use plotters::coord::Shift;
 use plotters::prelude::*;
+use std::collections::VecDeque;
 use std::path::Path;
 use std::sync::Arc;
 
@@ -100,6 +101,18 @@ impl Finder {
         };
         self.phases[robot] = Some(next);
     }
+
+    /// The first tick of the earliest episode still open, or `now`: what a
+    /// caller keeping each tick's positions must keep from.
+    fn open_since(&self, now: u64) -> u64 {
+        self.phases
+            .iter()
+            .filter_map(|p| match p {
+                Some(Phase::Following(_, _, left) | Phase::Returning(_, _, left, _)) => Some(*left),
+                _ => None,
+            })
+            .fold(now, u64::min)
+    }
 }
 
 /// What a replay saw at one tick.
@@ -128,12 +141,13 @@ pub struct InterceptFigure {
 /// Replays the run in `run_dir` and draws its first interception, if any.
 pub fn find(run_dir: &Path, source: String) -> Result<Option<InterceptFigure>> {
     let mut finder = Finder::default();
-    // Every tick's robot and human positions, to cut the episode's out after.
-    let mut ticks: Vec<Seen> = Vec::new();
+    // The robot and human positions of the ticks an episode may still show
+    // (from MARGIN ticks before the earliest open one), to cut it out after.
+    let mut ticks: VecDeque<Seen> = VecDeque::new();
     let (scene, _) = replay(run_dir, |town| {
         let world = town.world();
         let tick = world.tick();
-        if ticks.last().is_some_and(|s| s.tick >= tick) {
+        if finder.found.is_some() || ticks.back().is_some_and(|s| s.tick >= tick) {
             return;
         }
         let mut robots = Vec::new();
@@ -147,11 +161,15 @@ pub fn find(run_dir: &Path, source: String) -> Result<Option<InterceptFigure>> {
             robots.push((robot.index(), (pos.x, pos.y)));
         }
         let humans = world.truth_humans().map(|h| (h.id, h.pos)).collect();
-        ticks.push(Seen {
+        ticks.push_back(Seen {
             tick,
             robots,
             humans,
         });
+        let keep_from = finder.open_since(tick).saturating_sub(MARGIN);
+        while ticks.front().is_some_and(|s| s.tick < keep_from) {
+            ticks.pop_front();
+        }
     })?;
     let Some(e) = finder.found else {
         return Ok(None);
@@ -293,6 +311,17 @@ mod tests {
         let e = f.found.expect("an episode");
         assert_eq!((e.post, e.human), (TargetId(3), HumanId(7)));
         assert_eq!((e.left, e.ended, e.back), (2, 4, 7));
+    }
+
+    #[test]
+    fn positions_are_kept_from_the_earliest_open_chase() {
+        let mut f = Finder::default();
+        feed(&mut f, &[(POST, Some(0.0)), (POST, Some(0.0))]);
+        assert_eq!(f.open_since(9), 9, "nothing open: keep only from now");
+        f.see(2, 0, TRACK, None);
+        assert_eq!(f.open_since(9), 2, "the chase began at tick 2");
+        f.see(3, 0, OTHER, Some(0.0));
+        assert_eq!(f.open_since(9), 9, "a chase ended elsewhere is closed");
     }
 
     #[test]

@@ -342,9 +342,9 @@ pub fn sweep_cmd(args: SweepArgs) -> Result<()> {
         let run = one(&args, &out, &runner, cell)?;
         // A hidden bar (no terminal) prints nothing, so the line goes to stdout.
         if bar.is_hidden() {
-            println!("{}", run_line(&run));
+            println!("{}", run_line(&run, args.policy));
         } else {
-            bar.println(run_line(&run));
+            bar.println(run_line(&run, args.policy));
         }
         bar.inc(1);
         runs.push(run);
@@ -487,8 +487,9 @@ fn one(args: &SweepArgs, out: &Path, runner: &Runner, c: &Cell) -> Result<SweepR
     })
 }
 
-/// The progress line of one run.
-pub fn run_line(r: &SweepRun) -> String {
+/// The progress line of one run of `policy` (whether it settled only for a
+/// policy meant to settle).
+pub fn run_line(r: &SweepRun, policy: SweepPolicy) -> String {
     let p = |v: Option<f64>| v.map_or("n/a".into(), |v| format!("{:.1} %", 100.0 * v));
     format!(
         "town {} b{} k{} seed {}: captured {:.1} % (fixed posts {}, clairvoyant {}), {}{}",
@@ -499,8 +500,11 @@ pub fn run_line(r: &SweepRun) -> String {
         100.0 * r.capture_rate,
         p(r.monitor_bound),
         p(r.clairvoyant_bound),
-        r.equilibrium_tick
-            .map_or("not settled".into(), |t| format!("settled at tick {t}")),
+        match r.equilibrium_tick {
+            _ if !policy.settles() => "not meant to settle".into(),
+            Some(t) => format!("settled at tick {t}"),
+            None => "not settled".into(),
+        },
         r.failure
             .map_or(String::new(), |f| format!(", failure: {}", f.label()))
     )
