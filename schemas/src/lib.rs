@@ -1,7 +1,9 @@
 //! imarl's wire: the `#[repr(C)]` zero-copy messages that cross processes over
 //! iceoryx2, the names of the services that carry them, and the schema version.
 //! No logic lives here: every process links the same definitions, and iceoryx2
-//! refuses to connect ports whose type name, size or alignment differ.
+//! refuses to connect ports whose type name, size or alignment differ. The
+//! bottom of the dependency graph: it may use no imarl crate and nothing but
+//! iceoryx2's derive.
 //!
 //! Files are named by direction: `sim_to_agent.rs`, `agent_to_sim.rs`,
 //! `agent_to_agent.rs`, `supervisor.rs` (supervisor ↔ sim and agents).

@@ -9,6 +9,9 @@
 //!
 //! The two-process measurements spawn this same binary as their peer
 //! (`imarl-bench --role …`, hidden from `--help`).
+//!
+//! It may use every library crate (micro-benchmarks call them directly; runs
+//! are measured through the `imarl` binary), and nothing depends on it.
 
 mod clock;
 mod decision;
