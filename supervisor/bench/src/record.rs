@@ -23,7 +23,7 @@ pub fn measure(size: Size, imarl: &Path, results: &mut Results) -> Result<()> {
     let (mut plain, mut recorded, mut mb) = (Vec::new(), Vec::new(), Vec::new());
     let (mut plain_cpu, mut recorded_cpu, mut holds) = (Vec::new(), Vec::new(), Vec::new());
     let (mut plain_run_cpu, mut recorded_run_cpu) = (Vec::new(), Vec::new());
-    let mut recorder_cpu = Vec::new();
+    let (mut recorder_cpu, mut per_msg_us) = (Vec::new(), Vec::new());
     let before = CpuTimes::now();
     for i in 0..reps {
         for record in [false, true] {
@@ -59,8 +59,13 @@ pub fn measure(size: Size, imarl: &Path, results: &mut Results) -> Result<()> {
                 let bytes = std::fs::metadata(&mcap).map_or(0, |m| m.len());
                 mb.push(bytes as f64 / (1024.0 * 1024.0));
                 let stats = read_stats(&mcap)?;
-                let cpu_s = stats.get("cpu_s").and_then(|v| v.parse().ok());
+                let cpu_s = stats.get("cpu_s").and_then(|v| v.parse::<f64>().ok());
                 recorder_cpu.push(cpu_s.unwrap_or(f64::NAN));
+                let messages = stats.get("recorded").and_then(|v| v.parse::<f64>().ok());
+                per_msg_us.push(match (cpu_s, messages) {
+                    (Some(s), Some(n)) if n > 0.0 => s * 1e6 / n,
+                    _ => f64::NAN,
+                });
             } else {
                 plain_run_cpu.push(run_cpu);
                 plain_cpu.push(cpu);
@@ -98,6 +103,14 @@ pub fn measure(size: Size, imarl: &Path, results: &mut Results) -> Result<()> {
         3,
         "report: the recorder's own CPU (what the run's slowdown follows, WATCHING.md)",
         None,
+    );
+    let per_msg = median(&per_msg_us).unwrap_or(f64::NAN);
+    results.figure(
+        "record_overhead.recorder_cpu_us_per_msg",
+        per_msg,
+        3,
+        "≤ 0.8 (the recorder's CPU per recorded message, µs)",
+        Some(per_msg <= 0.8),
     );
     results.figure(
         "record_overhead.recorder_holds",
