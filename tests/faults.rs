@@ -440,8 +440,8 @@ fn a_recording_goes_on_across_a_simulator_restart() {
     let frames: Vec<(u64, u64)> = messages(&recording)["imarl/frame"]
         .iter()
         .map(|m| {
-            let v: Value = serde_json::from_slice(m).unwrap();
-            (v["epoch"].as_u64().unwrap(), v["tick"].as_u64().unwrap())
+            let f: imarl_schemas::Frame = decoded(m);
+            (f.epoch as u64, f.tick)
         })
         .collect();
     for epoch in [0, 1] {
@@ -456,9 +456,9 @@ fn a_recording_goes_on_across_a_simulator_restart() {
             "epoch {epoch}: a gap in the frames"
         );
     }
-    let last_status: Value =
-        serde_json::from_slice(messages(&recording)["imarl/status"].last().unwrap()).unwrap();
-    assert_eq!(last_status["finished"], 1, "{last_status}");
+    let last_status: imarl_schemas::Status =
+        decoded(messages(&recording)["imarl/status"].last().unwrap());
+    assert_eq!(last_status.finished, 1, "{last_status:?}");
     let stats = recording_stats(&recording);
     for key in ["dropped_detected", "tapes_lost", "tapes_malformed"] {
         assert_eq!(stats[key], "0", "{key}: {stats:?}");

@@ -5,10 +5,11 @@
 
 mod support;
 
+use imarl_schemas::{AgentCall, AgentReport, Frame, Status, Truth};
 use std::collections::BTreeMap;
 use std::path::Path;
 use support::{
-    assert_no_leftovers, assert_no_warnings, fresh_dir, messages, recording_stats, run_ok,
+    assert_no_leftovers, assert_no_warnings, decoded, fresh_dir, messages, recording_stats, run_ok,
 };
 
 /// A 2-robot run of 400 ticks recorded with `--record`; `clock` extra args.
@@ -54,29 +55,41 @@ fn a_recording_lists_every_channel_with_its_schema() {
         })
         .collect();
     let expect = [
-        ("imarl/frame", "imarl.Frame.v1"),
-        ("imarl/status", "imarl.Status.v1"),
-        ("imarl/viewer/truth", "imarl.Truth.v1"),
-        ("imarl/sim/report", "imarl.AgentReport.v1"),
-        ("imarl/sightings", "imarl.SightingBatch.v1"),
-        ("imarl/policy/update", "imarl.PolicyUpdate.v1"),
-        ("imarl/policy/theta", "imarl.PolicySnapshot.v1"),
-        ("imarl/control", "imarl.Control.v1"),
-        ("imarl/robot/0/camera", "imarl.Camera.v1"),
-        ("imarl/robot/1/camera", "imarl.Camera.v1"),
-        ("imarl/robot/0/call", "imarl.AgentCall.v2"),
-        ("imarl/robot/1/call", "imarl.AgentCall.v2"),
+        ("imarl/frame", "Frame", "imarl.Frame.v1"),
+        ("imarl/status", "Status", "imarl.Status.v1"),
+        ("imarl/viewer/truth", "Truth", "imarl.Truth.v1"),
+        ("imarl/sim/report", "AgentReport", "imarl.AgentReport.v1"),
+        ("imarl/sightings", "SightingBatch", "imarl.SightingBatch.v1"),
+        (
+            "imarl/policy/update",
+            "PolicyUpdate",
+            "imarl.PolicyUpdate.v1",
+        ),
+        (
+            "imarl/policy/theta",
+            "PolicySnapshot",
+            "imarl.PolicySnapshot.v1",
+        ),
+        ("imarl/control", "Control", "imarl.Control.v1"),
+        ("imarl/robot/0/camera", "Camera", "imarl.Camera.v1"),
+        ("imarl/robot/1/camera", "Camera", "imarl.Camera.v1"),
+        ("imarl/robot/0/call", "AgentCall", "imarl.AgentCall.v2"),
+        ("imarl/robot/1/call", "AgentCall", "imarl.AgentCall.v2"),
     ];
-    for (topic, schema) in expect {
+    for (topic, ty, type_name) in expect {
         let (name, enc, msg_enc) = topics
             .get(topic)
             .unwrap_or_else(|| panic!("no channel {topic}: {topics:?}"));
-        assert_eq!(name, schema);
-        assert_eq!(enc, "jsonschema");
-        assert_eq!(msg_enc, "json");
-        let s = summary.schemas.values().find(|s| s.name == schema).unwrap();
-        let doc: serde_json::Value = serde_json::from_slice(&s.data).unwrap();
-        assert_eq!(doc["type"], "object", "{schema}");
+        // ROS 2's encodings, which Foxglove decodes without a plugin.
+        assert_eq!(name, &format!("imarl/msg/{ty}"));
+        assert_eq!(enc, "ros2msg");
+        assert_eq!(msg_enc, "cdr");
+        let s = summary.schemas.values().find(|s| &s.name == name).unwrap();
+        let text = std::str::from_utf8(&s.data).unwrap();
+        assert!(
+            text.starts_with(&format!("# {type_name}\nuint32 ")),
+            "{name}: {text}"
+        );
     }
     assert_eq!(topics.len(), expect.len());
     // Frames: one per tick 0..=400 unless the recorder lost some, and the
@@ -95,9 +108,9 @@ fn a_recording_lists_every_channel_with_its_schema() {
     // A recorded run's frame buffers hold what the recorder drains: no loss.
     assert_eq!(dropped, 0, "a recording lost {dropped} frames");
     let statuses = &all["imarl/status"];
-    let last: serde_json::Value = serde_json::from_slice(statuses.last().unwrap()).unwrap();
-    assert_eq!(last["finished"], 1);
-    assert_eq!(last["tick"], 400);
+    let last: Status = decoded(statuses.last().unwrap());
+    assert_eq!(last.finished, 1);
+    assert_eq!(last.tick, 400);
     assert!(all["imarl/robot/0/call"].len() > 1);
 }
 
@@ -120,34 +133,32 @@ fn a_long_lockstep_recording_loses_nothing_on_any_channel() {
     assert_no_leftovers(&dir);
     assert_no_warnings(&out);
     let all = messages(&dir.join("run.mcap"));
-    let parse = |topic: &str| -> Vec<serde_json::Value> {
-        all[topic]
-            .iter()
-            .map(|m| serde_json::from_slice(m).unwrap())
-            .collect()
-    };
-    let ticks = |msgs: &[serde_json::Value]| -> Vec<u64> {
-        msgs.iter().map(|m| m["tick"].as_u64().unwrap()).collect()
+    let ticks = |topic: &str, tick: fn(&[u8]) -> u64| -> Vec<u64> {
+        all[topic].iter().map(|m| tick(m)).collect()
     };
     let every_tick: Vec<u64> = (0..=20_000).collect();
-    assert_same_ticks("frame", &ticks(&parse("imarl/frame")), &every_tick);
-    assert_same_ticks("truth", &ticks(&parse("imarl/viewer/truth")), &every_tick);
+    let frames = ticks("imarl/frame", |m| decoded::<Frame>(m).tick);
+    assert_same_ticks("frame", &frames, &every_tick);
+    let truth = ticks("imarl/viewer/truth", |m| decoded::<Truth>(m).tick);
+    assert_same_ticks("truth", &truth, &every_tick);
     // A status every 16 ticks and the final one.
     let mut status_ticks: Vec<u64> = (0..=20_000).step_by(16).collect();
     status_ticks.push(20_000);
-    assert_same_ticks("status", &ticks(&parse("imarl/status")), &status_ticks);
+    let statuses = ticks("imarl/status", |m| decoded::<Status>(m).tick);
+    assert_same_ticks("status", &statuses, &status_ticks);
     // Every decision call has its robot's decision report, tick for tick.
-    let reports = parse("imarl/sim/report");
-    for robot in 0..3u64 {
-        let decide_calls: Vec<u64> = parse(&imarl_schemas::services::call(robot as usize))
-            .into_iter()
-            .filter(|c| c["kind"].as_u64().unwrap() & 1 == 1)
-            .map(|c| c["tick"].as_u64().unwrap())
+    let reports: Vec<AgentReport> = all["imarl/sim/report"].iter().map(|m| decoded(m)).collect();
+    for robot in 0..3u32 {
+        let decide_calls: Vec<u64> = all[&imarl_schemas::services::call(robot as usize)]
+            .iter()
+            .map(|m| decoded::<AgentCall>(m))
+            .filter(|c| c.kind.bits() & 1 == 1)
+            .map(|c| c.tick)
             .collect();
         let decided: Vec<u64> = reports
             .iter()
-            .filter(|r| r["robot"] == robot && r["kind"] == 2)
-            .map(|r| r["tick"].as_u64().unwrap())
+            .filter(|r| r.robot == robot && r.kind == 2)
+            .map(|r| r.tick)
             .collect();
         assert!(
             decide_calls.len() > 100,
@@ -202,13 +213,7 @@ fn replay_equals_recording(dir: &Path, name: &str) -> BTreeMap<String, Vec<Vec<u
         let replayed = &second[topic];
         assert_eq!(msgs.len(), replayed.len(), "{topic}: message count");
         for (i, (a, b)) in msgs.iter().zip(replayed).enumerate() {
-            assert_eq!(
-                a,
-                b,
-                "{topic} message {i}: {} vs {}",
-                String::from_utf8_lossy(a),
-                String::from_utf8_lossy(b)
-            );
+            assert_eq!(a, b, "{topic} message {i}");
         }
     }
     first
@@ -403,17 +408,13 @@ fn a_stalled_recorder_holds_the_run_and_the_recording_stays_complete() {
         let all = messages(&recording);
         let ticks_seen: Vec<u64> = all["imarl/frame"]
             .iter()
-            .map(|m| {
-                serde_json::from_slice::<serde_json::Value>(m).unwrap()["tick"]
-                    .as_u64()
-                    .unwrap()
-            })
+            .map(|m| decoded::<Frame>(m).tick)
             .collect();
         assert_same_ticks("frame", &ticks_seen, &(0..=ticks).collect::<Vec<u64>>());
         // Every agent's leaving is in it: the recorder met them all.
         let leaves = all["imarl/sim/report"]
             .iter()
-            .filter(|m| serde_json::from_slice::<serde_json::Value>(m).unwrap()["kind"] == 3)
+            .filter(|m| decoded::<AgentReport>(m).kind == 3)
             .count();
         assert_eq!(leaves, 3, "{ticks} ticks: the agents' leaving reports");
         let world = support::json(&dir, "world.json");

@@ -139,6 +139,11 @@ pub fn messages(path: &Path) -> std::collections::BTreeMap<String, Vec<Vec<u8>>>
     out
 }
 
+/// A recorded message decoded (CDR, `imarl_watch::cdr`).
+pub fn decoded<T: imarl_watch::cdr::Wire>(m: &[u8]) -> T {
+    imarl_watch::cdr::decode(m).unwrap()
+}
+
 /// The recorder's counts (the `imarl.recording` metadata of a recording).
 pub fn recording_stats(path: &Path) -> std::collections::BTreeMap<String, String> {
     imarl_watch::record::read_stats(path).unwrap()

@@ -4,16 +4,19 @@
 //! (`imarl view`). Everything here is a subscriber of a run: attaching or
 //! detaching never disturbs the simulator or the agents.
 //!
-//! Recordings use JSON message encoding with a JSON Schema per message type,
-//! so Foxglove and other MCAP tools open them as they are.
+//! Recordings use CDR message encoding with a ros2msg schema per message
+//! type ([`cdr`]), which Foxglove and other MCAP tools decode as they are.
 //!
 //! Depends on the run core, the ports and the process shells (it implements
 //! the simulator's [`imarl_nodes::tap::Tap`]); nothing but the command line
 //! depends on it, so the agent binary never links MCAP or the terminal UI.
 #![warn(missing_docs)]
 
+pub mod cdr;
+#[cfg(test)]
+mod cdr_tests;
 pub mod gate;
-pub mod json;
+pub mod messages;
 pub mod record;
 pub mod replay;
 pub mod sim_tap;

@@ -1,7 +1,7 @@
 //! The recorder: takes every message of a run, drains on a timer (never
 //! adding a wake-up to the simulator or the agents) and writes every sample
-//! to `DIR/run.mcap`, one channel per service, JSON messages with a JSON
-//! Schema per type. What the simulator publishes arrives on its tapes (one
+//! to `DIR/run.mcap`, one channel per service, CDR messages with a ros2msg
+//! schema per type ([`super::cdr`]). What the simulator publishes arrives on its tapes (one
 //! sample per 16 ticks, [`super::tape`]); every other service it subscribes
 //! to with the deepest buffer the service allows ([`super::taps`]). Started
 //! by `--record`, it runs at idle priority and tells the simulator how far it
@@ -15,8 +15,8 @@
 //! complete ([`Completeness`]): nothing lost, and the run's end recorded. A
 //! recorder that died leaves no such record, which counts as incomplete too.
 
+use super::cdr::{self, MESSAGE_ENCODING, SCHEMA_ENCODING};
 use super::gate;
-use super::json::Wire;
 use super::taps::{self, Sink, Tap, TapeTap};
 use anyhow::{anyhow, bail, Context, Result};
 use iceoryx2::node::Node;
@@ -35,10 +35,6 @@ use std::process::Child;
 use std::time::{Duration, Instant};
 use tracing::{info, warn};
 
-/// The MCAP message encoding and schema encoding of every channel.
-pub const MESSAGE_ENCODING: &str = "json";
-/// See [`MESSAGE_ENCODING`].
-pub const SCHEMA_ENCODING: &str = "jsonschema";
 /// MCAP metadata record holding the run's `run.json`.
 pub const RUN_METADATA: &str = "imarl.run";
 /// MCAP metadata record holding the recorder's counts and losses.
@@ -152,13 +148,9 @@ impl Recorder {
             .context("cannot start the MCAP file")?;
         let mut schema_ids = BTreeMap::new();
         for kind in Kind::ALL {
-            let schema = with_wire_type!(kind, T => <T as Wire>::json_schema());
-            let id = writer.add_schema(
-                crate::json::schema_name(kind),
-                SCHEMA_ENCODING,
-                &serde_json::to_vec(&schema)?,
-            )?;
-            schema_ids.insert(crate::json::schema_name(kind), id);
+            let name = cdr::schema_name(kind);
+            let id = writer.add_schema(name, SCHEMA_ENCODING, cdr::schema_of(kind).as_bytes())?;
+            schema_ids.insert(name, id);
         }
         writer.write_metadata(&Metadata {
             name: RUN_METADATA.into(),
@@ -174,7 +166,7 @@ impl Recorder {
                 ("history".to_string(), channel.qos.history.to_string()),
             ]);
             let id = writer.add_channel(
-                schema_ids[crate::json::schema_name(channel.kind)],
+                schema_ids[cdr::schema_name(channel.kind)],
                 &channel.topic,
                 MESSAGE_ENCODING,
                 &meta,

@@ -2,7 +2,7 @@
 //! a run directory (`run.json`) so `imarl view --run DIR` or `imarl record
 //! --run DIR` can attach to it, at the recording's pace times `--speed`.
 
-use super::json::{self, Wire};
+use super::cdr::{self, Wire};
 use super::record::{completeness_of, Completeness, Recorder, RUN_METADATA};
 use super::tape::{TapePort, Taped};
 use anyhow::{anyhow, bail, Context, Result};
@@ -70,7 +70,7 @@ struct TypedPub<T: Wire>(Publisher<Svc, T, ()>);
 
 impl<T: Wire> TypedPub<T> {
     fn send(&self, data: &[u8]) -> Result<T> {
-        let m: T = json::decode(data)?;
+        let m: T = cdr::decode(data)?;
         self.0
             .send_copy(m)
             .with_context(|| format!("send {}", T::schema()))?;
@@ -191,19 +191,16 @@ fn replay(spec: &RunSpec, bytes: &[u8], opts: &ReplayOptions) -> Result<ReplayRe
         let id = message.channel.id;
         if let std::collections::btree_map::Entry::Vacant(slot) = pubs.entry(id) {
             let topic = message.channel.topic.clone();
-            let schema = message
-                .channel
-                .schema
-                .as_ref()
-                .map(|s| s.name.clone())
-                .unwrap_or_default();
-            let kind = crate::json::kind_of_schema(&schema)
-                .ok_or_else(|| anyhow!("channel {topic}: unknown schema {schema:?}"))?;
+            let kind =
+                cdr::kind_of_channel(&message.channel).map_err(imarl_core::errors::bad_input)?;
             let channel = known
                 .get(&topic)
                 .ok_or_else(|| anyhow!("channel {topic} is not a service of this run"))?;
             if channel.kind != kind {
-                bail!("channel {topic}: schema {schema} does not match the service");
+                bail!(
+                    "channel {topic}: schema {} does not match the service",
+                    cdr::schema_name(kind)
+                );
             }
             let p = publisher(&spec.ipc, &node, channel)?;
             slot.insert((topic, p));

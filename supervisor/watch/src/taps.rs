@@ -3,7 +3,7 @@
 //! service; the [`TapeTap`] subscribes to the simulator's tapes and writes the
 //! channels of everything the simulator publishes from them ([`super::tape`]).
 
-use super::json::{self, Wire};
+use super::cdr::{self, Wire};
 use super::tape::{Item, Reader, Unpacker};
 use anyhow::{anyhow, Context, Result};
 use iceoryx2::node::Node;
@@ -41,7 +41,7 @@ pub struct Sink {
     pub writer: mcap::Writer<BufWriter<File>>,
     /// The simulator's last status was written.
     pub finished_seen: bool,
-    /// The JSON of the sample being written (one buffer for all).
+    /// The CDR bytes of the sample being written (one buffer for all).
     pub buffer: Vec<u8>,
 }
 
@@ -92,7 +92,7 @@ impl ChannelOut {
         }
         sink.finished_seen |= m.finished();
         let t = now_ns();
-        json::encode_into(m, &mut sink.buffer);
+        cdr::encode_into(m, &mut sink.buffer);
         sink.writer
             .write_to_known_channel(
                 &MessageHeader {

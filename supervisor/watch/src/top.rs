@@ -2,7 +2,7 @@
 //! and every process's restarts and resident memory, refreshed every second.
 //! Like the view it only subscribes (and drains on a timer).
 
-use super::json::Wire;
+use super::cdr::Wire;
 use super::view::processes;
 use anyhow::Result;
 use iceoryx2::node::Node;

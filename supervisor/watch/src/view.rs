@@ -3,11 +3,12 @@
 //! or detaching never disturbs the run. The same drawing renders one frame
 //! to text (`--snapshot FILE`), from a live run or from a recording.
 
-use super::json::{self, Wire};
+use super::cdr::{self, Wire};
 use anyhow::{Context, Result};
 use iceoryx2::port::subscriber::Subscriber;
 use imarl_core::report::{ProcessEntry, Processes};
 use imarl_core::spec::RunSpec;
+use imarl_ipc::channels::Kind;
 use imarl_ipc::Isolation as _;
 use imarl_ipc::{self as ipc, qos, Svc};
 use imarl_schemas::{services, Frame, Status, Truth, WireGoal};
@@ -93,15 +94,20 @@ impl ViewState {
     pub fn from_recording(bytes: &[u8]) -> Result<ViewState> {
         let spec = super::replay::recorded_spec(bytes)?;
         let mut st = ViewState::new(&spec)?;
+        let mut kinds = std::collections::BTreeMap::new();
         for m in mcap::MessageStream::new(bytes)? {
             let m = m?;
-            let schema = m.channel.schema.as_ref().map(|s| s.name.as_str());
-            if schema == Some(Frame::schema()) {
-                st.frame = Some(json::decode(&m.data)?);
-            } else if schema == Some(Status::schema()) {
-                st.status = Some(json::decode(&m.data)?);
-            } else if schema == Some(Truth::schema()) {
-                st.truth = Some(json::decode(&m.data)?);
+            let kind = match kinds.entry(m.channel.id) {
+                std::collections::btree_map::Entry::Occupied(k) => *k.get(),
+                std::collections::btree_map::Entry::Vacant(slot) => {
+                    *slot.insert(cdr::kind_of_channel(&m.channel)?)
+                }
+            };
+            match kind {
+                Kind::Frame => st.frame = Some(cdr::decode(&m.data)?),
+                Kind::Status => st.status = Some(cdr::decode(&m.data)?),
+                Kind::Truth => st.truth = Some(cdr::decode(&m.data)?),
+                _ => {}
             }
         }
         Ok(st)
