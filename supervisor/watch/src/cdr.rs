@@ -189,12 +189,14 @@ pub fn get_seq<F: Field>(entries: &mut [F], r: &mut Reader) -> Result<u32> {
 }
 
 /// The ros2msg text of a type: its definition, then each nested type's
-/// section (a line of 80 `=`, `MSG: imarl/msg/Type`, its definition), as
-/// ROS 2's recorder writes them.
+/// section (a line of 80 `=`, `MSG: imarl/Type`, its definition). The
+/// section names the type as its fields do: Foxglove's parser
+/// (`@foxglove/rosmsg`) matches the two exactly, so `MSG: imarl/msg/Type`,
+/// which rosbag2's documentation shows, would leave `imarl/Type` unresolved.
 pub fn schema_text(definition: &str, nested: &[(&'static str, String)]) -> String {
     let mut text = definition.to_string();
     for (name, def) in nested {
-        text.push_str(&format!("{SEPARATOR}\nMSG: {PACKAGE}/msg/{name}\n{def}"));
+        text.push_str(&format!("{SEPARATOR}\nMSG: {PACKAGE}/{name}\n{def}"));
     }
     text
 }

@@ -31,7 +31,7 @@ struct FieldDef {
     name: String,
 }
 
-/// The definitions of a ros2msg text: `""` the root, else `pkg/msg/Type`.
+/// The definitions of a ros2msg text: `""` the root, else `pkg/Type`.
 fn parse(text: &str) -> Result<BTreeMap<String, Vec<FieldDef>>> {
     let mut defs = BTreeMap::new();
     let sep = "=".repeat(80);
@@ -97,13 +97,8 @@ impl Walk<'_> {
             "uint32" => V::U(self.primitive(4)?),
             "uint64" => V::U(self.primitive(8)?),
             "float32" => V::F(self.primitive(4)? as u32),
-            complex => {
-                // A field names `pkg/Type`; its section is `MSG: pkg/msg/Type`.
-                let (pkg, ty) = complex
-                    .split_once('/')
-                    .ok_or_else(|| anyhow!("type {complex}"))?;
-                self.message(&format!("{pkg}/msg/{ty}"))?
-            }
+            // A field names `pkg/Type`, its section `MSG: pkg/Type`.
+            complex => self.message(complex)?,
         })
     }
 
@@ -385,7 +380,7 @@ fn a_status_schema_is_the_ros2msg_text_ros_2_writes() {
         format!(
             "# imarl.Status.v1\nuint32 epoch\nuint32 finished\nuint64 tick\nuint64 entered\n\
              uint64 captured\nuint64 iterations\nuint64 live\nimarl/WireGoal[] goals\n\
-             {sep}\nMSG: imarl/msg/WireGoal\n# imarl.WireGoal.v1\nuint32 kind\nuint32 id\n"
+             {sep}\nMSG: imarl/WireGoal\n# imarl.WireGoal.v1\nuint32 kind\nuint32 id\n"
         )
     );
     assert!(PolicyUpdateMsg::ros2msg().contains("\nfloat32[24] phi\n"));
