@@ -22,6 +22,7 @@ mod ipc_uds;
 mod machine;
 mod peer;
 mod record;
+mod record_offline;
 mod results;
 mod rss;
 mod runs;

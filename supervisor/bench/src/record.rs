@@ -24,6 +24,7 @@ pub fn measure(size: Size, imarl: &Path, results: &mut Results) -> Result<()> {
     let (mut plain_cpu, mut recorded_cpu, mut holds) = (Vec::new(), Vec::new(), Vec::new());
     let (mut plain_run_cpu, mut recorded_run_cpu) = (Vec::new(), Vec::new());
     let (mut recorder_cpu, mut per_msg_us) = (Vec::new(), Vec::new());
+    let mut last_recording = None;
     let before = CpuTimes::now();
     for i in 0..reps {
         for record in [false, true] {
@@ -56,6 +57,7 @@ pub fn measure(size: Size, imarl: &Path, results: &mut Results) -> Result<()> {
                 holds.push(world["recorder_holds"].as_f64().unwrap_or(f64::NAN));
                 recorded.push(o.wall_s);
                 let mcap = recording_path(&dir);
+                last_recording = Some(mcap.clone());
                 let bytes = std::fs::metadata(&mcap).map_or(0, |m| m.len());
                 mb.push(bytes as f64 / (1024.0 * 1024.0));
                 let stats = read_stats(&mcap)?;
@@ -130,6 +132,9 @@ pub fn measure(size: Size, imarl: &Path, results: &mut Results) -> Result<()> {
     }
     if let Some(m) = median(&mb) {
         results.figure("record_overhead.mcap_mb", m, 1, "report", None);
+    }
+    if let Some(mcap) = last_recording {
+        crate::record_offline::measure(&mcap, results)?;
     }
     results.set(
         "record_overhead.plain_runs",
