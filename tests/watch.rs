@@ -87,7 +87,7 @@ fn a_recording_lists_every_channel_with_its_schema() {
         let s = summary.schemas.values().find(|s| &s.name == name).unwrap();
         let text = std::str::from_utf8(&s.data).unwrap();
         assert!(
-            text.starts_with(&format!("# {type_name}\nuint32 ")),
+            text.starts_with(&format!("# {type_name}\n")),
             "{name}: {text}"
         );
     }
@@ -258,6 +258,34 @@ fn the_view_renders_the_end_of_a_recorded_run() {
     ]);
     let text = std::fs::read_to_string(&snap).unwrap();
     assert_eq!(text.lines().count(), 36, "{text}");
+    // A recording as imarl wrote them before CDR (the same records, its
+    // channels `json` with `jsonschema`) is refused, naming what it found.
+    let old = dir.join("old.mcap");
+    rewrite_as_json(&dir.join("run.mcap"), &old);
+    let replay = support::imarl()
+        .args(["replay", old.to_str().unwrap(), "--speed", "0"])
+        .args(["--run", dir.join("replay").to_str().unwrap()])
+        .output()
+        .unwrap();
+    let view = support::imarl()
+        .args([
+            "view",
+            "--recording",
+            old.to_str().unwrap(),
+            "--snapshot",
+            "-",
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(replay.status.code(), Some(2));
+    assert!(!view.status.success());
+    for out in [replay, view] {
+        let said = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            said.contains("\"json\" with \"jsonschema\"") && said.contains("cdr"),
+            "{said}"
+        );
+    }
     for needle in [
         "imarl view",
         "tick 400",
@@ -500,4 +528,34 @@ fn a_replay_refuses_an_incomplete_recording_unless_allowed() {
     assert!(allowed.status.success(), "{allowed:?}");
     let said = String::from_utf8_lossy(&allowed.stdout);
     assert!(said.contains("replayed"), "{said}");
+}
+
+/// Copies a recording with every channel's encodings changed to JSON's.
+fn rewrite_as_json(from: &Path, to: &Path) {
+    let bytes = std::fs::read(from).unwrap();
+    let file = std::io::BufWriter::new(std::fs::File::create(to).unwrap());
+    let mut w = mcap::WriteOptions::new().create(file).unwrap();
+    for record in mcap::read::LinearReader::new(&bytes).unwrap() {
+        if let mcap::records::Record::Metadata(m) = record.unwrap() {
+            w.write_metadata(&m).unwrap();
+        }
+    }
+    let mut ids = BTreeMap::new();
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        let id = *ids.entry(m.channel.id).or_insert_with(|| {
+            let schema = m.channel.schema.as_ref().unwrap();
+            let s = w.add_schema(&schema.name, "jsonschema", b"{}").unwrap();
+            let meta = BTreeMap::new();
+            w.add_channel(s, &m.channel.topic, "json", &meta).unwrap()
+        });
+        let header = mcap::records::MessageHeader {
+            channel_id: id,
+            sequence: m.sequence,
+            log_time: m.log_time,
+            publish_time: m.publish_time,
+        };
+        w.write_to_known_channel(&header, &m.data).unwrap();
+    }
+    w.finish().unwrap();
 }
