@@ -1,5 +1,5 @@
 //! Faults: agents and the simulator killed with SIGKILL mid-run, the
-//! supervisor killed, and what must survive each (issue: nothing lost).
+//! supervisor killed, and what must survive each (the rule: nothing is lost).
 
 mod support;
 
