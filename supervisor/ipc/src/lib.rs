@@ -16,7 +16,7 @@ pub mod resources;
 
 pub use logging::init_process;
 
-use anyhow::{anyhow, Context, Result};
+use anyhow::{Context, Result};
 use iceoryx2::config::Config;
 use iceoryx2::node::Node;
 use iceoryx2::port::listener::Listener;
@@ -112,7 +112,7 @@ impl Isolation for RunIpc {
             root.push('/');
         }
         let path = Path::new(root.as_bytes())
-            .map_err(|e| anyhow!("invalid iceoryx2 root {root:?}: {e:?}"))?;
+            .with_context(|| format!("invalid iceoryx2 root {root:?}"))?;
         config.global.set_root_path(&path);
         // One process (the supervisor) cleans dead nodes; children do not race
         // it on creation (iceoryx2 issue #1880), nor each other on exit: at a

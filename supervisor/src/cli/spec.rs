@@ -78,7 +78,7 @@ fn resolve_scene(arg: &str, stop: StopAt) -> Result<(String, Scene)> {
     } else {
         let path = Path::new(arg);
         std::fs::canonicalize(path)
-            .map_err(|e| bad_input(anyhow::anyhow!("scene file {}: {e}", path.display())))?
+            .map_err(|e| bad_input(anyhow::Error::new(e).context(format!("scene file {}", path.display()))))?
             .to_string_lossy()
             .into_owned()
     };

@@ -377,7 +377,7 @@ impl Live {
     fn poll(&mut self, st: &mut ViewState, dir: &Path) -> Result<()> {
         fn latest<T: Wire>(s: &Subscriber<Svc, T, ()>) -> Result<Option<T>> {
             let mut last = None;
-            while let Some(x) = s.receive().map_err(|e| anyhow::anyhow!("{e:?}"))? {
+            while let Some(x) = s.receive().context("cannot receive from the run")? {
                 last = Some(*x.payload());
             }
             Ok(last)
