@@ -5,6 +5,7 @@ use crate::greeting::{self, Ask, Greeting};
 use crate::keys::{self, RunKeys};
 use crate::pump::Pump;
 use crate::route::{routes, Direction};
+use crate::zerror::ZenohContext as _;
 use anyhow::{anyhow, Result};
 use imarl_core::isolation::RunIpc;
 use imarl_schemas::SCHEMA_VERSION;
@@ -40,13 +41,12 @@ pub fn greet(session: &Session, robots: &[usize]) -> Result<Greeting, GreetError
         .payload(payload)
         .timeout(ANSWER_TIMEOUT)
         .wait()
-        .map_err(|e| GreetError::NoAnswer(anyhow!("cannot ask the run: {e}")))?;
-    let reply = replies.recv().map_err(|_| {
-        GreetError::NoAnswer(anyhow!(
-            "no run answered within {} s",
-            ANSWER_TIMEOUT.as_secs()
-        ))
-    })?;
+        .zenoh_context("cannot ask the run")
+        .map_err(GreetError::NoAnswer)?;
+    let reply = replies
+        .recv()
+        .with_zenoh_context(|| format!("no run answered within {} s", ANSWER_TIMEOUT.as_secs()))
+        .map_err(GreetError::NoAnswer)?;
     match reply.result() {
         Ok(sample) => {
             greeting::check_answer(&sample.payload().to_bytes()).map_err(GreetError::Refused)
@@ -98,12 +98,12 @@ impl HostLink {
             .declare_subscriber(keys.link(&sorted))
             .history(true)
             .wait()
-            .map_err(|e| anyhow!("cannot watch the run: {e}"))?;
+            .zenoh_context("cannot watch the run")?;
         let token = session
             .liveliness()
             .declare_token(keys.host(&sorted))
             .wait()
-            .map_err(|e| anyhow!("cannot declare this host: {e}"))?;
+            .zenoh_context("cannot declare this host")?;
         match link.recv_timeout(ANSWER_TIMEOUT) {
             Ok(Some(s)) if s.kind() == SampleKind::Put => {}
             _ => {
@@ -149,7 +149,7 @@ impl HostLink {
             .liveliness()
             .declare_token(self.leaving.as_str())
             .wait()
-            .map_err(|e| anyhow!("cannot say this host leaves: {e}"))?;
+            .zenoh_context("cannot say this host leaves")?;
         // The host's token goes with `self`, while the leaving one stands.
         self.stop()
     }

@@ -14,6 +14,7 @@ pub mod route;
 mod run_side;
 pub mod session;
 pub mod wire;
+mod zerror;
 
 pub use host_side::{greet, GreetError, HostLink, ANSWER_TIMEOUT};
 pub use run_side::{token_path, LinkEvent, RunHosts, RunLink};

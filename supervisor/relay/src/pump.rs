@@ -9,6 +9,7 @@
 
 use crate::route::Routes;
 use crate::wire::{self, Batch, GapCounter};
+use crate::zerror::ZenohContext as _;
 use anyhow::{anyhow, Context, Result};
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
@@ -260,7 +261,7 @@ fn inbound(
             .declare_subscriber(key)
             .allowed_origin(Locality::Remote)
             .wait()
-            .map_err(|e| anyhow!("cannot subscribe to {key}: {e}"))?;
+            .with_zenoh_context(|| format!("cannot subscribe to {key}"))?;
         Ok((node, sinks, notifiers, subscriber))
     };
     let (_node, sinks, notifiers, subscriber) = match setup() {
@@ -281,7 +282,7 @@ fn inbound(
         }
         let Some(sample) = subscriber
             .recv_timeout(IDLE)
-            .map_err(|e| anyhow!("the relay's zenoh subscriber closed: {e}"))?
+            .zenoh_context("the relay's zenoh subscriber closed")?
         else {
             continue;
         };
@@ -345,7 +346,7 @@ fn outbound(
             .congestion_control(CongestionControl::Block)
             .express(true)
             .wait()
-            .map_err(|e| anyhow!("cannot declare {key}: {e}"))?;
+            .with_zenoh_context(|| format!("cannot declare {key}"))?;
         Ok((node, sources, events, waitset, publisher))
     };
     let (_node, sources, events, waitset, publisher) = match setup() {
@@ -404,7 +405,7 @@ fn outbound(
             publisher
                 .put(bytes)
                 .wait()
-                .map_err(|e| anyhow!("relay put on {key}: {e}"))?;
+                .with_zenoh_context(|| format!("relay put on {key}"))?;
         }
         if stopping {
             break;

@@ -10,6 +10,7 @@ use crate::keys::{self, RunKeys};
 use crate::pump::Pump;
 use crate::route::{routes, Direction};
 use crate::session;
+use crate::zerror::ZenohContext as _;
 use anyhow::{anyhow, Context, Result};
 use imarl_core::spec::RunSpec;
 use std::path::PathBuf;
@@ -223,7 +224,7 @@ fn answer(
                 query.reply_err(why).wait()
             }
         }
-        .map_err(|e| anyhow!("cannot answer a greeting: {e}"))?;
+        .zenoh_context("cannot answer a greeting")?;
     }
     Ok(())
 }
@@ -244,13 +245,13 @@ fn manage(
     let queryable = session
         .declare_queryable(keys::greeting(&greeting.run_id))
         .wait()
-        .map_err(|e| anyhow!("cannot declare the run's greeting: {e}"))?;
+        .zenoh_context("cannot declare the run's greeting")?;
     let hosts = session
         .liveliness()
         .declare_subscriber(keys.any_host())
         .history(true)
         .wait()
-        .map_err(|e| anyhow!("cannot watch for hosts: {e}"))?;
+        .zenoh_context("cannot watch for hosts")?;
     let robots = greeting.spec.agents;
     let mut hosted: Vec<Hosted> = Vec::new();
     // The hosts that said they are leaving, by their sorted robots.
@@ -272,7 +273,7 @@ fn manage(
         count(&hosted, gaps_before, bytes_before);
         let Some(sample) = hosts
             .recv_timeout(Duration::from_millis(10))
-            .map_err(|e| anyhow!("the host watch closed: {e}"))?
+            .zenoh_context("the host watch closed")?
         else {
             continue;
         };
@@ -308,7 +309,7 @@ fn manage(
                     .liveliness()
                     .declare_token(keys.link(&theirs))
                     .wait()
-                    .map_err(|e| anyhow!("cannot declare the link: {e}"))?;
+                    .zenoh_context("cannot declare the link")?;
                 info!(robots = ?theirs, "a host joined");
                 hosted.push(Hosted {
                     robots: theirs.clone(),

@@ -3,6 +3,7 @@
 //! user/password authentication); a host connects there. Scouting is off on
 //! both: no multicast, no gossip, nothing but the named address.
 
+use crate::zerror::ZenohContext as _;
 use anyhow::{anyhow, Context, Result};
 use std::path::Path;
 use std::time::Duration;
@@ -19,7 +20,7 @@ pub const LEASE: Duration = Duration::from_millis(1000);
 fn set(config: &mut Config, key: &str, json5: &str) -> Result<()> {
     config
         .insert_json5(key, json5)
-        .map_err(|e| anyhow!("zenoh config {key} = {json5}: {e}"))
+        .with_zenoh_context(|| format!("zenoh config {key} = {json5}"))
 }
 
 fn common(mode: &str) -> Result<Config> {
@@ -65,7 +66,7 @@ pub fn listen(endpoint: &str, users: &Path) -> Result<Session> {
     )?;
     zenoh::open(c)
         .wait()
-        .map_err(|e| anyhow!("cannot listen on {endpoint}: {e}"))
+        .with_zenoh_context(|| format!("cannot listen on {endpoint}"))
 }
 
 /// A host's session to the run at `endpoint`, presenting `secret`. Fails at
@@ -83,8 +84,7 @@ pub fn connect(endpoint: &str, secret: &str) -> Result<Session> {
     )?;
     zenoh::open(c)
         .wait()
-        .map_err(|e| anyhow!("{e}"))
-        .with_context(|| format!("cannot connect to the run at {endpoint}"))
+        .with_zenoh_context(|| format!("cannot connect to the run at {endpoint}"))
 }
 
 /// Closes a session, sending what it still holds.
