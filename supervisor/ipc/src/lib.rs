@@ -96,7 +96,13 @@ pub trait Isolation {
     /// The iceoryx2 config of this run.
     fn config(&self) -> Result<Config>;
     /// A node of this run, named for logs (`sim`, `agent-2`, `supervisor`).
-    fn node(&self, name: &str) -> Result<Node<Svc>>;
+    fn node(&self, name: &str) -> Result<Node<Svc>> {
+        self.node_of::<Svc>(name)
+    }
+    /// A node of this run whose ports are of service type `S`: the relay's
+    /// incoming half writes from zenoh's threads, so its ports are
+    /// `ipc_threadsafe` (the same shared memory as [`Svc`]'s, other locks).
+    fn node_of<S: Service>(&self, name: &str) -> Result<Node<S>>;
     /// Nodes at most on any service: every robot, the simulator, the
     /// supervisor, and a few viewers or recorders.
     fn max_nodes(&self) -> usize;
@@ -135,7 +141,7 @@ impl Isolation for RunIpc {
         Ok(config)
     }
 
-    fn node(&self, name: &str) -> Result<Node<Svc>> {
+    fn node_of<S: Service>(&self, name: &str) -> Result<Node<S>> {
         let config = self.config()?;
         std::fs::create_dir_all(&self.root)
             .with_context(|| format!("cannot create iceoryx2 root {}", self.root.display()))?;
@@ -143,7 +149,7 @@ impl Isolation for RunIpc {
             .name(&NodeName::new(name).with_context(|| format!("node name {name}"))?)
             .config(&config)
             .signal_handling_mode(SignalHandlingMode::HandleTerminationRequests)
-            .create::<Svc>()
+            .create::<S>()
             .with_context(|| format!("cannot create iceoryx2 node {name}"))
     }
 
@@ -196,6 +202,16 @@ pub fn pubsub<T: Debug + ZeroCopySend + 'static>(
     name: &str,
     qos: Qos,
 ) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<Svc, T, ()>> {
+    pubsub_in::<Svc, T>(ipc, node, name, qos)
+}
+
+/// [`pubsub`] for ports of any service type `S` (see [`Isolation::node_of`]).
+pub fn pubsub_in<S: Service, T: Debug + ZeroCopySend + 'static>(
+    ipc: &RunIpc,
+    node: &Node<S>,
+    name: &str,
+    qos: Qos,
+) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<S, T, ()>> {
     let service_name = ServiceName::new(name).with_context(|| format!("service name {name}"))?;
     node.service_builder(&service_name)
         .publish_subscribe::<T>()
@@ -210,11 +226,11 @@ pub fn pubsub<T: Debug + ZeroCopySend + 'static>(
 }
 
 /// An event service of the run, opened or created.
-pub fn event(
+pub fn event<S: Service>(
     ipc: &RunIpc,
-    node: &Node<Svc>,
+    node: &Node<S>,
     name: &str,
-) -> Result<iceoryx2::service::port_factory::event::PortFactory<Svc>> {
+) -> Result<iceoryx2::service::port_factory::event::PortFactory<S>> {
     let service_name = ServiceName::new(name).with_context(|| format!("service name {name}"))?;
     node.service_builder(&service_name)
         .event()
@@ -232,7 +248,17 @@ pub fn publisher<T: Debug + ZeroCopySend + 'static>(
     name: &str,
     qos: Qos,
 ) -> Result<Publisher<Svc, T, ()>> {
-    pubsub::<T>(ipc, node, name, qos)?
+    publisher_in::<Svc, T>(ipc, node, name, qos)
+}
+
+/// [`publisher`] for ports of any service type `S`.
+pub fn publisher_in<S: Service, T: Debug + ZeroCopySend + 'static>(
+    ipc: &RunIpc,
+    node: &Node<S>,
+    name: &str,
+    qos: Qos,
+) -> Result<Publisher<S, T, ()>> {
+    pubsub_in::<S, T>(ipc, node, name, qos)?
         .publisher_builder()
         .set_degradation_handler(on_degradation)
         .max_loaned_samples(2)
@@ -256,7 +282,7 @@ pub fn subscriber<T: Debug + ZeroCopySend + 'static>(
 }
 
 /// A notifier on a run's event service.
-pub fn notifier(ipc: &RunIpc, node: &Node<Svc>, name: &str) -> Result<Notifier<Svc>> {
+pub fn notifier<S: Service>(ipc: &RunIpc, node: &Node<S>, name: &str) -> Result<Notifier<S>> {
     event(ipc, node, name)?
         .notifier_builder()
         .create()

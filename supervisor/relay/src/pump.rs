@@ -1,11 +1,13 @@
-//! The two halves of one side of a link, each a thread with its own iceoryx2
-//! node. Out: wakes on the events that cross, then forwards every sample
+//! The two halves of one side of a link. Out, a thread with its own
+//! iceoryx2 node: wakes on the events that cross, then forwards every sample
 //! received so far and only then those events, as one batch ([`wire`]) on
 //! one zenoh key per direction and host (Reliable, `CongestionControl::Block`,
-//! one priority: FIFO end to end). In: writes each sample into the local
-//! service in the batch's order, and fires an event only where the batch
-//! has it, so a reader woken here finds every sample its writer published
-//! before the wake, as on one host.
+//! one priority: FIFO end to end). In, zenoh's subscriber callback on
+//! zenoh's own receiving thread (no hand-off to a thread of ours: one wake
+//! less per batch): writes each sample into the local service in the
+//! batch's order, and fires an event only where the batch has it, so a
+//! reader woken here finds every sample its writer published before the
+//! wake, as on one host.
 
 use crate::route::Routes;
 use crate::wire::{self, Batch, GapCounter};
@@ -20,16 +22,20 @@ use iceoryx2::prelude::*;
 use imarl_ipc::{self as ipc, Isolation as _, RunIpc, Svc};
 use std::fmt::Debug;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::sync::{mpsc, Arc};
+use std::sync::{mpsc, Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 use zenoh::qos::CongestionControl;
 use zenoh::sample::Locality;
 use zenoh::{Session, Wait};
 
-/// How long a half sleeps when nothing happens: frames (published without a
-/// wake) cross at least this often, and a stop is seen within it.
+/// How long the outgoing half sleeps when nothing happens: frames
+/// (published without a wake) cross at least this often, late subscribers
+/// get the incoming half's history within it, and a stop is seen within it.
 const IDLE: Duration = Duration::from_millis(5);
+
+/// The incoming half's ports: zenoh calls it from its own threads.
+type InSvc = ipc_threadsafe::Service;
 
 /// What one side of a link counted.
 #[derive(Debug, Default)]
@@ -72,7 +78,7 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Source for Sub<T> {
 }
 
 /// A relayed service's publisher, any message type.
-trait Sink {
+trait Sink: Send + Sync {
     /// Publishes a message; false when its size is not the type's.
     fn write(&self, body: &[u8]) -> Result<bool>;
     /// Delivers the history to subscribers that came since.
@@ -81,7 +87,7 @@ trait Sink {
     fn id(&self) -> u128;
 }
 
-struct Pub<T: Debug + ZeroCopySend + Copy + 'static>(Publisher<Svc, T, ()>);
+struct Pub<T: Debug + ZeroCopySend + Copy + 'static>(Publisher<InSvc, T, ()>);
 
 impl<T: Debug + ZeroCopySend + Copy + 'static> Sink for Pub<T> {
     fn write(&self, body: &[u8]) -> Result<bool> {
@@ -110,9 +116,9 @@ fn source(
     })
 }
 
-fn sink(ipc: &RunIpc, node: &Node<Svc>, r: &crate::route::SampleRoute) -> Result<Box<dyn Sink>> {
+fn sink(ipc: &RunIpc, node: &Node<InSvc>, r: &crate::route::SampleRoute) -> Result<Box<dyn Sink>> {
     imarl_ipc::with_wire_type!(r.kind, T => {
-        let s: Box<dyn Sink> = Box::new(Pub::<T>(ipc::publisher::<T>(ipc, node, &r.topic, r.qos)?));
+        let s: Box<dyn Sink> = Box::new(Pub::<T>(ipc::publisher_in::<InSvc, T>(ipc, node, &r.topic, r.qos)?));
         Ok(s)
     })
 }
@@ -127,10 +133,110 @@ pub struct Stream {
     pub into: String,
 }
 
-/// One side of a running link: its two threads.
+/// The incoming half: the local ports a batch is written into, by zenoh's
+/// subscriber callback.
+struct Inbound {
+    sinks: Vec<Box<dyn Sink>>,
+    notifiers: Vec<Notifier<InSvc>>,
+    events: Vec<String>,
+    counters: Arc<Counters>,
+    /// Held for a whole batch: batches are written one at a time, in the
+    /// order they came.
+    state: Mutex<InState>,
+    /// Set once a batch could not be written: this half has stopped.
+    failed: AtomicBool,
+}
+
+#[derive(Default)]
+struct InState {
+    gaps: GapCounter,
+    /// Why this half stopped.
+    error: Option<anyhow::Error>,
+}
+
+impl Inbound {
+    fn new(
+        ipc: &RunIpc,
+        node: &Node<InSvc>,
+        routes: &Routes,
+        counters: Arc<Counters>,
+    ) -> Result<Self> {
+        let sinks = routes
+            .samples
+            .iter()
+            .map(|r| sink(ipc, node, r))
+            .collect::<Result<Vec<_>>>()?;
+        let notifiers = routes
+            .events
+            .iter()
+            .map(|e| ipc::notifier(ipc, node, e))
+            .collect::<Result<Vec<_>>>()?;
+        Ok(Inbound {
+            sinks,
+            notifiers,
+            events: routes.events.clone(),
+            counters,
+            state: Mutex::new(InState::default()),
+            failed: AtomicBool::new(false),
+        })
+    }
+
+    /// Takes one batch from the other side. After a failure, nothing more
+    /// (as a stopped reader would).
+    fn take(&self, bytes: &[u8]) {
+        let mut state = self.state.lock().unwrap_or_else(|p| p.into_inner());
+        if state.error.is_some() {
+            return;
+        }
+        if let Err(e) = self.write(&mut state.gaps, bytes) {
+            state.error = Some(e);
+            self.failed.store(true, Ordering::Relaxed);
+        }
+    }
+
+    fn write(&self, gaps: &mut GapCounter, bytes: &[u8]) -> Result<()> {
+        let counters = &self.counters;
+        counters.received.fetch_add(1, Ordering::Relaxed);
+        counters
+            .bytes_received
+            .fetch_add(bytes.len() as u64, Ordering::Relaxed);
+        let Some((seq, records)) = wire::unbatch(bytes) else {
+            counters.malformed.fetch_add(1, Ordering::Relaxed);
+            return Ok(());
+        };
+        gaps.see(seq);
+        counters.gaps.store(gaps.gaps, Ordering::Relaxed);
+        for (index, body) in records {
+            let index = usize::from(index);
+            if let Some(sink) = self.sinks.get(index) {
+                if !sink.write(body)? {
+                    counters.malformed.fetch_add(1, Ordering::Relaxed);
+                }
+            } else if let Some(notifier) = self.notifiers.get(index - self.sinks.len()) {
+                notifier
+                    .notify()
+                    .with_context(|| format!("notify {}", self.events[index - self.sinks.len()]))?;
+            } else {
+                // A service that does not cross this way: not ours to write.
+                counters.malformed.fetch_add(1, Ordering::Relaxed);
+            }
+        }
+        Ok(())
+    }
+
+    /// Late subscribers (a restarted agent) get their history.
+    fn update_connections(&self) {
+        self.sinks.iter().for_each(|s| s.update_connections());
+    }
+}
+
+/// One side of a running link.
 pub struct Pump {
     stop: Arc<AtomicBool>,
-    threads: Vec<JoinHandle<Result<()>>>,
+    outbound: Option<JoinHandle<Result<()>>>,
+    subscriber: Option<zenoh::pubsub::Subscriber<()>>,
+    inbound: Arc<Inbound>,
+    _node: Node<InSvc>,
     /// What this side counted.
     pub counters: Arc<Counters>,
 }
@@ -149,47 +255,44 @@ impl Pump {
     ) -> Result<Pump> {
         let stop = Arc::new(AtomicBool::new(false));
         let counters = Arc::new(Counters::default());
-        let (ids_tx, ids_rx) = mpsc::channel::<Result<Vec<u128>>>();
-        let inbound = {
-            let (session, ipc, key) = (session.clone(), ipc.clone(), stream.into.clone());
-            let (stop, counters) = (stop.clone(), counters.clone());
-            let node_name = format!("{name}-in");
-            std::thread::Builder::new()
-                .name(node_name.clone())
-                .spawn(move || {
-                    inbound(
-                        &session, &ipc, &key, &incoming, &node_name, &stop, &counters, ids_tx,
-                    )
-                })?
+        let node = ipc.node_of::<InSvc>(&format!("{name}-in"))?;
+        let inbound = Arc::new(Inbound::new(ipc, &node, &incoming, counters.clone())?);
+        let key = &stream.into;
+        let subscriber = {
+            let inbound = inbound.clone();
+            session
+                .declare_subscriber(key)
+                .allowed_origin(Locality::Remote)
+                .callback(move |sample| inbound.take(&sample.payload().to_bytes()))
+                .wait()
+                .with_zenoh_context(|| format!("cannot subscribe to {key}"))?
         };
-        let skip = match ids_rx.recv() {
-            Ok(Ok(ids)) => ids,
-            Ok(Err(e)) => return Err(e),
-            Err(_) => {
-                return Err(inbound
-                    .join()
-                    .map_err(|_| anyhow!("the relay's incoming half panicked"))?
-                    .err()
-                    .unwrap_or_else(|| anyhow!("the relay's incoming half ended")))
-            }
-        };
+        let skip: Vec<u128> = inbound.sinks.iter().map(|s| s.id()).collect();
         let (ready_tx, ready_rx) = mpsc::channel::<Result<()>>();
         let outbound = {
             let (session, ipc, key) = (session.clone(), ipc.clone(), stream.out.clone());
-            let (stop, counters) = (stop.clone(), counters.clone());
+            let (stop, counters, inbound) = (stop.clone(), counters.clone(), inbound.clone());
             let node_name = format!("{name}-out");
             std::thread::Builder::new()
                 .name(node_name.clone())
                 .spawn(move || {
-                    outbound(
-                        &session, &ipc, &key, &outgoing, &node_name, &skip, &stop, &counters,
-                        ready_tx,
-                    )
+                    let out = Out {
+                        key: &key,
+                        routes: &outgoing,
+                        skip: &skip,
+                        stop: &stop,
+                        counters: &counters,
+                        inbound: &inbound,
+                    };
+                    out.run(&session, &ipc, &node_name, ready_tx)
                 })?
         };
         let pump = Pump {
             stop,
-            threads: vec![inbound, outbound],
+            outbound: Some(outbound),
+            subscriber: Some(subscriber),
+            inbound,
+            _node: node,
             counters,
         };
         match ready_rx.recv() {
@@ -207,17 +310,35 @@ impl Pump {
 
     /// Whether both halves still run.
     pub fn running(&self) -> bool {
-        self.threads.iter().all(|t| !t.is_finished())
+        !self.inbound.failed.load(Ordering::Relaxed)
+            && self.outbound.as_ref().is_some_and(|t| !t.is_finished())
     }
 
     /// Stops both halves (the outgoing one forwards what it holds first).
-    pub fn stop(self) -> Result<()> {
+    pub fn stop(mut self) -> Result<()> {
         self.stop.store(true, Ordering::Relaxed);
         let mut first = Ok(());
-        for t in self.threads {
+        if let Some(subscriber) = self.subscriber.take() {
+            if let Err(e) = subscriber.undeclare().wait() {
+                first =
+                    Err(anyhow::Error::from_boxed(e)
+                        .context("cannot undeclare the relay's subscriber"));
+            }
+        }
+        let taken = self
+            .inbound
+            .state
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .error
+            .take();
+        if let Some(e) = taken {
+            first = Err(e.context("the relay's incoming half stopped"));
+        }
+        if let Some(t) = self.outbound.take() {
             let r = t
                 .join()
-                .map_err(|_| anyhow!("a relay thread panicked"))
+                .map_err(|_| anyhow!("the relay's outgoing thread panicked"))
                 .and_then(|r| r);
             if first.is_ok() {
                 first = r;
@@ -236,181 +357,123 @@ impl Pump {
     }
 }
 
-#[allow(clippy::too_many_arguments)]
-fn inbound(
-    session: &Session,
-    ipc: &RunIpc,
-    key: &str,
-    routes: &Routes,
-    name: &str,
-    stop: &AtomicBool,
-    counters: &Counters,
-    ids: mpsc::Sender<Result<Vec<u128>>>,
-) -> Result<()> {
-    let setup = || -> Result<_> {
-        let node = ipc.node(name)?;
-        let mut sinks: Vec<Box<dyn Sink>> = Vec::new();
-        for r in &routes.samples {
-            sinks.push(sink(ipc, &node, r)?);
-        }
-        let mut notifiers: Vec<Notifier<Svc>> = Vec::new();
-        for e in &routes.events {
-            notifiers.push(ipc::notifier(ipc, &node, e)?);
-        }
-        let subscriber = session
-            .declare_subscriber(key)
-            .allowed_origin(Locality::Remote)
-            .wait()
-            .with_zenoh_context(|| format!("cannot subscribe to {key}"))?;
-        Ok((node, sinks, notifiers, subscriber))
-    };
-    let (_node, sinks, notifiers, subscriber) = match setup() {
-        Ok(ports) => ports,
-        Err(e) => {
-            ids.send(Err(anyhow!("{e:#}"))).ok();
-            return Err(e);
-        }
-    };
-    ids.send(Ok(sinks.iter().map(|s| s.id()).collect())).ok();
-    let mut gaps = GapCounter::default();
-    let mut connected_at = Instant::now();
-    while !stop.load(Ordering::Relaxed) {
-        // Late subscribers (a restarted agent) get their history.
-        if connected_at.elapsed() >= IDLE {
-            sinks.iter().for_each(|s| s.update_connections());
-            connected_at = Instant::now();
-        }
-        let Some(sample) = subscriber
-            .recv_timeout(IDLE)
-            .zenoh_context("the relay's zenoh subscriber closed")?
-        else {
-            continue;
-        };
-        counters.received.fetch_add(1, Ordering::Relaxed);
-        let bytes = sample.payload().to_bytes();
-        counters
-            .bytes_received
-            .fetch_add(bytes.len() as u64, Ordering::Relaxed);
-        let Some((seq, records)) = wire::unbatch(&bytes) else {
-            counters.malformed.fetch_add(1, Ordering::Relaxed);
-            continue;
-        };
-        gaps.see(seq);
-        counters.gaps.store(gaps.gaps, Ordering::Relaxed);
-        for (index, body) in records {
-            let index = usize::from(index);
-            if let Some(sink) = sinks.get(index) {
-                if !sink.write(body)? {
-                    counters.malformed.fetch_add(1, Ordering::Relaxed);
-                }
-            } else if let Some(notifier) = notifiers.get(index - sinks.len()) {
-                notifier
-                    .notify()
-                    .with_context(|| format!("notify {}", routes.events[index - sinks.len()]))?;
-            } else {
-                // A service that does not cross this way: not ours to write.
-                counters.malformed.fetch_add(1, Ordering::Relaxed);
-            }
-        }
+impl Drop for Pump {
+    fn drop(&mut self) {
+        // A pump dropped unstopped (a failed start) still ends its thread.
+        self.stop.store(true, Ordering::Relaxed);
     }
-    Ok(())
 }
 
-#[allow(clippy::too_many_arguments)]
-fn outbound(
-    session: &Session,
-    ipc: &RunIpc,
-    key: &str,
-    routes: &Routes,
-    name: &str,
-    skip: &[u128],
-    stop: &AtomicBool,
-    counters: &Counters,
-    ready: mpsc::Sender<Result<()>>,
-) -> Result<()> {
-    let setup = || -> Result<_> {
-        let node = ipc.node(name)?;
-        let mut sources = Vec::new();
-        for r in &routes.samples {
-            sources.push(source(ipc, &node, r)?);
+/// The outgoing half, in its own thread.
+struct Out<'a> {
+    key: &'a str,
+    routes: &'a Routes,
+    skip: &'a [u128],
+    stop: &'a AtomicBool,
+    counters: &'a Counters,
+    inbound: &'a Inbound,
+}
+
+impl Out<'_> {
+    /// Makes the ports, says so on `ready` (or why not), then relays until
+    /// stopped.
+    fn run(
+        &self,
+        session: &Session,
+        ipc: &RunIpc,
+        name: &str,
+        ready: mpsc::Sender<Result<()>>,
+    ) -> Result<()> {
+        let setup = || -> Result<_> {
+            let node = ipc.node(name)?;
+            let mut sources = Vec::new();
+            for r in &self.routes.samples {
+                sources.push(source(ipc, &node, r)?);
+            }
+            let mut events: Vec<Listener<Svc>> = Vec::new();
+            for e in &self.routes.events {
+                events.push(ipc::listener(ipc, &node, e)?);
+            }
+            let waitset = WaitSetBuilder::new().create::<Svc>().context("waitset")?;
+            // Express: a batch is a whole drain already, so zenoh sends it at
+            // once instead of holding it for more.
+            let publisher = session
+                .declare_publisher(self.key.to_string())
+                .congestion_control(CongestionControl::Block)
+                .express(true)
+                .wait()
+                .with_zenoh_context(|| format!("cannot declare {}", self.key))?;
+            Ok((node, sources, events, waitset, publisher))
+        };
+        let (_node, sources, events, waitset, publisher) = match setup() {
+            Ok(ports) => ports,
+            Err(e) => {
+                // The starter reports it; this thread has nothing more to say.
+                ready.send(Err(e)).ok();
+                return Ok(());
+            }
+        };
+        let mut guards = Vec::new();
+        for listener in &events {
+            guards.push(
+                waitset
+                    .attach_notification(listener)
+                    .context("waitset attach")?,
+            );
         }
-        let mut events: Vec<Listener<Svc>> = Vec::new();
-        for e in &routes.events {
-            events.push(ipc::listener(ipc, &node, e)?);
-        }
-        let waitset = WaitSetBuilder::new().create::<Svc>().context("waitset")?;
-        // Express: a batch is a whole drain already, so zenoh sends it at
-        // once instead of holding it for more.
-        let publisher = session
-            .declare_publisher(key.to_string())
-            .congestion_control(CongestionControl::Block)
-            .express(true)
-            .wait()
-            .with_zenoh_context(|| format!("cannot declare {key}"))?;
-        Ok((node, sources, events, waitset, publisher))
-    };
-    let (_node, sources, events, waitset, publisher) = match setup() {
-        Ok(ports) => ports,
-        Err(e) => {
-            ready.send(Err(anyhow!("{e:#}"))).ok();
-            return Err(e);
-        }
-    };
-    let mut guards = Vec::new();
-    for listener in &events {
-        guards.push(
-            waitset
-                .attach_notification(listener)
-                .context("waitset attach")?,
-        );
-    }
-    ready.send(Ok(())).ok();
-    let mut seq = 0u64;
-    loop {
-        let stopping = stop.load(Ordering::Relaxed);
-        if !stopping {
-            // A termination signal is the supervisor's to handle: it stops us.
-            waitset
-                .wait_and_process_once_with_timeout(|_| CallbackProgression::Continue, IDLE)
-                .context("waitset")?;
-        }
-        // Events first, then samples: every sample published before a wake
-        // collected here is in its subscriber now, and goes in the batch
-        // before it.
-        let fired: Vec<bool> = events
-            .iter()
-            .map(|l| l.try_wait(|_| {}).map(|n| n > 0).unwrap_or(false))
-            .collect();
-        let mut batch = Batch::new(seq);
-        for (index, source) in sources.iter().enumerate() {
-            source.drain(skip, &mut |body| {
-                batch.push(index as u16, body);
-                Ok(())
-            })?;
-        }
-        for (index, fired) in fired.into_iter().enumerate() {
-            if fired {
-                batch.push((sources.len() + index) as u16, &[]);
+        ready.send(Ok(())).ok();
+        let mut seq = 0u64;
+        let mut connected_at = Instant::now();
+        loop {
+            let stopping = self.stop.load(Ordering::Relaxed);
+            if !stopping {
+                // A termination signal is the supervisor's to handle: it stops us.
+                waitset
+                    .wait_and_process_once_with_timeout(|_| CallbackProgression::Continue, IDLE)
+                    .context("waitset")?;
+            }
+            if connected_at.elapsed() >= IDLE {
+                self.inbound.update_connections();
+                connected_at = Instant::now();
+            }
+            // Events first, then samples: every sample published before a wake
+            // collected here is in its subscriber now, and goes in the batch
+            // before it.
+            let fired: Vec<bool> = events
+                .iter()
+                .map(|l| l.try_wait(|_| {}).map(|n| n > 0).unwrap_or(false))
+                .collect();
+            let mut batch = Batch::new(seq);
+            for (index, source) in sources.iter().enumerate() {
+                source.drain(self.skip, &mut |body| {
+                    batch.push(index as u16, body);
+                    Ok(())
+                })?;
+            }
+            for (index, fired) in fired.into_iter().enumerate() {
+                if fired {
+                    batch.push((sources.len() + index) as u16, &[]);
+                }
+            }
+            if batch.records() > 0 {
+                let records = batch.records() as u64;
+                let bytes = batch.into_bytes();
+                seq += 1;
+                let c = self.counters;
+                c.sent.fetch_add(1, Ordering::Relaxed);
+                c.records_sent.fetch_add(records, Ordering::Relaxed);
+                c.bytes_sent
+                    .fetch_add(bytes.len() as u64, Ordering::Relaxed);
+                publisher
+                    .put(bytes)
+                    .wait()
+                    .with_zenoh_context(|| format!("relay put on {}", self.key))?;
+            }
+            if stopping {
+                break;
             }
         }
-        if batch.records() > 0 {
-            let records = batch.records() as u64;
-            let bytes = batch.into_bytes();
-            seq += 1;
-            counters.sent.fetch_add(1, Ordering::Relaxed);
-            counters.records_sent.fetch_add(records, Ordering::Relaxed);
-            counters
-                .bytes_sent
-                .fetch_add(bytes.len() as u64, Ordering::Relaxed);
-            publisher
-                .put(bytes)
-                .wait()
-                .with_zenoh_context(|| format!("relay put on {key}"))?;
-        }
-        if stopping {
-            break;
-        }
+        drop(guards);
+        Ok(())
     }
-    drop(guards);
-    Ok(())
 }
