@@ -472,7 +472,10 @@ fn a_remote_agent_killed_is_restarted_by_its_host_and_nothing_is_lost() {
 
 #[test]
 fn a_lost_host_is_a_robot_down_the_run_goes_on_and_a_rejoin_is_taken_back() {
-    let (run, endpoint, runner, host, joiner) = start_with_robot_1_remote("hosts-lost", "3000");
+    // Long enough that the run outlasts a rejoin (0.2–0.9 s) after the loss:
+    // the rest of the run is local and fast, and 3000 iterations sometimes
+    // ended before the new host was taken back.
+    let (run, endpoint, runner, host, joiner) = start_with_robot_1_remote("hosts-lost", "8000");
     wait_until("training under way", || ledger(&run).len() >= 150);
     // Robot-down: the lockstep run goes on without robot 1.
     let back_at = lose_host(&run, joiner, &host);
@@ -483,7 +486,7 @@ fn a_lost_host_is_a_robot_down_the_run_goes_on_and_a_rejoin_is_taken_back() {
     let (status, rejoin_log) = finish(rejoined, &again.join("stderr.log"));
     assert!(status.success(), "rejoin: {status}\n{rejoin_log}");
     let summary = json(&run, "summary.json");
-    assert_eq!(summary["iterations"], 3000);
+    assert_eq!(summary["iterations"], 8000);
     assert_eq!(summary["relay_gaps"], 0);
     assert_ledger_whole(&run);
     // The lockstep run went on (it waits for a live robot's report): the
