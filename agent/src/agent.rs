@@ -351,15 +351,29 @@ impl Agent {
         let current = self
             .goal
             .and_then(|g| self.candidates.iter().position(|c| c.0 == g));
-        let i = choose(
+        let mut i = choose(
             &self.utilities,
             current,
             epsilon,
             self.config.switch_margin,
             &mut self.rng,
         );
+        // Algorithm 1's keep draw once more for a robot on a building: θ makes
+        // some other goal a little better at most decisions.
+        let p = self.config.building_keep_probability;
+        if let Some(c) = current.filter(|&c| c != i && p > 0.0) {
+            if self.is_building(self.candidates[c].0) && self.rng.chance(p) {
+                i = c;
+            }
+        }
         self.chosen = Some(i);
         self.candidates[i].0
+    }
+
+    /// Whether `goal` is monitoring a building (what `building_keep_probability` holds).
+    fn is_building(&self, goal: Goal) -> bool {
+        matches!(goal, Goal::Monitor(t)
+            if self.scene.targets.get(t.index()).is_some_and(|t| t.kind == imarl_sim::TargetKind::Building))
     }
 
     /// Decides at `tick`: applies the queued updates with an earlier tick,

@@ -163,6 +163,18 @@ pub struct AgentConfig {
     /// the current goal is kept if it is among them, else one is drawn
     /// uniformly. Default 1e-4.
     pub switch_margin: f64,
+    /// Algorithm 1's keep-goal probability once more for a robot whose goal
+    /// is a building: a decision that would change it (to another target or
+    /// to tracking a human) keeps the building with this probability. θ
+    /// values a building by the beliefs about who heads to it, so at most
+    /// decisions some other goal is a little better; a team that follows
+    /// every such change, trips after humans included, rarely stays put for
+    /// an equilibrium, and while learning its robots crowd one building or
+    /// the gates. Unlike a longer keep time, rewards still force decisions,
+    /// so a robot on a shared building still leaves it, about `1/(1 − p)`
+    /// decisions later. Default 0.0 (off); 0.9 in `agent/configs/town.toml`
+    /// (agent/ALGORITHM.md, "Learning").
+    pub building_keep_probability: f64,
     /// Movement cost per metre of distance to the goal, subtracted from Q in
     /// the choice only (never in learning). Default 0.0 = off in training
     /// (paper-faithful); [`EVAL_MOVEMENT_COST`] in [`AgentConfig::evaluation`].
@@ -202,6 +214,7 @@ impl Default for AgentConfig {
             inverse_temperature: 0.5,
             prior: Prior::Uniform,
             switch_margin: 1e-4,
+            building_keep_probability: 0.0,
             movement_cost: 0.0,
             track_recent: 2,
             shared_policy: true,
@@ -315,6 +328,7 @@ impl AgentConfig {
         unit("epsilon", self.epsilon)?;
         unit("eval-epsilon", self.eval_epsilon)?;
         unit("decay", self.decay)?;
+        unit("building-keep-probability", self.building_keep_probability)?;
         unit("rnn.gamma", self.rnn.gamma)?;
         unit("rnn.epsilon", self.rnn.epsilon)?;
         for (key, v) in [

@@ -204,6 +204,55 @@ fn ties_keep_the_current_goal() {
     }
 }
 
+/// Decisions until a robot on a building takes the crossroad its θ now
+/// prefers, with `building_keep_probability = p` (agent seed `seed`).
+fn decisions_until_it_leaves_its_building(p: f64, seed: u64) -> u64 {
+    use imarl_sim::GoalType::{Building, Crossroad};
+    let scene = training();
+    let config = AgentConfig {
+        building_keep_probability: p,
+        ..eval()
+    };
+    let mut a = Agent::new(ME, scene.clone(), config, seed);
+    let value = |k, v| {
+        let mut theta = Theta::zeros();
+        theta.0[theta_index(AgentType::Own, k, k, false)] = v;
+        crate::Policy {
+            theta,
+            ..Default::default()
+        }
+    };
+    let school = scene.target_by_name("school").unwrap();
+    a.set_policy(value(Building, 1.0));
+    a.observe_robot(0, ME, school.pos);
+    assert!(
+        matches!(a.decide(0).goal, Goal::Monitor(t) if scene.targets[t.index()].kind == imarl_sim::TargetKind::Building)
+    );
+    a.set_policy(value(Crossroad, 1.0));
+    for t in 1..10_000 {
+        a.observe_robot(t, ME, school.pos);
+        if let Goal::Monitor(g) = a.decide(t).goal {
+            if scene.targets[g.index()].kind == imarl_sim::TargetKind::Crossroad {
+                return t;
+            }
+        }
+    }
+    panic!("never left its building");
+}
+
+#[test]
+fn the_building_keep_probability_holds_a_building_for_geometric_decisions() {
+    assert_eq!(decisions_until_it_leaves_its_building(0.0, 1), 1);
+    // Leaving takes Geometric(0.1) decisions: mean 10, sd 9.5, so the mean
+    // of 400 has sd 0.47; ±2 is more than 4 sd.
+    let n = 400;
+    let mean = (0..n)
+        .map(|seed| decisions_until_it_leaves_its_building(0.9, seed) as f64)
+        .sum::<f64>()
+        / n as f64;
+    assert!((mean - 10.0).abs() < 2.0, "{mean}");
+}
+
 #[test]
 fn movement_cost_prefers_the_nearer_of_equal_goals() {
     let scene = training();
