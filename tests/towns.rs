@@ -144,9 +144,9 @@ fn sweep_9001_to_9004(name: &str, extra: &[&str]) -> Value {
 
 /// Towns 9001–9004 (no choice of the learner ever saw a town of 9001 or
 /// more), 5 buildings, teams of 3 and 4, training seeds 1–2: 16 runs of the
-/// real `imarl train` (with the town config, `agent/configs/town.toml`) and
-/// `imarl eval` (inproc engine, 1000 iterations, 200 entries), read back
-/// from `sweep.json`.
+/// real `imarl train` and `imarl eval` (both with the town config,
+/// `agent/configs/town.toml`; inproc engine, 1000 iterations, 200 entries),
+/// read back from `sweep.json`.
 #[test]
 fn learning_settles_and_holds_fixed_posts_on_towns_no_one_tuned_on() {
     let config = Path::new(env!("CARGO_MANIFEST_DIR")).join("agent/configs/town.toml");
@@ -154,6 +154,8 @@ fn learning_settles_and_holds_fixed_posts_on_towns_no_one_tuned_on() {
         "sweep",
         &[
             "--train-config",
+            config.to_str().unwrap(),
+            "--eval-config",
             config.to_str().unwrap(),
             "--agents",
             "3,4",
@@ -167,23 +169,24 @@ fn learning_settles_and_holds_fixed_posts_on_towns_no_one_tuned_on() {
         .collect();
     let settled = runs.iter().filter(|r| r["settled"] == true).count();
     eprintln!("settled {settled}/16, capture / monitor_bound {ratios:?}");
-    // Target: ≥ 95 % of runs settle; the town config settles 82 % of the
-    // development sweep's 80 runs (README, "Learning": the unsettled teams
-    // move between buildings after the humans' intents). We require ≥ 10
-    // of 16: at a settle rate of 0.82, 9 or fewer would happen 1.5 % of the time.
-    assert!(settled >= 10, "settled {settled}/16: {sweep}");
+    // Target: ≥ 95 % of runs settle. The town config settled 539 of the 540
+    // runs of the held-out sweep over towns 9001–9020 (TOWNS.md). We require
+    // ≥ 15 of 16: at a settle rate of 0.998, 14 or fewer happen 0.05 % of
+    // the time (at 0.95 they would 19 % of the time).
+    assert!(settled >= 15, "settled {settled}/16: {sweep}");
     // Target: no run below 0.8 × monitor_bound. We require ≥ 0.75: a team
     // that holds a uniformly drawn set of distinct buildings all run long
     // falls below 0.8 in 1.2 % of runs by the draw alone (the development
-    // sweep's ledgers), and the bound picks its set knowing the entries.
+    // sweep's ledgers), and the bound picks its set knowing the entries; the
+    // held-out sweep had 12 of 540 runs below 0.8 (11 of them settled teams).
     let min = ratios.iter().copied().fold(f64::INFINITY, f64::min);
     assert!(
         min >= 0.75,
         "lowest capture / monitor_bound {min}: {ratios:?}"
     );
-    // Target: mean ≥ 0.95 × monitor_bound; the development sweep reached
-    // 0.951 on its 5-building towns (per-run spread 0.04, so 0.01 for a
-    // mean of 16). We require ≥ 0.92, 3 of those below what was measured.
+    // Target: mean ≥ 0.95 × monitor_bound; the held-out sweep reached 0.922
+    // on its 5-building towns with 3 and 4 robots (0.927 over all 540 runs;
+    // per-run spread 0.05, so 0.0125 for a mean of 16). We require ≥ 0.92.
     let mean = ratios.iter().sum::<f64>() / ratios.len() as f64;
     assert!(
         mean >= 0.92,
