@@ -78,7 +78,9 @@ fn resolve_scene(arg: &str, stop: StopAt) -> Result<(String, Scene)> {
     } else {
         let path = Path::new(arg);
         std::fs::canonicalize(path)
-            .map_err(|e| bad_input(anyhow::Error::new(e).context(format!("scene file {}", path.display()))))?
+            .map_err(|e| {
+                bad_input(anyhow::Error::new(e).context(format!("scene file {}", path.display())))
+            })?
             .to_string_lossy()
             .into_owned()
     };
