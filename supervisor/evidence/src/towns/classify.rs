@@ -28,6 +28,9 @@ pub enum FailureClass {
     SharedBuilding,
     /// A robot ended tracking a human.
     Tracking,
+    /// The team settled on pairwise different buildings, and those buildings
+    /// saw few of the run's entries (below the floor of fixed posts).
+    QuietBuildings,
     /// None of the above (e.g. settled late, or the equilibrium broke).
     Other,
 }
@@ -41,14 +44,16 @@ impl FailureClass {
             FailureClass::ParkedOffBuildings => "parked off buildings",
             FailureClass::SharedBuilding => "shared building",
             FailureClass::Tracking => "tracking",
+            FailureClass::QuietBuildings => "quiet buildings",
             FailureClass::Other => "other",
         }
     }
 }
 
 /// The class of a run from its final goal labels (`building:x`, `track:7`,
-/// `entrance:y`, `none`, …) and its goal changes per robot per 1000 ticks.
-pub fn classify(final_goals: &[String], changes_per_1000: f64) -> FailureClass {
+/// `entrance:y`, `none`, …), its goal changes per robot per 1000 ticks and
+/// whether it settled into an equilibrium.
+pub fn classify(final_goals: &[String], changes_per_1000: f64, settled: bool) -> FailureClass {
     let distinct: std::collections::BTreeSet<&str> =
         final_goals.iter().map(String::as_str).collect();
     if final_goals.len() > 1 && distinct.len() == 1 {
@@ -65,6 +70,9 @@ pub fn classify(final_goals: &[String], changes_per_1000: f64) -> FailureClass {
     }
     if distinct.len() < final_goals.len() {
         return FailureClass::SharedBuilding;
+    }
+    if settled {
+        return FailureClass::QuietBuildings;
     }
     FailureClass::Other
 }
@@ -104,19 +112,22 @@ mod tests {
     #[test]
     fn classes_follow_the_final_goals_and_the_change_rate() {
         let one = goals(&["building:a", "building:a", "building:a"]);
-        assert_eq!(classify(&one, 50.0), FailureClass::AllOnOneTarget);
+        assert_eq!(classify(&one, 50.0, false), FailureClass::AllOnOneTarget);
         let spread = goals(&["building:a", "building:b", "building:c"]);
-        assert_eq!(classify(&spread, 9.0), FailureClass::Hopping);
+        assert_eq!(classify(&spread, 9.0, false), FailureClass::Hopping);
         // 3 robots × 0.8 per 1000 ticks: 1.2 changes per 500-tick window.
-        assert_eq!(classify(&spread, 0.8), FailureClass::Hopping);
+        assert_eq!(classify(&spread, 0.8, false), FailureClass::Hopping);
         // 3 robots × 0.6: 0.9 per window, quiet windows come.
-        assert_eq!(classify(&spread, 0.6), FailureClass::Other);
+        assert_eq!(classify(&spread, 0.6, false), FailureClass::Other);
+        // Settled on three different buildings, below the floor all the same.
+        assert_eq!(classify(&spread, 0.1, true), FailureClass::QuietBuildings);
+        assert_eq!(classify(&one, 0.1, true), FailureClass::AllOnOneTarget);
         let parked = goals(&["building:a", "crossroad:x", "building:c"]);
-        assert_eq!(classify(&parked, 0.1), FailureClass::ParkedOffBuildings);
+        assert_eq!(classify(&parked, 0.1, false), FailureClass::ParkedOffBuildings);
         let shared = goals(&["building:a", "building:a", "building:c"]);
-        assert_eq!(classify(&shared, 0.1), FailureClass::SharedBuilding);
+        assert_eq!(classify(&shared, 0.1, false), FailureClass::SharedBuilding);
         let tracking = goals(&["building:a", "track:12", "building:c"]);
-        assert_eq!(classify(&tracking, 0.1), FailureClass::Tracking);
+        assert_eq!(classify(&tracking, 0.1, false), FailureClass::Tracking);
     }
 
     fn line(tick: u64, robot: u64, goal: &str) -> String {

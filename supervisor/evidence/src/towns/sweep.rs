@@ -481,7 +481,7 @@ fn one(args: &SweepArgs, out: &Path, runner: &Runner, c: &Cell) -> Result<SweepR
         equilibrium_tick: eval.equilibrium_tick,
         distinct_fraction: eval.distinct_fraction,
         goal_changes_per_1000: rate,
-        failure: short.then(|| classify(&eval.final_goals, rate)),
+        failure: short.then(|| classify(&eval.final_goals, rate, settled)),
         final_goals: eval.final_goals,
         train,
     })
