@@ -3,7 +3,9 @@
 //! the services those agents use ([`route`]), in order and sample before
 //! event ([`pump`]), so a lockstep run across hosts equals one on one host.
 //! The run calls [`RunLink::listen`]; a host [`session::connect`],
-//! [`greet`] and [`HostLink::start`]. The only crate that links zenoh.
+//! [`greet`] and [`HostLink::start`]. The only crate that links zenoh; it
+//! may use the wire, the run core and the IPC plumbing, never the process
+//! shells, recording or evidence (the supervisor starts processes around it).
 #![warn(missing_docs)]
 
 pub mod greeting;
