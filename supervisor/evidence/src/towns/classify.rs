@@ -123,7 +123,10 @@ mod tests {
         assert_eq!(classify(&spread, 0.1, true), FailureClass::QuietBuildings);
         assert_eq!(classify(&one, 0.1, true), FailureClass::AllOnOneTarget);
         let parked = goals(&["building:a", "crossroad:x", "building:c"]);
-        assert_eq!(classify(&parked, 0.1, false), FailureClass::ParkedOffBuildings);
+        assert_eq!(
+            classify(&parked, 0.1, false),
+            FailureClass::ParkedOffBuildings
+        );
         let shared = goals(&["building:a", "building:a", "building:c"]);
         assert_eq!(classify(&shared, 0.1, false), FailureClass::SharedBuilding);
         let tracking = goals(&["building:a", "track:12", "building:c"]);
