@@ -26,15 +26,9 @@ pub(crate) struct ControlOut {
 impl ControlOut {
     pub(crate) fn open(spec: &RunSpec, node: &Node<Svc>) -> Result<ControlOut> {
         let (ipc, n) = (&spec.ipc, spec.agents);
-        let service = ipc::pubsub::<Control>(ipc, node, services::CONTROL, qos::control(n))?;
-        let publisher = service
-            .publisher_builder()
-            .set_degradation_handler(ipc::on_degradation)
-            .create()
-            .context("cannot create the control publisher")?;
         Ok(ControlOut {
-            service,
-            publisher,
+            service: ipc::pubsub(ipc, node, services::CONTROL, qos::control(n))?,
+            publisher: ipc::publisher(ipc, node, services::CONTROL, qos::control(n))?,
             wake: ipc::notifier(ipc, node, services::SIM_WAKE)?,
             pending: Vec::new(),
         })
