@@ -9,7 +9,7 @@ use crate::inference::{Beliefs, InferenceParams};
 use crate::learning::Learner;
 use crate::policy::{Policy, PolicyUpdate};
 use crate::{AgentConfig, Decision, PolicyKind, Sighting, Source};
-use imarl_sim::{Goal, HumanId, Pos, Rng, RobotId, Scene, TargetId};
+use imarl_sim::{Goal, HumanId, Pos, Rng, RobotId, Scene, TargetId, TargetKind};
 use std::sync::Arc;
 
 /// Why an agent could not be made ([`Agent::try_new`]).
@@ -615,7 +615,23 @@ impl Agent {
             keep_over: tick >= a.next_post_tick,
         };
         self.seen = seen;
-        let choice = match moment.due() {
+        let mut due = moment.due();
+        if let (Due::Nothing, Some(Goal::Track(h))) = (due, previous) {
+            if self.config.leaving_cutoff < 1.0
+                && tick % crate::anticipation::LEAVING_CHECK_EVERY == 0
+            {
+                self.update_beliefs(tick);
+                let leaving = self.leaving_mass(h);
+                if crate::anticipation::believed_leaving(leaving, self.config.leaving_cutoff) {
+                    due = Due::Return;
+                }
+            }
+        }
+        let a = self
+            .anticipation
+            .as_mut()
+            .expect("an anticipating agent has its state");
+        let choice = match due {
             Due::Decide(choice) => choice,
             due => {
                 let goal = match (due, a.home) {
@@ -673,6 +689,20 @@ impl Agent {
             next_decision_tick: tick + 1,
             update,
         }
+    }
+
+    /// The current belief that `human` is leaving the town: its mass on the
+    /// entrances (0 for a human with no belief).
+    fn leaving_mass(&self, human: HumanId) -> f32 {
+        let Some(belief) = self.beliefs.human(human) else {
+            return 0.0;
+        };
+        belief
+            .iter()
+            .zip(self.beliefs.human_goals())
+            .filter(|(_, t)| self.scene.targets[t.index()].kind != TargetKind::Building)
+            .map(|(p, _)| p)
+            .sum()
     }
 
     /// The anticipating agent's goal from the current beliefs: every

@@ -175,6 +175,16 @@ pub struct AgentConfig {
     /// decisions later. Default 0.0 (off); 0.9 in `agent/configs/town.toml`
     /// (agent/ALGORITHM.md, "Learning").
     pub building_keep_probability: f64,
+    /// The termination of an anticipating robot's tracking (`policy =
+    /// anticipate` only): while it follows a human, every
+    /// [`crate::anticipation::LEAVING_CHECK_EVERY`] ticks it infers that
+    /// human's intent, and once the belief that the human is leaving the town
+    /// (its mass on the entrances) exceeds this, it stops following and flies
+    /// back to its post. A leaver is never worth a reward, and a robot away
+    /// from its post misses whoever passes it meanwhile. Default 1.0 (off: a
+    /// tracking runs until the human enters or leaves, and no belief is
+    /// inferred for it); agent/ALGORITHM.md, "Anticipation".
+    pub leaving_cutoff: f64,
     /// Movement cost per metre of distance to the goal, subtracted from Q in
     /// the choice only (never in learning). Default 0.0 = off in training
     /// (paper-faithful); [`EVAL_MOVEMENT_COST`] in [`AgentConfig::evaluation`].
@@ -215,6 +225,7 @@ impl Default for AgentConfig {
             prior: Prior::Uniform,
             switch_margin: 1e-4,
             building_keep_probability: 0.0,
+            leaving_cutoff: 1.0,
             movement_cost: 0.0,
             track_recent: 2,
             shared_policy: true,
@@ -329,6 +340,7 @@ impl AgentConfig {
         unit("eval-epsilon", self.eval_epsilon)?;
         unit("decay", self.decay)?;
         unit("building-keep-probability", self.building_keep_probability)?;
+        unit("leaving-cutoff", self.leaving_cutoff)?;
         unit("rnn.gamma", self.rnn.gamma)?;
         unit("rnn.epsilon", self.rnn.epsilon)?;
         for (key, v) in [
@@ -457,6 +469,25 @@ mod tests {
         assert_eq!(c.n_step, 1);
         let err = toml::from_str::<AgentConfig>("keep_goal_probability = 0.5").unwrap_err();
         assert!(err.to_string().contains("keep_goal_probability"), "{err}");
+    }
+
+    #[test]
+    fn the_shipped_config_files_parse_and_validate() {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs");
+        let mut seen = 0;
+        for entry in std::fs::read_dir(&dir).unwrap() {
+            let path = entry.unwrap().path();
+            let text = std::fs::read_to_string(&path).unwrap();
+            let c: AgentConfig =
+                toml::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            c.validate()
+                .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            seen += 1;
+        }
+        assert!(seen >= 2, "town.toml and anticipate.toml");
+        let text = std::fs::read_to_string(dir.join("anticipate.toml")).unwrap();
+        let c: AgentConfig = toml::from_str(&text).unwrap();
+        assert_eq!(c.leaving_cutoff, 0.7);
     }
 
     #[test]

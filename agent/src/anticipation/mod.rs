@@ -43,6 +43,19 @@ pub mod posts;
 use features::{RouteMap, Situation};
 use learning::Chain;
 
+/// How often (in ticks) a robot following a human infers that human's intent
+/// to see whether it is leaving ([`crate::AgentConfig::leaving_cutoff`]): a
+/// human walks about 7 m in 5 ticks and passes a camera disc in 10–30, and
+/// an inference costs tens of microseconds.
+pub const LEAVING_CHECK_EVERY: u64 = 5;
+
+/// Whether a tracking ends because its human is believed to be leaving:
+/// `leaving` is the belief's mass on the entrances, `cutoff` the agent's
+/// [`crate::AgentConfig::leaving_cutoff`] (1 or more: never).
+pub fn believed_leaving(leaving: f32, cutoff: f64) -> bool {
+    cutoff < 1.0 && f64::from(leaving) > cutoff
+}
+
 /// The anticipating agent's own state (the shared θ stays in [`crate::Policy`]).
 #[derive(Debug, Clone)]
 pub struct Anticipation {
@@ -198,6 +211,15 @@ mod tests {
             ..AT_POST
         };
         assert_eq!(timer.due(), Due::Decide(Choice::Post));
+    }
+
+    #[test]
+    fn a_tracking_ends_early_only_when_the_human_is_believed_to_leave() {
+        assert!(believed_leaving(0.8, 0.7));
+        assert!(!believed_leaving(0.7, 0.7), "strictly above the cutoff");
+        assert!(!believed_leaving(0.2, 0.7));
+        assert!(!believed_leaving(1.0, 1.0), "1 is off");
+        assert!(!believed_leaving(1.0 + 1e-6, 1.0), "1 is off, rounding too");
     }
 
     #[test]
