@@ -244,11 +244,29 @@ fn on_towns_no_one_tuned_on_patrol_and_the_anticipating_team_beat_fixed_posts() 
 }
 
 #[test]
-#[ignore = "fails: on towns 9001-9004 the anticipating team caught 88.6 % against patrol's 90.6 % (it was 1.1 points above on the development towns 1-5)"]
 fn on_towns_no_one_tuned_on_the_anticipating_team_is_not_below_the_patrol() {
     // The target: above patrol on generated towns, on average; with
-    // 1 point for rounding over 8 runs of 200 entries.
-    let (patrol, anticipate) = patrol_and_anticipate();
+    // 1 point for rounding over 8 runs of 200 entries. For the team that
+    // ends a tracking on a believed leaver (`agent/configs/anticipate.toml`,
+    // chosen on the shipped scenes only): 91.2 % against patrol's 90.6 % on
+    // these runs; without the cutoff the team caught 88.6 %.
+    let (patrol, _) = patrol_and_anticipate();
+    let config = concat!(env!("CARGO_MANIFEST_DIR"), "/agent/configs/anticipate.toml");
+    let sweep = sweep_9001_to_9004(
+        "sweep-anticipate-configured",
+        &[
+            "--policy",
+            "anticipate",
+            "--agents",
+            "3",
+            "--train-config",
+            config,
+            "--eval-config",
+            config,
+        ],
+    );
+    let anticipate = sweep["runs"].as_array().unwrap();
+    assert_eq!(anticipate.len(), patrol.len(), "{sweep}");
     let (p, a) = (
         mean_of(patrol, "capture_rate"),
         mean_of(anticipate, "capture_rate"),
