@@ -618,7 +618,7 @@ impl Agent {
         let mut due = moment.due();
         if let (Due::Nothing, Some(Goal::Track(h))) = (due, previous) {
             if self.config.leaving_cutoff < 1.0
-                && tick % crate::anticipation::LEAVING_CHECK_EVERY == 0
+                && tick.is_multiple_of(crate::anticipation::LEAVING_CHECK_EVERY)
             {
                 self.update_beliefs(tick);
                 let leaving = self.leaving_mass(h);
