@@ -45,7 +45,7 @@ use learning::Chain;
 
 /// How often (in ticks) a robot following a human infers that human's intent
 /// to see whether it is leaving ([`crate::AgentConfig::leaving_cutoff`]): a
-/// human walks about 7 m in 5 ticks and passes a camera disc in 10–30, and
+/// human walks 4–6 m in 5 ticks (0.8–1.2 m a tick) and passes a camera disc in 10–30, and
 /// an inference costs tens of microseconds.
 pub const LEAVING_CHECK_EVERY: u64 = 5;
 
