@@ -527,11 +527,6 @@ fn patrol_on_road_posts_captures_most_entries_on_both_scenes() {
     }
 }
 
-/// `agent/configs/anticipate.toml`: the anticipating team that ends a
-/// tracking once its human is believed to be leaving (`leaving-cutoff`).
-const ANTICIPATE_CONFIG: &str =
-    concat!(env!("CARGO_MANIFEST_DIR"), "/agent/configs/anticipate.toml");
-
 /// Anticipating teams, one per held-out seed, trained on the training scene
 /// (1000 iterations, the best of `train`'s eight tries) with the agent config
 /// `config` (None: the defaults), and their rates next to patrol's on the

@@ -251,7 +251,6 @@ fn on_towns_no_one_tuned_on_the_anticipating_team_is_not_below_the_patrol() {
     // chosen on the shipped scenes only): 91.2 % against patrol's 90.6 % on
     // these runs; without the cutoff the team caught 88.6 %.
     let (patrol, _) = patrol_and_anticipate();
-    let config = concat!(env!("CARGO_MANIFEST_DIR"), "/agent/configs/anticipate.toml");
     let sweep = sweep_9001_to_9004(
         "sweep-anticipate-configured",
         &[
@@ -260,9 +259,9 @@ fn on_towns_no_one_tuned_on_the_anticipating_team_is_not_below_the_patrol() {
             "--agents",
             "3",
             "--train-config",
-            config,
+            ANTICIPATE_CONFIG,
             "--eval-config",
-            config,
+            ANTICIPATE_CONFIG,
         ],
     );
     let anticipate = sweep["runs"].as_array().unwrap();

@@ -9,7 +9,7 @@ use crate::inference::{Beliefs, InferenceParams};
 use crate::learning::Learner;
 use crate::policy::{Policy, PolicyUpdate};
 use crate::{AgentConfig, Decision, PolicyKind, Sighting, Source};
-use imarl_sim::{Goal, HumanId, Pos, Rng, RobotId, Scene, TargetId, TargetKind};
+use imarl_sim::{Goal, HumanId, Pos, Rng, RobotId, Scene, TargetId};
 use std::sync::Arc;
 
 /// Why an agent could not be made ([`Agent::try_new`]).
@@ -694,15 +694,14 @@ impl Agent {
     /// The current belief that `human` is leaving the town: its mass on the
     /// entrances (0 for a human with no belief).
     fn leaving_mass(&self, human: HumanId) -> f32 {
-        let Some(belief) = self.beliefs.human(human) else {
-            return 0.0;
-        };
-        belief
-            .iter()
-            .zip(self.beliefs.human_goals())
-            .filter(|(_, t)| self.scene.targets[t.index()].kind != TargetKind::Building)
-            .map(|(p, _)| p)
-            .sum()
+        self.beliefs.human(human).map_or(0.0, |belief| {
+            crate::anticipation::features::destination_masses(
+                &self.scene,
+                self.beliefs.human_goals(),
+                belief,
+            )
+            .1
+        })
     }
 
     /// The anticipating agent's goal from the current beliefs: every

@@ -211,22 +211,16 @@ impl Situation {
                     .iter()
                     .any(|&m| (m - pos).norm_squared() <= on_it2)
             });
-            let mut k = Known {
+            let (building_mass, entrance_mass) = destination_masses(scene, human_goals, belief);
+            self.humans.push(Known {
                 id,
                 pos: latest.unwrap_or(Pos::new(0.0, 0.0)),
                 in_camera: in_camera.contains(&id),
                 followed: on_top,
                 taken: if on_top { 1.0 } else { track_mass[i].min(1.0) },
-                building_mass: 0.0,
-                entrance_mass: 0.0,
-            };
-            for (j, &p) in belief.iter().enumerate() {
-                match scene.targets[human_goals[j].index()].kind {
-                    TargetKind::Building => k.building_mass += p,
-                    _ => k.entrance_mass += p,
-                }
-            }
-            self.humans.push(k);
+                building_mass,
+                entrance_mass,
+            });
         }
         self.interceptions(scene, beliefs);
     }
@@ -389,4 +383,17 @@ pub fn explain(theta: &crate::Theta, epsilon: f32) -> String {
         }
     }
     out
+}
+
+/// A human's belief (over `human_goals`, as [`Beliefs::human_goals`] orders
+/// them) split by where it ends: `(into a building, out through an entrance)`.
+pub fn destination_masses(scene: &Scene, human_goals: &[TargetId], belief: &[f32]) -> (f32, f32) {
+    let (mut building, mut entrance) = (0.0, 0.0);
+    for (&p, t) in belief.iter().zip(human_goals) {
+        match scene.targets[t.index()].kind {
+            TargetKind::Building => building += p,
+            _ => entrance += p,
+        }
+    }
+    (building, entrance)
 }
