@@ -528,40 +528,31 @@ fn patrol_on_road_posts_captures_most_entries_on_both_scenes() {
 }
 
 /// Anticipating teams, one per held-out seed, trained on the training scene
-/// (1000 iterations, the best of `train`'s eight tries) with the agent config
-/// `config` (None: the defaults), and their rates next to patrol's on the
-/// same world seeds: `(anticipate, patrol)` per seed, for `scene`.
-fn anticipate_and_patrol(scene: &str, config: Option<&str>) -> Vec<(f64, f64)> {
-    static DEFAULT: OnceLock<Vec<PathBuf>> = OnceLock::new();
-    static CONFIGURED: OnceLock<Vec<PathBuf>> = OnceLock::new();
-    let config_args: Vec<&str> = config.map(|c| vec!["--config", c]).unwrap_or_default();
-    let (models, name) = match config {
-        None => (&DEFAULT, "anticipate"),
-        Some(_) => (&CONFIGURED, "anticipate-configured"),
-    };
-    let models = models.get_or_init(|| {
-        let mut args = vec!["--policy", "anticipate"];
-        args.extend(&config_args);
-        SEEDS.iter().map(|&seed| train(name, seed, &args)).collect()
+/// (1000 iterations, the best of `train`'s eight tries), and their rates next
+/// to patrol's on the same world seeds: `(anticipate, patrol)` per seed, for
+/// `scene`.
+fn anticipate_and_patrol(scene: &str) -> Vec<(f64, f64)> {
+    static MODELS: OnceLock<Vec<PathBuf>> = OnceLock::new();
+    let models = MODELS.get_or_init(|| {
+        SEEDS
+            .iter()
+            .map(|&seed| train("anticipate", seed, &["--policy", "anticipate"]))
+            .collect()
     });
     SEEDS
         .iter()
         .zip(models)
         .map(|(&seed, theta)| {
-            let rate = |theta: Option<&Path>, policy: &str, extra: &[&str]| {
-                let mut args = vec!["--policy", policy, "--scene", scene];
-                args.extend(extra);
+            let rate = |theta: Option<&Path>, policy: &str| {
+                let args = ["--policy", policy, "--scene", scene];
                 capture_rate(&eval(
                     theta,
                     &args,
                     seed,
-                    &format!("{name}-{policy}-vs-{scene}"),
+                    &format!("anticipate-{policy}-vs-{scene}"),
                 ))
             };
-            (
-                rate(Some(theta), "anticipate", &config_args),
-                rate(None, "patrol", &[]),
-            )
+            (rate(Some(theta), "anticipate"), rate(None, "patrol"))
         })
         .collect()
 }
@@ -577,14 +568,15 @@ fn a_learned_team_finds_the_patrol_on_most_seeds() {
     // anticipating team learns where to hover and whom to follow from its
     // rewards alone (`train` keeps the best of eight trainings by their own
     // capture rate). Tuned on seeds 1–16 (world seeds 1001–1016), where all
-    // 16 teams came within 1.5 points of patrol (19 of 20 on seeds 41–60).
-    // On the held-out seeds every team came within 1.4 points of patrol on
-    // both scenes. Tolerances: every held-out seed within 2 points of patrol
+    // 16 teams came within 1.5 points of patrol (19 of 20 on seeds 41–60),
+    // before tracking ended on a believed leaver. On the held-out seeds every
+    // team came within 1.4 points of patrol on both scenes without that end,
+    // and 0.7–3.0 points above it with it. Tolerances: every held-out seed within 2 points of patrol
     // on the same entries on each scene (a paired difference; the same
     // humans walk in both runs), and on the training scene a mean at least
     // 20 points above the paper's team (the issue's margin; paper 59.3 %).
-    let training = anticipate_and_patrol("training", None);
-    let testing = anticipate_and_patrol("testing", None);
+    let training = anticipate_and_patrol("training");
+    let testing = anticipate_and_patrol("testing");
     eprintln!("(anticipate, patrol): training {training:?}, testing {testing:?}");
     for (name, rates) in [("training", &training), ("testing", &testing)] {
         assert_eq!(
@@ -604,14 +596,14 @@ fn a_learned_team_finds_the_patrol_on_most_seeds() {
 #[test]
 fn a_learned_team_is_never_below_the_patrol() {
     // The issue's target: not below patrol on any held-out seed, on both
-    // scenes (with 1 point for rounding over 300 entries), for the team that
-    // ends a tracking on a believed leaver (`agent/configs/anticipate.toml`,
-    // its cutoff chosen on seeds 1–10; agent/ALGORITHM.md, "Ending a
-    // tracking on a believed leaver"). Held out, it was 0.7–3.0 points above
+    // scenes (with 1 point for rounding over 300 entries). The team ends a
+    // tracking on a believed leaver (`leaving-cutoff`, chosen on seeds 1–10;
+    // agent/ALGORITHM.md, "Ending a tracking on a believed leaver"). Held
+    // out, it was 0.7–3.0 points above
     // patrol on every seed of both scenes; without the cutoff, seed 21 of the
     // testing scene is 1.4 points below.
     for scene in ["training", "testing"] {
-        let rates = anticipate_and_patrol(scene, Some(ANTICIPATE_CONFIG));
+        let rates = anticipate_and_patrol(scene);
         assert_eq!(near_patrol(&rates, 0.01), rates.len(), "{scene} {rates:?}");
     }
 }

@@ -189,17 +189,16 @@ fn figures_refuses_a_missing_input() {
     );
 }
 
-#[test]
-fn a_patrol_run_draws_a_robot_leaving_its_post_for_a_human_and_coming_back() {
-    // Patrol follows whoever passes its crossroad and then flies back to it,
-    // so an evaluation of 60 entries holds such an episode; `imarl figures`
-    // finds the first in its replay and draws it.
-    let run = fresh_dir("figures-intercept-run");
+/// Draws the figures of a 60-entry evaluation of `policy` (with `theta`)
+/// and checks the interception map: a robot leaving its post to follow a
+/// human and flying back to it.
+fn assert_draws_an_interception(policy: &str, theta: Option<&str>) {
+    let run = fresh_dir(&format!("figures-intercept-run-{policy}"));
     let r = run.to_str().unwrap();
-    run_ok(&[
+    let mut args = vec![
         "eval",
         "--policy",
-        "patrol",
+        policy,
         "--entries",
         "60",
         "--engine",
@@ -208,12 +207,48 @@ fn a_patrol_run_draws_a_robot_leaving_its_post_for_a_human_and_coming_back() {
         "1001",
         "--out",
         r,
-    ]);
-    let out = fresh_dir("figures-intercept");
+    ];
+    if let Some(theta) = theta {
+        args.extend(["--theta", theta]);
+    }
+    run_ok(&args);
+    let out = fresh_dir(&format!("figures-intercept-{policy}"));
     let o = out.to_str().unwrap();
     run_ok(&["figures", "--out", o, "--run", r]);
     let dir = out.join("figures");
     assert_png(&dir.join("map_interception.png"));
     let svg = std::fs::read_to_string(dir.join("map_interception.svg")).unwrap();
     assert!(svg.contains("leaves its post"), "no episode in the title");
+}
+
+#[test]
+fn a_patrol_run_draws_a_robot_leaving_its_post_for_a_human_and_coming_back() {
+    // Patrol follows whoever passes its crossroad and then flies back to it,
+    // so an evaluation of 60 entries holds such an episode; `imarl figures`
+    // finds the first in its replay and draws it.
+    assert_draws_an_interception("patrol", None);
+}
+
+#[test]
+fn an_anticipating_run_draws_its_interceptions_from_its_own_theta() {
+    // The replay loads the run's θ as the run's own policy's checkpoint (an
+    // `anticipate-theta`, which the paper's policy refuses). One short
+    // training is enough: its team follows humans from its posts too.
+    let train = fresh_dir("figures-intercept-train");
+    let t = train.to_str().unwrap();
+    run_ok(&[
+        "train",
+        "--policy",
+        "anticipate",
+        "--engine",
+        "inproc",
+        "--iterations",
+        "300",
+        "--tries",
+        "1",
+        "--out",
+        t,
+    ]);
+    let theta = train.join("theta.bin");
+    assert_draws_an_interception("anticipate", Some(theta.to_str().unwrap()));
 }

@@ -220,7 +220,8 @@ fn on_towns_no_one_tuned_on_patrol_and_the_anticipating_team_beat_fixed_posts() 
     // Not claims of the paper (agent/ALGORITHM.md, "Anticipation"). On the
     // development towns 1–5 (same sizes and seeds, 10 runs) the best fixed
     // posts caught 64.7 %, patrol 90.0 % (1.33–1.45× per run) and the
-    // anticipating team 91.1 % (1.32–1.50×). Tolerance: each at least 1.2×
+    // anticipating team 91.1 % (1.32–1.50×; before a tracking ended on a
+    // believed leaver). Tolerance: each at least 1.2×
     // fixed posts on average over towns 9001–9004.
     let (patrol, anticipate) = patrol_and_anticipate();
     assert_eq!((patrol.len(), anticipate.len()), (8, 8));
@@ -246,26 +247,11 @@ fn on_towns_no_one_tuned_on_patrol_and_the_anticipating_team_beat_fixed_posts() 
 #[test]
 fn on_towns_no_one_tuned_on_the_anticipating_team_is_not_below_the_patrol() {
     // The target: above patrol on generated towns, on average; with
-    // 1 point for rounding over 8 runs of 200 entries. For the team that
-    // ends a tracking on a believed leaver (`agent/configs/anticipate.toml`,
-    // chosen on the shipped scenes only): 91.2 % against patrol's 90.6 % on
-    // these runs; without the cutoff the team caught 88.6 %.
-    let (patrol, _) = patrol_and_anticipate();
-    let sweep = sweep_9001_to_9004(
-        "sweep-anticipate-configured",
-        &[
-            "--policy",
-            "anticipate",
-            "--agents",
-            "3",
-            "--train-config",
-            ANTICIPATE_CONFIG,
-            "--eval-config",
-            ANTICIPATE_CONFIG,
-        ],
-    );
-    let anticipate = sweep["runs"].as_array().unwrap();
-    assert_eq!(anticipate.len(), patrol.len(), "{sweep}");
+    // 1 point for rounding over 8 runs of 200 entries. The team ends a
+    // tracking on a believed leaver (`leaving-cutoff`, chosen on the shipped
+    // scenes only): 91.2 % against patrol's 90.6 % on these runs; without
+    // that end it caught 88.6 %.
+    let (patrol, anticipate) = patrol_and_anticipate();
     let (p, a) = (
         mean_of(patrol, "capture_rate"),
         mean_of(anticipate, "capture_rate"),

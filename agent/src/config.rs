@@ -181,9 +181,11 @@ pub struct AgentConfig {
     /// human's intent, and once the belief that the human is leaving the town
     /// (its mass on the entrances) exceeds this, it stops following and flies
     /// back to its post. A leaver is never worth a reward, and a robot away
-    /// from its post misses whoever passes it meanwhile. Default 1.0 (off: a
-    /// tracking runs until the human enters or leaves, and no belief is
-    /// inferred for it); agent/ALGORITHM.md, "Anticipation".
+    /// from its post misses whoever passes it meanwhile.
+    /// [`ANTICIPATE_LEAVING_CUTOFF`] for `anticipate`; 1.0 (off: a tracking
+    /// runs until the human enters or leaves, and no belief is inferred for
+    /// it) for every other policy; agent/ALGORITHM.md, "Ending a tracking on
+    /// a believed leaver".
     pub leaving_cutoff: f64,
     /// Movement cost per metre of distance to the goal, subtracted from Q in
     /// the choice only (never in learning). Default 0.0 = off in training
@@ -246,6 +248,14 @@ impl Default for AgentConfig {
 /// used 1/10 000 at test and 1/100 in training.
 pub const EVAL_MOVEMENT_COST: f64 = 0.001;
 
+/// The anticipating agent's [`AgentConfig::leaving_cutoff`], in training and
+/// evaluation alike. Chosen on seeds 1–10 of the shipped scenes among 0.5–0.9:
+/// below 0.7 the testing scene falls off a cliff (a human bound for a building
+/// there looks like a leaver for a while), above it fewer leavers are dropped.
+/// Held out on seeds 21–25 it put the team above patrol on every seed of both
+/// scenes (agent/ALGORITHM.md, "Ending a tracking on a believed leaver").
+pub const ANTICIPATE_LEAVING_CUTOFF: f64 = 0.7;
+
 impl AgentConfig {
     /// The authors' training values for `kind`: intent and rnn keep their goal
     /// with probability 0.98 and learn; random and greedy keep it with 0.998
@@ -306,13 +316,15 @@ impl AgentConfig {
     /// tracking and the tracking itself) and α = 0.01 (a step per decision,
     /// about ten times as many as the paper's agent takes). Chosen on
     /// training seeds 1–2, evaluation world seeds 1001–1002: n = 1, 3, 8,
-    /// 16, 32 and α = 0.05, 0.01, 0.003.
+    /// 16, 32 and α = 0.05, 0.01, 0.003. A tracking ends early on a believed
+    /// leaver ([`ANTICIPATE_LEAVING_CUTOFF`]).
     fn anticipate_training() -> AgentConfig {
         AgentConfig {
             policy: PolicyKind::Anticipate,
             epsilon: 0.2,
             alpha: 0.01,
             n_step: 8,
+            leaving_cutoff: ANTICIPATE_LEAVING_CUTOFF,
             ..AgentConfig::default()
         }
     }
@@ -450,6 +462,26 @@ mod tests {
     }
 
     #[test]
+    fn only_the_anticipating_team_ends_a_tracking_on_a_believed_leaver() {
+        for kind in [
+            PolicyKind::Intent,
+            PolicyKind::Rnn,
+            PolicyKind::Random,
+            PolicyKind::Greedy,
+            PolicyKind::Patrol,
+            PolicyKind::Anticipate,
+        ] {
+            let cutoff = match kind {
+                PolicyKind::Anticipate => ANTICIPATE_LEAVING_CUTOFF,
+                _ => 1.0,
+            };
+            for c in [AgentConfig::training(kind), AgentConfig::evaluation(kind)] {
+                assert_eq!(c.leaving_cutoff, cutoff, "{kind:?}");
+            }
+        }
+    }
+
+    #[test]
     fn decay_is_stepwise_per_decay_every_ticks() {
         let c = AgentConfig::default();
         assert_eq!(c.decayed(0.05, 999), 0.05);
@@ -484,10 +516,7 @@ mod tests {
                 .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
             seen += 1;
         }
-        assert!(seen >= 2, "town.toml and anticipate.toml");
-        let text = std::fs::read_to_string(dir.join("anticipate.toml")).unwrap();
-        let c: AgentConfig = toml::from_str(&text).unwrap();
-        assert_eq!(c.leaving_cutoff, 0.7);
+        assert!(seen >= 1, "town.toml");
     }
 
     #[test]

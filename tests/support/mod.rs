@@ -9,11 +9,6 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-/// `agent/configs/anticipate.toml`: the anticipating team that ends a
-/// tracking once its human is believed to be leaving (`leaving-cutoff`).
-pub const ANTICIPATE_CONFIG: &str =
-    concat!(env!("CARGO_MANIFEST_DIR"), "/agent/configs/anticipate.toml");
-
 /// The binary under test.
 pub fn imarl() -> Command {
     let mut cmd = Command::new(env!("CARGO_BIN_EXE_imarl"));

@@ -44,9 +44,11 @@ pub fn replay(
     );
     let policy = match &spec.theta_in {
         None => Policy::default(),
-        Some(path) => imarl_agent::checkpoint::load_policy(path).with_context(|| {
-            format!("cannot load θ {} of {}", path.display(), run_dir.display())
-        })?,
+        Some(path) => {
+            imarl_agent::checkpoint::load_policy_of(path, spec.policy).with_context(|| {
+                format!("cannot load θ {} of {}", path.display(), run_dir.display())
+            })?
+        }
     };
     let mut engine = Engine::new(&spec, scene.clone(), policy, false)?;
     engine.run(each)?;
