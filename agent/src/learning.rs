@@ -11,13 +11,32 @@
 //! θ ← θ + α δ φ_τ                             r̄ ← r̄ + β δ
 //! ```
 //!
-//! `n = 1` is exactly Algorithm 1 lines 12–15. The step is not applied here:
+//! `n = 1` is exactly Algorithm 1 lines 12–15, with one bound on α
+//! ([`step_size`]). The step is not applied here:
 //! it is returned as a [`PolicyUpdate`] that every copy of the team's θ applies
 //! in the same order.
 
 use crate::policy::{Policy, PolicyUpdate, THETA_LEN};
 use crate::AgentConfig;
 use imarl_sim::RobotId;
+
+/// α for a step on `phi` at `tick` by one of `learners` robots sharing θ:
+/// the decayed α, but at most `1/(learners·‖φ‖²)`.
+///
+/// A step moves `Q(φ)` by `α‖φ‖²δ`, and the steps of robots rewarded at the
+/// same tick add up (over one building they decide on nearly the same φ);
+/// the bound keeps their sum from passing the target `G` (normalised least
+/// mean squares), which is what keeps semi-gradient Sarsa stable. φ's
+/// aggregates are sums over the other agents, so `‖φ‖²` grows with the
+/// square of the team: α = 0.05 made θ diverge with 16 robots (to 1e10
+/// within 20 reward iterations), where with three robots the bound never
+/// binds (θ bit for bit the same on the shipped scenes).
+pub fn step_size(config: &AgentConfig, tick: u64, phi: &[f32; THETA_LEN], learners: usize) -> f64 {
+    let alpha = config.decayed(config.alpha, tick);
+    let norm2: f64 = phi.iter().map(|&v| f64::from(v) * f64::from(v)).sum();
+    let most = 1.0 / (learners.max(1) as f64 * norm2);
+    alpha.min(most)
+}
 use std::collections::VecDeque;
 
 /// One decision point of the Sarsa chain.
@@ -98,6 +117,7 @@ impl Learner {
         policy: &Policy,
         config: &AgentConfig,
         learn: bool,
+        learners: usize,
     ) -> Option<PolicyUpdate> {
         let n = config.n_step.max(1);
         let update = if learn && reward != 0.0 && !self.points.is_empty() {
@@ -111,7 +131,7 @@ impl Learner {
             g += q as f64;
             let phi_tau = &self.points[tau].phi;
             let delta = g - policy.theta.dot(phi_tau) as f64;
-            let alpha = config.decayed(config.alpha, tick);
+            let alpha = step_size(config, tick, phi_tau, learners);
             let beta = config.decayed(config.beta, tick);
             Some(PolicyUpdate {
                 tick,
@@ -155,6 +175,24 @@ mod tests {
     }
 
     #[test]
+    fn a_step_never_moves_q_past_its_target_even_when_the_learners_coincide() {
+        let c = config(1);
+        // ‖φ‖² = 1 + 4 = 5: α‖φ‖² = 0.25, below 1: α itself.
+        let small = phi(&[(0, 1.0), (9, 2.0)]);
+        assert_eq!(step_size(&c, 0, &small, 1), 0.05);
+        // Four learners on it could move Q by 4 · 0.25 = 1 · δ: still α.
+        assert_eq!(step_size(&c, 0, &small, 4), 0.05);
+        // Five would pass the target: 1 / (5 · 5).
+        assert!((step_size(&c, 0, &small, 5) - 0.04).abs() < 1e-12);
+        // A φ summed over 63 teammates: ‖φ‖² = 1 + 63² = 3970.
+        let big = phi(&[(0, 1.0), (9, 63.0)]);
+        let a = step_size(&c, 0, &big, 1);
+        assert!((a * 3970.0 - 1.0).abs() < 1e-9, "{a}");
+        // No learners is one (the robot itself).
+        assert_eq!(step_size(&c, 0, &big, 0), a);
+    }
+
+    #[test]
     fn one_step_sarsa_matches_hand_computation() {
         // θ[0] = 0.5, θ[40] = −1, θ[72] = 2; r̄ = 0.1.
         let mut theta = Theta::zeros();
@@ -172,7 +210,7 @@ mod tests {
         let c = config(1);
         let mut l = Learner::new(1);
         assert_eq!(
-            l.decide(RobotId(0), 10, 0.0, phi_a, 0.5, &policy, &c, true),
+            l.decide(RobotId(0), 10, 0.0, phi_a, 0.5, &policy, &c, true, 1),
             None
         );
         l.receive_reward(12, 1.0);
@@ -180,7 +218,7 @@ mod tests {
         let r = l.take_rewards(15);
         assert_eq!(r, 1.5);
         let u = l
-            .decide(RobotId(0), 15, r, phi_b, 1.0, &policy, &c, true)
+            .decide(RobotId(0), 15, r, phi_b, 1.0, &policy, &c, true, 1)
             .unwrap();
         // δ = R − r̄ + Q(φ_b) − Q(φ_a) = 1.5 − 0.1 + 1.0 − 0.5 = 1.9
         assert!((u.alpha_delta - 0.05 * 1.9).abs() < 1e-6);
@@ -214,11 +252,22 @@ mod tests {
                 &policy,
                 &c,
                 false,
+                1,
             );
         }
         // Kept: ticks 2, 3, 4. τ = tick 2 (3 points back from tick 5).
         let u = l
-            .decide(RobotId(1), 5, 2.0, phi(&[(7, 1.0)]), 0.5, &policy, &c, true)
+            .decide(
+                RobotId(1),
+                5,
+                2.0,
+                phi(&[(7, 1.0)]),
+                0.5,
+                &policy,
+                &c,
+                true,
+                1,
+            )
             .unwrap();
         // G = (0 − .25) + (0 − .25) + (2 − .25) + 0.5 = 1.75; Q(φ_τ) = 0 → δ = 1.75
         assert!((u.alpha_delta - 0.05 * 1.75).abs() < 1e-6);
@@ -236,16 +285,16 @@ mod tests {
         let mut l = Learner::new(1);
         let p = phi(&[(0, 1.0)]);
         assert!(l
-            .decide(RobotId(0), 1, 1.0, p, 0.0, &policy, &c, true)
+            .decide(RobotId(0), 1, 1.0, p, 0.0, &policy, &c, true, 1)
             .is_none()); // first
         assert!(l
-            .decide(RobotId(0), 2, 0.0, p, 0.0, &policy, &c, true)
+            .decide(RobotId(0), 2, 0.0, p, 0.0, &policy, &c, true, 1)
             .is_none()); // R = 0
         assert!(l
-            .decide(RobotId(0), 3, 1.0, p, 0.0, &policy, &c, false)
+            .decide(RobotId(0), 3, 1.0, p, 0.0, &policy, &c, false, 1)
             .is_none()); // frozen
         assert!(l
-            .decide(RobotId(0), 4, 1.0, p, 0.0, &policy, &c, true)
+            .decide(RobotId(0), 4, 1.0, p, 0.0, &policy, &c, true, 1)
             .is_some());
     }
 
@@ -255,9 +304,9 @@ mod tests {
         let c = config(1);
         let mut l = Learner::new(1);
         let p = phi(&[(0, 1.0)]);
-        let _ = l.decide(RobotId(0), 2999, 0.0, p, 0.0, &policy, &c, true);
+        let _ = l.decide(RobotId(0), 2999, 0.0, p, 0.0, &policy, &c, true, 1);
         let u = l
-            .decide(RobotId(0), 3000, 1.0, p, 0.0, &policy, &c, true)
+            .decide(RobotId(0), 3000, 1.0, p, 0.0, &policy, &c, true, 1)
             .unwrap();
         assert!((u.alpha_delta as f64 - 0.05 * 0.97f64.powi(3)).abs() < 1e-7);
     }
