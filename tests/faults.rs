@@ -710,15 +710,20 @@ fn hostile_samples_on_every_service_cannot_crash_stop_or_steer_a_run() {
         };
         for hostile in [
             AgentCall {
-                deciders: 1 << 3,
+                deciders: [1 << 3, 0],
                 kind: CallKind::DECIDE,
                 ..call
             }, // a decider beyond the team
             AgentCall {
-                sync_with: 1 << 63,
+                sync_with: [1 << 63, 0],
                 kind: CallKind::DECIDE,
                 ..call
             },
+            AgentCall {
+                sync_with: [0, 1],
+                kind: CallKind::DECIDE,
+                ..call
+            }, // robot 64, in the mask's second word
             AgentCall {
                 rewarded: 1,
                 reward: f32::NAN,

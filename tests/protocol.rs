@@ -42,8 +42,8 @@ fn decide(epoch: u32, tick: u64, sync_with: u64) -> AgentCall {
         epoch,
         kind: CallKind::DECIDE | CallKind::SYNC,
         tick,
-        sync_with,
-        deciders: 0b001,
+        sync_with: [sync_with, 0],
+        deciders: [0b001, 0],
         ..AgentCall::default()
     }
 }

@@ -110,7 +110,7 @@ fn a_truncated_or_mistyped_run_json_is_refused_naming_the_field() {
 
 #[test]
 fn out_of_range_values_in_run_json_are_refused_naming_the_field() {
-    for (agents, name) in [(0, "spec-agents-0"), (65, "spec-agents-65")] {
+    for (agents, name) in [(0, "spec-agents-0"), (129, "spec-agents-129")] {
         let dir = spoiled_spec(name, |s| s["agents"] = json!(agents));
         refused_by_all(&dir, &["run.json", "agents"]);
     }
@@ -139,6 +139,7 @@ fn a_robot_beyond_the_run_or_a_missing_rnn_file_is_refused() {
     let dir = copy_of_run("spec-robot");
     refused(agent(&dir, "3"), &["robot 3"]);
     refused(slim_agent(&dir, "64"), &["robot 64"]);
+    refused(slim_agent(&dir, "128"), &["robot 128"]);
 
     let dir = spoiled_spec("spec-rnn", |s| {
         for c in s["agent_configs"].as_array_mut().unwrap() {

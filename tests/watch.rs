@@ -55,8 +55,8 @@ fn a_recording_lists_every_channel_with_its_schema() {
         })
         .collect();
     let expect = [
-        ("imarl/frame", "Frame", "imarl.Frame.v1"),
-        ("imarl/status", "Status", "imarl.Status.v1"),
+        ("imarl/frame", "Frame", "imarl.Frame.v2"),
+        ("imarl/status", "Status", "imarl.Status.v2"),
         ("imarl/viewer/truth", "Truth", "imarl.Truth.v1"),
         ("imarl/sim/report", "AgentReport", "imarl.AgentReport.v1"),
         ("imarl/sightings", "SightingBatch", "imarl.SightingBatch.v1"),
@@ -73,8 +73,8 @@ fn a_recording_lists_every_channel_with_its_schema() {
         ("imarl/control", "Control", "imarl.Control.v1"),
         ("imarl/robot/0/camera", "Camera", "imarl.Camera.v1"),
         ("imarl/robot/1/camera", "Camera", "imarl.Camera.v1"),
-        ("imarl/robot/0/call", "AgentCall", "imarl.AgentCall.v2"),
-        ("imarl/robot/1/call", "AgentCall", "imarl.AgentCall.v2"),
+        ("imarl/robot/0/call", "AgentCall", "imarl.AgentCall.v3"),
+        ("imarl/robot/1/call", "AgentCall", "imarl.AgentCall.v3"),
     ];
     for (topic, ty, type_name) in expect {
         let (name, enc, msg_enc) = topics

@@ -17,7 +17,7 @@
 //! state allocates nothing.
 
 use crate::Sighting;
-use imarl_sim::{HumanId, Pos, RobotId, MAX_ROBOTS};
+use imarl_sim::{HumanId, Pos, RobotId, RobotSet, MAX_ROBOTS};
 
 /// One observed position of an agent.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -39,9 +39,6 @@ struct Entry {
     own: bool,
 }
 
-// `History::robots_seen` has a bit per robot.
-const _: () = assert!(MAX_ROBOTS <= 64);
-
 const EMPTY: Entry = Entry {
     tick: u64::MAX,
     pos: Pos::new(0.0, 0.0),
@@ -56,7 +53,7 @@ pub struct History {
     robots: Vec<Entry>,
     /// Bit `r`: robot `r`'s ring has held an observation since the last
     /// [`History::clear`], so [`History::robots`] scans only those rings.
-    robots_seen: u64,
+    robots_seen: RobotSet,
     humans: Vec<Entry>,
     /// `(id, slot)` of every known human, sorted by id.
     index: Vec<(HumanId, HumanSlot)>,
@@ -71,7 +68,7 @@ impl History {
             window,
             now: None,
             robots: vec![EMPTY; MAX_ROBOTS * window as usize],
-            robots_seen: 0,
+            robots_seen: RobotSet::EMPTY,
             humans: Vec::new(),
             index: Vec::new(),
             free: Vec::new(),
@@ -92,7 +89,7 @@ impl History {
     pub fn clear(&mut self) {
         self.now = None;
         self.robots.fill(EMPTY);
-        self.robots_seen = 0;
+        self.robots_seen = RobotSet::EMPTY;
         self.humans.fill(EMPTY);
         self.free.clear();
         self.free
@@ -115,7 +112,7 @@ impl History {
         let w = self.window as usize;
         let ring = &mut self.robots[robot.index() * w..(robot.index() + 1) * w];
         put(ring, tick, pos, false);
-        self.robots_seen |= 1 << robot.index();
+        self.robots_seen.insert(robot);
     }
 
     /// Records `human` at `pos` at `tick`; `own`: seen by this robot's camera.
@@ -242,9 +239,8 @@ impl History {
 
     /// The robots with at least one observation in the window, ascending.
     pub fn robots(&self) -> impl Iterator<Item = RobotId> + '_ {
-        (0..MAX_ROBOTS as u16)
-            .filter(|&r| self.robots_seen & (1 << r) != 0)
-            .map(RobotId)
+        self.robots_seen
+            .iter()
             .filter(|&r| self.any_in(self.robot_ring(r)))
     }
 

@@ -56,10 +56,16 @@ pub use viewer::{HumanTruthWire, RecorderProgress, Tape, Truth, TAPE_BYTES, TAPE
 /// A process that joins a run checks it (service attribute `imarl.schema` and
 /// the `schema` field of [`AgentReport`]) and refuses to talk to another version.
 /// 3: recorders get what the simulator publishes on tapes ([`Tape`]).
-pub const SCHEMA_VERSION: u32 = 3;
+/// 4: 128 robots; robot sets travel as [`RobotMask`]s.
+pub const SCHEMA_VERSION: u32 = 4;
 
-/// The most robots a run can hold (θ's robot sets are `u64` masks).
-pub const MAX_ROBOTS: usize = 64;
+/// The most robots a run can hold.
+pub const MAX_ROBOTS: usize = 128;
+
+/// A set of robots on the wire: bit `i % 64` of word `i / 64` is robot `i`.
+/// Two words, not a `u128`, so that the messages keep their 8-byte alignment
+/// and CDR records it as `uint64[2]`.
+pub type RobotMask = [u64; MAX_ROBOTS / 64];
 
 /// The most humans in one camera sample.
 pub const MAX_SEEN: usize = 64;

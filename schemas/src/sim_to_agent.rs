@@ -3,7 +3,7 @@
 
 use iceoryx2::prelude::ZeroCopySend;
 
-use crate::{MAX_ROBOTS, MAX_SEEN};
+use crate::{RobotMask, MAX_ROBOTS, MAX_SEEN};
 
 /// One robot's position in a frame.
 #[repr(C)]
@@ -24,7 +24,7 @@ pub struct RobotPose {
 /// other's positions, not their goals). Published every tick, without a wake-up.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
-#[type_name("imarl.Frame.v1")]
+#[type_name("imarl.Frame.v2")]
 pub struct Frame {
     /// Simulator incarnation: it grows when a restarted simulator resumes from a
     /// snapshot, and ticks may then go back.
@@ -155,7 +155,7 @@ impl std::ops::BitOrAssign for CallKind {
 /// ride on it (a reward always forces a decision, Algorithm 1 line 12).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
-#[type_name("imarl.AgentCall.v2")]
+#[type_name("imarl.AgentCall.v3")]
 pub struct AgentCall {
     /// Simulator incarnation.
     pub epoch: u32,
@@ -163,10 +163,10 @@ pub struct AgentCall {
     pub kind: CallKind,
     /// The tick of the call.
     pub tick: u64,
-    /// Teammates whose sightings batch for this tick a decider waits for (bit mask).
-    pub sync_with: u64,
+    /// Teammates whose sightings batch for this tick a decider waits for.
+    pub sync_with: RobotMask,
     /// Every agent deciding at this tick (a sharer wakes them when its batch is out).
-    pub deciders: u64,
+    pub deciders: RobotMask,
     /// This robot's reward at this tick (valid when `rewarded` is 1).
     pub reward: f32,
     /// 1 when the robot got a reward event at this tick.

@@ -3,7 +3,7 @@
 
 use iceoryx2::prelude::ZeroCopySend;
 
-use crate::{MAX_ROBOTS, THETA_LEN};
+use crate::{RobotMask, MAX_ROBOTS, THETA_LEN};
 
 /// A goal on the wire: a [`GoalKind`] and the target or human it names.
 #[repr(C)]
@@ -82,7 +82,7 @@ impl Default for PolicySnapshot {
 /// The simulator's status, for the supervisor and viewers (history 1).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
-#[type_name("imarl.Status.v1")]
+#[type_name("imarl.Status.v2")]
 pub struct Status {
     /// Simulator epoch.
     pub epoch: u32,
@@ -96,8 +96,8 @@ pub struct Status {
     pub captured: u64,
     /// Reward iterations (ticks with a reward).
     pub iterations: u64,
-    /// Robots whose agent is live (mask).
-    pub live: u64,
+    /// Robots whose agent is live.
+    pub live: RobotMask,
     /// Number of valid entries in `goals`.
     pub robots: u32,
     /// Padding, zero.
@@ -115,7 +115,7 @@ impl Default for Status {
             entered: 0,
             captured: 0,
             iterations: 0,
-            live: 0,
+            live: [0; 2],
             robots: 0,
             reserved: 0,
             goals: [WireGoal::default(); MAX_ROBOTS],

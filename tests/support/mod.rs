@@ -77,6 +77,7 @@ pub fn comparable_summary(dir: &Path) -> Value {
     let o = s.as_object_mut().unwrap();
     o.remove("wall_s");
     o.remove("run_cpu_s");
+    o.remove("clock_s");
     o.remove("engine");
     s
 }

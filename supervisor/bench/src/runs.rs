@@ -54,6 +54,8 @@ pub struct Outcome {
     pub warnings: usize,
     /// Of them, agents' decisions taken after waiting out a teammate's batch.
     pub batch_timeouts: usize,
+    /// `summary.json`'s `clock_s`: the ticks' time, start-up left out.
+    pub clock_s: Option<f64>,
     /// `summary.json`'s `late_ticks` (realtime runs).
     pub late_ticks: Option<u64>,
     /// `summary.json`'s `max_lag_ms` (realtime runs).
@@ -150,6 +152,7 @@ pub fn train(run: &Train, out: &Path, hook: &mut dyn FnMut(&Path, u32)) -> Resul
         summary_wall_s: summary.as_ref().and_then(|s| s["wall_s"].as_f64()),
         warnings,
         batch_timeouts,
+        clock_s: summary.as_ref().and_then(|s| s["clock_s"].as_f64()),
         late_ticks: summary.as_ref().and_then(|s| s["late_ticks"].as_u64()),
         max_lag_ms: summary.as_ref().and_then(|s| s["max_lag_ms"].as_f64()),
     })

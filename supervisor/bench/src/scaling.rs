@@ -1,9 +1,12 @@
 //! `scaling_ticks_per_s`: lockstep ticks per second of `imarl train` as
-//! processes with N agents, and the cost of one agent-tick (wall / (ticks ·
-//! N)). The target holds when that cost grows at most linearly with N: the
-//! slope of log(cost) against log(N) is at most 1. Then a realtime run at
-//! [`REALTIME_HZ`] with the most agents: the share of its ticks that started
-//! late (`summary.json`'s `late_ticks`), which should stay at most 1 %.
+//! processes with N agents, and the cost of one agent-tick (clock time /
+//! (ticks · N), the clock time being `summary.json`'s `clock_s`: from the
+//! whole team there to the end, so start-up, which grows with N, is
+//! reported apart as `scaling_startup_s`). The target holds when that cost
+//! grows at most linearly with N: the slope of log(cost) against log(N) is
+//! at most 1. Then a realtime run at [`REALTIME_HZ`] with
+//! [`REALTIME_AGENTS`]: the share of its ticks that started late
+//! (`summary.json`'s `late_ticks`), which should stay at most 1 %.
 
 use crate::results::{number, Results};
 use crate::runs::{self, Scratch, Train};
@@ -12,8 +15,17 @@ use anyhow::{Context, Result};
 use std::path::Path;
 use std::time::Duration;
 
-/// Agent counts measured.
-pub const AGENTS: [u16; 6] = [1, 3, 8, 16, 32, 64];
+/// Agent counts measured; the full run adds the most a run can hold.
+pub fn agents(size: Size) -> Vec<u16> {
+    let mut n = vec![1, 3, 8, 16, 32, 64];
+    if !size.quick {
+        n.push(imarl_schemas::MAX_ROBOTS as u16);
+    }
+    n
+}
+
+/// Agents of the realtime run.
+pub const REALTIME_AGENTS: u16 = 64;
 
 /// The realtime run's tick rate: the paper's robots decide at a few hertz,
 /// the world a realtime run simulates at 20 Hz is the rate a viewer watches.
@@ -30,7 +42,8 @@ fn iterations(size: Size, agents: u16) -> u64 {
         (false, 4..=8) => 500,
         (false, 9..=16) => 300,
         (false, 17..=32) => 200,
-        (false, _) => 50,
+        (false, 33..=64) => 50,
+        (false, _) => 20,
     }
 }
 
@@ -38,7 +51,8 @@ fn iterations(size: Size, agents: u16) -> u64 {
 fn cap(size: Size, agents: u16) -> Duration {
     Duration::from_secs(match agents {
         0..=32 => size.pick(6, 60),
-        _ => size.pick(20, 120),
+        33..=64 => size.pick(20, 120),
+        _ => 240,
     })
 }
 
@@ -46,7 +60,7 @@ fn cap(size: Size, agents: u16) -> Duration {
 pub fn measure(size: Size, imarl: &Path, results: &mut Results) -> Result<()> {
     let scratch = Scratch::new("scaling")?;
     let mut points = Vec::new();
-    for n in AGENTS {
+    for n in agents(size) {
         let run = Train {
             imarl,
             engine: "processes",
@@ -60,10 +74,12 @@ pub fn measure(size: Size, imarl: &Path, results: &mut Results) -> Result<()> {
         let o = runs::train(&run, &scratch.run_dir(&format!("n{n}")), &mut |_, _| {})
             .with_context(|| format!("{n} agents"))?;
         let ticks = o.ticks.unwrap_or(0) as f64;
-        let tps = ticks / o.wall_s;
-        let per_agent_tick_us = o.wall_s * 1e6 / (ticks * n as f64);
+        // A capped run wrote no summary: its wall time is all there is.
+        let clock_s = o.clock_s.unwrap_or(o.wall_s);
+        let tps = ticks / clock_s;
+        let per_agent_tick_us = clock_s * 1e6 / (ticks * n as f64);
         eprintln!(
-            "  {n} agents: {ticks} ticks in {:.2} s{}",
+            "  {n} agents: {ticks} ticks in {clock_s:.2} s of clock, {:.2} s in all{}",
             o.wall_s,
             if o.timed_out { " (hit the cap)" } else { "" }
         );
@@ -78,6 +94,13 @@ pub fn measure(size: Size, imarl: &Path, results: &mut Results) -> Result<()> {
             per_agent_tick_us,
             1,
             "",
+            None,
+        );
+        results.figure(
+            &format!("scaling_startup_s.{n}"),
+            o.wall_s - clock_s,
+            2,
+            "spawn to clock start, and the end",
             None,
         );
         results.set(&format!("scaling_capped.{n}"), o.timed_out);
@@ -103,7 +126,7 @@ pub fn measure(size: Size, imarl: &Path, results: &mut Results) -> Result<()> {
 /// (its clock starts once they joined and decided, so start-up is not
 /// counted; the cap still allows for it).
 fn realtime(size: Size, imarl: &Path, scratch: &Scratch, results: &mut Results) -> Result<()> {
-    let n = AGENTS[AGENTS.len() - 1];
+    let n = REALTIME_AGENTS;
     let ticks = size.pick(200, 600);
     let run = Train {
         imarl,

@@ -3,7 +3,7 @@
 //! dropped and counted ([`Rejects`]), never trusted.
 
 use imarl_agent::{PolicyUpdate, THETA_LEN};
-use imarl_schemas::{GoalKind, PolicyUpdateMsg, WireGoal, PHI_BLOCK};
+use imarl_schemas::{GoalKind, PolicyUpdateMsg, RobotMask, WireGoal, PHI_BLOCK};
 use imarl_sim::{Goal, HumanId, Pos, RobotId, RobotSet, Scene, TargetId};
 
 const _: () = assert!(THETA_LEN == imarl_schemas::THETA_LEN);
@@ -111,15 +111,12 @@ pub fn goal_from_wire(scene: &Scene, goal: WireGoal) -> Result<Option<Goal>, Rej
 }
 
 /// A robot set from the wire: no robot beyond the run's.
-pub fn robot_set(mask: u64, robots: usize) -> Result<RobotSet, Reject> {
-    let team = if robots >= 64 {
-        u64::MAX
-    } else {
-        (1u64 << robots) - 1
-    };
-    (mask & !team == 0)
-        .then_some(RobotSet(mask))
-        .ok_or(Reject::Robot)
+pub fn robot_set(mask: RobotMask, robots: usize) -> Result<RobotSet, Reject> {
+    let set = RobotSet::from_words(mask);
+    let team = u128::MAX
+        .checked_shr(128 - robots.min(128) as u32)
+        .unwrap_or(0);
+    (set.0 & !team == 0).then_some(set).ok_or(Reject::Robot)
 }
 
 /// A tick from the wire: at most [`MAX_TICK`].
@@ -246,7 +243,7 @@ fn own_type(phi: &[f32; THETA_LEN]) -> usize {
 pub const MAX_STEP: f32 = 1e3;
 
 /// The largest φ entry: a sum of intent probabilities over the agents of one
-/// type (at most 64 robots, and far fewer humans alive at once).
+/// type (at most 128 robots, and far fewer humans alive at once).
 pub const MAX_PHI: f32 = 4096.0;
 
 /// A policy update from the wire, validated: robot in range, numbers finite
@@ -487,7 +484,7 @@ mod fuzz {
         fn random_statuses_are_validated(bytes in proptest::collection::vec(any::<u8>(), 1..64)) {
             let status: imarl_schemas::Status = from_bytes(&bytes);
             if status_check(&status, 3).is_ok() {
-                prop_assert!(status.robots == 3 && status.live >> 3 == 0 && status.tick <= MAX_TICK);
+                prop_assert!(status.robots == 3 && RobotSet::from_words(status.live).0 >> 3 == 0 && status.tick <= MAX_TICK);
             }
         }
 

@@ -325,6 +325,11 @@ pub struct Summary {
     /// recorder or viewer is not counted); inproc: of the one process.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub run_cpu_s: Option<f64>,
+    /// Processes: seconds from the simulator's clock start (the whole team
+    /// there) to the run's end, of its last incarnation; `wall_s` without
+    /// the start-up, what a run's ticks cost. Absent in-process.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub clock_s: Option<f64>,
     /// Realtime runs of the processes: ticks that started after their
     /// deadline ([`crate::lateness::Lateness`] says what the deadline is),
     /// every simulator incarnation. Absent in lockstep, where no tick has a
@@ -388,6 +393,9 @@ pub struct WorldEnd {
     /// on a shared machine (`record_overhead.sim_cpu_ratio`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub sim_cpu_s: Option<f64>,
+    /// Processes: see [`Summary::clock_s`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub clock_s: Option<f64>,
     /// Realtime runs of the processes: see [`Summary::late_ticks`].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub late_ticks: Option<u64>,
@@ -419,6 +427,7 @@ impl WorldEnd {
             recorder_held_s: None,
             recorder_gone: None,
             sim_cpu_s: None,
+            clock_s: None,
             late_ticks: None,
             max_lag_ms: None,
         }
@@ -534,6 +543,7 @@ impl Summary {
             stalled: world.stalled,
             stall_ticks: spec.stall_ticks,
             run_cpu_s: end.run_cpu_s,
+            clock_s: world.clock_s,
             late_ticks: world.late_ticks,
             max_lag_ms: world.max_lag_ms,
             relay_gaps: None,

@@ -365,7 +365,7 @@ impl Mind {
         if !call.kind.contains(CallKind::DECIDE) {
             return Ok(());
         }
-        let mut sync_with = RobotSet(call.sync_with);
+        let mut sync_with = RobotSet::from_words(call.sync_with);
         sync_with.remove(self.me);
         if !self.realtime && !call.kind.contains(CallKind::REALTIME) {
             match self.await_batches(ports, listener, waitset, call.tick, sync_with)? {
@@ -394,7 +394,7 @@ impl Mind {
             ports,
             t,
             call.kind.contains(CallKind::SYNC),
-            RobotSet(call.deciders),
+            RobotSet::from_words(call.deciders),
         )
     }
 
@@ -427,7 +427,7 @@ impl Mind {
                 {
                     // A sharer died: wait for fewer.
                     Interim::Amend(c) => {
-                        sync_with = RobotSet(c.sync_with);
+                        sync_with = RobotSet::from_words(c.sync_with);
                         sync_with.remove(self.me);
                     }
                     Interim::Abandon(verdict) => {

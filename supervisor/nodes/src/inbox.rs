@@ -296,7 +296,8 @@ impl Inbox {
         if c.kind.unknown() != CallKind::NONE || c.rewarded > 1 || c.goal_ended > 1 {
             return Err(Reject::Field);
         }
-        codec::robot_set(c.deciders | c.sync_with, self.robots)?;
+        codec::robot_set(c.deciders, self.robots)?;
+        codec::robot_set(c.sync_with, self.robots)?;
         if c.rewarded == 1 && !(c.reward.is_finite() && c.reward.abs() <= codec::MAX_REWARD) {
             return Err(Reject::Number);
         }

@@ -76,6 +76,9 @@ struct Sim {
     stop_requested: bool,
     /// Realtime: how late ticks started, the snapshot's on a resume.
     lateness: Lateness,
+    /// When the clock started: the team was there (a resumed simulator:
+    /// when it went on).
+    clock_started: Instant,
 }
 
 /// Runs the simulator of the run in `dir`; `resume`: continue from its
@@ -155,6 +158,7 @@ pub fn run(dir: &Path, resume: bool, child: bool, open_tap: OpenTap) -> Result<(
         rejects: Rejects::default(),
         stop_requested: false,
         lateness,
+        clock_started: Instant::now(),
     };
     sim.run(&waitset, &listener, resume)?;
     Ok(())
@@ -243,6 +247,7 @@ impl Sim {
             };
             self.await_team(waitset, listener, wait)?;
         }
+        self.clock_started = Instant::now();
         let tick_period = match self.spec.clock {
             Clock::Realtime { tick_hz } => Duration::from_secs_f64(1.0 / tick_hz),
             Clock::Lockstep => Duration::ZERO,
@@ -453,7 +458,7 @@ impl Sim {
             entered: world.entered(),
             captured: world.captured(),
             iterations: self.town.stats().iterations,
-            live: self.town.live().0,
+            live: self.town.live().to_words(),
             robots: self.spec.agents as u32,
             ..Status::default()
         };
@@ -474,8 +479,8 @@ impl Sim {
             epoch: self.epoch,
             kind,
             tick: calls.tick,
-            sync_with: sync_with.0,
-            deciders: calls.deciders.0,
+            sync_with: sync_with.to_words(),
+            deciders: calls.deciders.to_words(),
             reward: reward.unwrap_or(0.0),
             rewarded: reward.is_some() as u32,
             goal_ended: self.town.goal_ended(robot) as u32,
@@ -677,6 +682,7 @@ impl Sim {
         let mut end = WorldEnd::of(&self.town, self.spec.agents, self.rejects.total());
         self.ports.tap.finish(&mut end);
         end.sim_cpu_s = imarl_core::report::cpu_seconds(false);
+        end.clock_s = Some(self.clock_started.elapsed().as_secs_f64());
         if !matches!(self.spec.clock, Clock::Lockstep) {
             end.late_ticks = Some(self.lateness.late_ticks);
             end.max_lag_ms = Some(self.lateness.max_lag_ms);

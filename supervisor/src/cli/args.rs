@@ -36,7 +36,7 @@ pub(super) struct CommonArgs {
     #[arg(long, default_value = "training")]
     pub(super) scene: String,
     /// Number of robots (one agent process each).
-    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u16).range(1..=64))]
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u16).range(1..=imarl_schemas::MAX_ROBOTS as i64))]
     pub(super) agents: u16,
     /// Seed of the world and of every agent.
     #[arg(long, default_value_t = 1)]

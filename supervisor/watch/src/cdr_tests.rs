@@ -188,12 +188,12 @@ fn camera() -> impl Strategy<Value = Camera> {
 }
 
 fn call() -> impl Strategy<Value = AgentCall> {
-    (any::<[u32; 7]>(), any::<[u64; 3]>(), f32s()).prop_map(|(a, b, reward)| AgentCall {
+    (any::<[u32; 7]>(), any::<[u64; 5]>(), f32s()).prop_map(|(a, b, reward)| AgentCall {
         epoch: a[0],
         kind: CallKind::from_bits(a[1]),
         tick: b[0],
-        sync_with: b[1],
-        deciders: b[2],
+        sync_with: [b[1], b[2]],
+        deciders: [b[3], b[4]],
         reward,
         rewarded: a[2],
         goal_ended: a[3],
@@ -267,7 +267,7 @@ fn control() -> impl Strategy<Value = Control> {
 fn status() -> impl Strategy<Value = Status> {
     (
         any::<[u32; 2]>(),
-        any::<[u64; 5]>(),
+        any::<[u64; 6]>(),
         vec(goal(), 0..=MAX_ROBOTS),
     )
         .prop_map(|(a, b, g)| {
@@ -278,7 +278,7 @@ fn status() -> impl Strategy<Value = Status> {
                 entered: b[1],
                 captured: b[2],
                 iterations: b[3],
-                live: b[4],
+                live: [b[4], b[5]],
                 ..Status::default()
             };
             m.robots = filled(&mut m.goals, &g);
@@ -378,8 +378,8 @@ fn a_status_schema_is_the_ros2msg_text_ros_2_writes() {
     assert_eq!(
         Status::ros2msg(),
         format!(
-            "# imarl.Status.v1\nuint32 epoch\nuint32 finished\nuint64 tick\nuint64 entered\n\
-             uint64 captured\nuint64 iterations\nuint64 live\nimarl/WireGoal[] goals\n\
+            "# imarl.Status.v2\nuint32 epoch\nuint32 finished\nuint64 tick\nuint64 entered\n\
+             uint64 captured\nuint64 iterations\nuint64[2] live\nimarl/WireGoal[] goals\n\
              {sep}\nMSG: imarl/WireGoal\n# imarl.WireGoal.v1\nuint32 kind\nuint32 id\n"
         )
     );
@@ -426,13 +426,15 @@ fn hostile_bytes_are_errors_naming_type_and_field() {
     f.robots[1].x = 3.0;
     let mut bytes = Vec::new();
     encode_into(&f, &mut bytes);
-    // The sequence's length said to be 65 of at most 64, and 4 billion.
-    for n in [65u32, u32::MAX] {
+    // The sequence's length said to be 129 of at most 128, and 4 billion.
+    for n in [129u32, u32::MAX] {
         let mut huge = bytes.clone();
         huge[20..24].copy_from_slice(&n.to_le_bytes());
         let e = format!("{:#}", decode::<Frame>(&huge).unwrap_err());
         assert!(
-            e.contains("imarl/msg/Frame") && e.contains("field robots") && e.contains("at most 64"),
+            e.contains("imarl/msg/Frame")
+                && e.contains("field robots")
+                && e.contains("at most 128"),
             "{e}"
         );
     }

@@ -10,8 +10,8 @@
 //! | frame  | `1u32`, epoch u32, tick u64, count u32              | robot u16, present u16, x f32, y f32        |
 //! | camera | `2u32`, epoch u32, tick u64, count u32, robot u32   | human u32, x f32, y f32                     |
 //! | truth  | `3u32`, epoch u32, tick u64, count u32              | human u32, goal_target u32, x f32, y f32    |
-//! | status | `4u32`, epoch u32, tick u64, robots u32, finished u32, entered u64, captured u64, iterations u64, live u64 | goal kind u32, goal id u32 |
-//! | call   | `5u32`, epoch u32, tick u64, `0u32`, kind u32, sync_with u64, deciders u64, reward f32, rewarded u32, goal_ended u32, robot u32, owner u32, iterations u32 | none |
+//! | status | `4u32`, epoch u32, tick u64, robots u32, finished u32, entered u64, captured u64, iterations u64, live u64[2] | goal kind u32, goal id u32 |
+//! | call   | `5u32`, epoch u32, tick u64, `0u32`, kind u32, sync_with u64[2], deciders u64[2], reward f32, rewarded u32, goal_ended u32, robot u32, owner u32, iterations u32 | none |
 //!
 //! Only the valid entries travel (`[..count]`), and a reader rebuilds the
 //! message the per-tick service carried, so a recording is the same either way.
@@ -23,8 +23,8 @@ use iceoryx2::prelude::PortFactory as _;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory;
 use imarl_ipc::{self as ipc, qos, RunIpc, Svc};
 use imarl_schemas::{
-    services, AgentCall, CallKind, Camera, Frame, HumanSeen, HumanTruthWire, RobotPose, Status,
-    Tape, Truth, WireGoal, MAX_HUMANS, MAX_ROBOTS, MAX_SEEN, TAPE_BYTES, TAPE_TICKS,
+    services, AgentCall, CallKind, Camera, Frame, HumanSeen, HumanTruthWire, RobotMask, RobotPose,
+    Status, Tape, Truth, WireGoal, MAX_HUMANS, MAX_ROBOTS, MAX_SEEN, TAPE_BYTES, TAPE_TICKS,
 };
 
 const FRAME: u32 = 1;
@@ -65,6 +65,12 @@ impl Packer {
         self.put(&[v as u32, (v >> 32) as u32]);
     }
 
+    fn put_mask(&mut self, mask: RobotMask) {
+        for word in mask {
+            self.put64(word);
+        }
+    }
+
     fn header(&mut self, kind: u32, epoch: u32, tick: u64, count: u32) {
         self.put(&[kind, epoch]);
         self.put64(tick);
@@ -76,9 +82,10 @@ impl Packer {
         let count = (s.robots as usize).min(MAX_ROBOTS);
         self.header(STATUS, s.epoch, s.tick, count as u32);
         self.put(&[s.finished]);
-        for v in [s.entered, s.captured, s.iterations, s.live] {
+        for v in [s.entered, s.captured, s.iterations] {
             self.put64(v);
         }
+        self.put_mask(s.live);
         for g in &s.goals[..count] {
             self.put(&[g.kind, g.id]);
         }
@@ -88,8 +95,8 @@ impl Packer {
     pub fn call(&mut self, c: &AgentCall) {
         self.header(CALL, c.epoch, c.tick, 0);
         self.put(&[c.kind.bits()]);
-        self.put64(c.sync_with);
-        self.put64(c.deciders);
+        self.put_mask(c.sync_with);
+        self.put_mask(c.deciders);
         self.put(&[
             c.reward.to_bits(),
             c.rewarded,
@@ -224,7 +231,7 @@ impl Unpacker {
                 s.entered = r.u64()?;
                 s.captured = r.u64()?;
                 s.iterations = r.u64()?;
-                s.live = r.u64()?;
+                s.live = r.mask()?;
                 for slot in &mut s.goals[..count] {
                     *slot = WireGoal {
                         kind: r.u32()?,
@@ -239,8 +246,8 @@ impl Unpacker {
                     epoch,
                     tick,
                     kind: CallKind::from_bits(r.u32()?),
-                    sync_with: r.u64()?,
-                    deciders: r.u64()?,
+                    sync_with: r.mask()?,
+                    deciders: r.mask()?,
                     reward: r.f32()?,
                     rewarded: r.u32()?,
                     goal_ended: r.u32()?,
@@ -279,6 +286,9 @@ impl Reader<'_> {
     }
     fn u64(&mut self) -> Result<u64> {
         Ok(self.u32()? as u64 | (self.u32()? as u64) << 32)
+    }
+    fn mask(&mut self) -> Result<RobotMask> {
+        Ok([self.u64()?, self.u64()?])
     }
     fn f32(&mut self) -> Result<f32> {
         Ok(f32::from_bits(self.u32()?))
@@ -470,7 +480,7 @@ mod tests {
             entered: 5,
             captured: u64::MAX - 1,
             iterations: 7,
-            live: 3,
+            live: [3, 1 << 63],
             robots: 2,
             finished: 1,
             ..Status::default()
@@ -481,8 +491,8 @@ mod tests {
             epoch: 2,
             kind: CallKind::DECIDE | CallKind::SYNC,
             tick: 9,
-            sync_with: 1 << 40,
-            deciders: 6,
+            sync_with: [1 << 40, 2],
+            deciders: [6, 0],
             reward: -0.5,
             rewarded: 1,
             goal_ended: 1,
@@ -533,8 +543,8 @@ mod tests {
         let e = first(&kind).unwrap_err().to_string();
         assert!(e.contains("unknown item kind 9"), "{e}");
         let mut count = good;
-        count[16] = 65;
+        count[16] = 129;
         let e = first(&count).unwrap_err().to_string();
-        assert!(e.contains("65 frame robots"), "{e}");
+        assert!(e.contains("129 frame robots"), "{e}");
     }
 }

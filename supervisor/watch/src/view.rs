@@ -261,7 +261,11 @@ fn panel_lines(st: &ViewState) -> Vec<Line<'static>> {
     lines.push(Line::styled("robots (goal)", head));
     if let Some(s) = &st.status {
         for r in 0..s.robots as usize {
-            let live = if s.live >> r & 1 == 1 { "live" } else { "DOWN" };
+            let live = if s.live[r / 64] >> (r % 64) & 1 == 1 {
+                "live"
+            } else {
+                "DOWN"
+            };
             lines.push(Line::from(format!(
                 " R{r} {live}  {}",
                 st.goal_label(s.goals[r])
@@ -509,7 +513,7 @@ mod tests {
             entered: 4,
             captured: 3,
             robots: 2,
-            live: 0b01,
+            live: [0b01, 0],
             ..Status::default()
         };
         status.goals[0] = codec_goal(imarl_schemas::GoalKind::Monitor, 0);

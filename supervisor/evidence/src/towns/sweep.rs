@@ -275,8 +275,11 @@ struct Cell {
 
 /// `imarl sweep`: runs every cell, writes `sweep.json` and `sweep.md`.
 pub fn sweep_cmd(args: SweepArgs) -> Result<()> {
-    if args.agents.iter().any(|&k| !(1..=64).contains(&k)) {
-        return Err(bad_input(anyhow::anyhow!("--agents: each must be 1..=64")));
+    let max = imarl_schemas::MAX_ROBOTS;
+    if args.agents.iter().any(|&k| !(1..=max).contains(&k)) {
+        return Err(bad_input(anyhow::anyhow!(
+            "--agents: each must be 1..={max}"
+        )));
     }
     for (flag, path) in [
         ("--train-config", &args.train_config),

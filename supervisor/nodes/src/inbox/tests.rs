@@ -106,8 +106,8 @@ fn call(epoch: u32, tick: u64) -> AgentCall {
         epoch,
         kind: CallKind::DECIDE | CallKind::SYNC,
         tick,
-        sync_with: 0b101,
-        deciders: 0b111,
+        sync_with: [0b101, 0],
+        deciders: [0b111, 0],
         reward: 0.5,
         rewarded: 1,
         goal_ended: 0,
@@ -172,7 +172,9 @@ fn handle(inbox: &mut Inbox, agent: &mut Agent, c: &AgentCall) -> bool {
     match inbox.call(c, PID) {
         Verdict::Handle { call, new_epoch } => {
             assert!(call.tick <= codec::MAX_TICK);
-            assert_eq!((call.deciders | call.sync_with) >> ROBOTS, 0);
+            for set in [call.deciders, call.sync_with] {
+                assert_eq!(RobotSet::from_words(set).0 >> ROBOTS, 0);
+            }
             if new_epoch {
                 agent.reset_history();
             }
@@ -183,7 +185,7 @@ fn handle(inbox: &mut Inbox, agent: &mut Agent, c: &AgentCall) -> bool {
             }
             let mut unshared = Vec::new();
             agent.take_unshared(call.tick, &mut unshared);
-            let mut from = RobotSet(call.sync_with);
+            let mut from = RobotSet::from_words(call.sync_with);
             from.remove(ME);
             inbox.batches_at(call.tick, from, agent);
             if call.kind.contains(CallKind::DECIDE) {
@@ -276,7 +278,7 @@ proptest! {
         epoch in prop_oneof![Just(0u32), Just(1), any::<u32>()],
         kind in any::<u32>().prop_map(CallKind::from_bits),
         tick in prop_oneof![0u64..64, Just(u64::MAX), Just(codec::MAX_TICK), any::<u64>()],
-        sets in (any::<u64>(), any::<u64>()),
+        sets in (any::<u64>(), any::<u64>(), any::<u64>()),
         reward in prop_oneof![any::<f32>(), Just(f32::NAN), Just(f32::INFINITY), Just(f32::MAX)],
         flags in (0u32..3, 0u32..3),
         owner in prop_oneof![Just(0u32), Just(PID), any::<u32>()],
@@ -284,8 +286,11 @@ proptest! {
         let (mut inbox, mut agent) = primed();
         let c = AgentCall {
             epoch, kind, tick,
-            sync_with: sets.0 & if sets.0 % 2 == 0 { 0b111 } else { u64::MAX },
-            deciders: sets.1 & if sets.1 % 2 == 0 { 0b111 } else { u64::MAX },
+            sync_with: [sets.0 & if sets.0 % 2 == 0 { 0b111 } else { u64::MAX }, 0],
+            deciders: [
+                sets.1 & if sets.1 % 2 == 0 { 0b111 } else { u64::MAX },
+                if sets.1 % 4 == 1 { sets.2 } else { 0 },
+            ],
             reward, rewarded: flags.0, goal_ended: flags.1,
             robot: ME.0 as u32, owner, iterations: 0,
         };
@@ -298,15 +303,16 @@ proptest! {
 #[test]
 fn a_decider_beyond_the_team_is_rejected_not_a_panic() {
     let (mut inbox, mut agent) = primed();
-    for bit in [ROBOTS as u32, 63] {
+    for bit in [ROBOTS as u32, 63, 64, 127] {
+        let (word, bit) = (bit as usize / 64, bit % 64);
         let mut c = call(0, 10);
-        c.deciders |= 1 << bit;
+        c.deciders[word] |= 1 << bit;
         assert!(!handle(&mut inbox, &mut agent, &c));
         let mut c = call(0, 10);
-        c.sync_with |= 1 << bit;
+        c.sync_with[word] |= 1 << bit;
         assert!(!handle(&mut inbox, &mut agent, &c));
     }
-    assert_eq!(inbox.rejects.robot, 4);
+    assert_eq!(inbox.rejects.robot, 8);
     assert!(handle(&mut inbox, &mut agent, &call(0, 10)));
 }
 
@@ -314,7 +320,7 @@ fn a_decider_beyond_the_team_is_rejected_not_a_panic() {
 fn counts_beyond_the_arrays_are_rejected() {
     let mut inbox = inbox();
     let mut f = frame(0, 0);
-    f.count = 65;
+    f.count = imarl_schemas::MAX_ROBOTS as u32 + 1;
     inbox.frame(&f);
     let mut c = camera(0, 0);
     c.count = u32::MAX;
@@ -458,7 +464,7 @@ fn a_restarted_simulators_call_ends_a_wait_instead_of_being_lost() {
     let (mut inbox, _) = primed();
     // Deciding at tick 10 of epoch 0, waiting for a teammate's batch.
     let mut amended = call(0, 10);
-    amended.sync_with = 0b001;
+    amended.sync_with = [0b001, 0];
     assert_eq!(
         inbox.call_while_deciding(&amended, PID, 10),
         Interim::Amend(amended)
