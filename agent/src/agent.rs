@@ -494,7 +494,7 @@ impl Agent {
         let (Some(own), true) = (own, self.config.shared_policy) else {
             return 1;
         };
-        let reach = 2.0 * self.scene.camera_radius as f32;
+        let reach = 2.0 * self.scene.camera_radius;
         let near = |r: RobotId| {
             self.history
                 .latest_robot(r)
