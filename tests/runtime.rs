@@ -7,33 +7,21 @@ use support::*;
 
 #[test]
 fn a_lockstep_run_equals_the_in_process_engine() {
-    let multi = fresh_dir("multi");
-    let inproc = fresh_dir("inproc");
-    for (dir, engine) in [(&multi, "processes"), (&inproc, "inproc")] {
-        run_ok(&[
-            "train",
-            "--iterations",
-            "150",
-            "--seed",
-            "11",
-            "--engine",
-            engine,
-            "--out",
-            dir.to_str().unwrap(),
-        ]);
-    }
-    assert_eq!(comparable_summary(&multi), comparable_summary(&inproc));
+    let (multi, inproc) = run_on_both_engines(
+        "lockstep",
+        &["train", "--iterations", "150", "--seed", "11"],
+    );
+    assert_same_run(
+        &multi,
+        &inproc,
+        &["ledger.jsonl", "goals.jsonl", "theta.bin"],
+    );
     // No tick of a lockstep run has a deadline: no lateness to report.
     let s = json(&multi, "summary.json");
     assert!(
         s.get("late_ticks").is_none() && s.get("max_lag_ms").is_none(),
         "{s}"
     );
-    for file in ["ledger.jsonl", "goals.jsonl", "theta.bin"] {
-        let a = std::fs::read(multi.join(file)).unwrap();
-        let b = std::fs::read(inproc.join(file)).unwrap();
-        assert!(a == b, "{file} differs between processes and inproc");
-    }
     assert_no_leftovers(&multi);
 }
 
@@ -278,32 +266,13 @@ fn a_lockstep_patrol_equals_the_in_process_engine() {
         ("eval", ["--entries", "60"]),
         ("train", ["--iterations", "40"]),
     ] {
-        let multi = fresh_dir(&format!("patrol-{command}-multi"));
-        let inproc = fresh_dir(&format!("patrol-{command}-inproc"));
-        for (dir, engine) in [(&multi, "processes"), (&inproc, "inproc")] {
-            run_ok(&[
-                command,
-                "--policy",
-                "patrol",
-                stop[0],
-                stop[1],
-                "--seed",
-                "21",
-                "--engine",
-                engine,
-                "--out",
-                dir.to_str().unwrap(),
-            ]);
-        }
-        assert_eq!(comparable_summary(&multi), comparable_summary(&inproc));
-        for file in ["ledger.jsonl", "goals.jsonl"] {
-            let a = std::fs::read(multi.join(file)).unwrap();
-            let b = std::fs::read(inproc.join(file)).unwrap();
-            assert!(
-                a == b,
-                "{command}: {file} differs between processes and inproc"
-            );
-        }
+        let (multi, inproc) = run_on_both_engines(
+            &format!("patrol-{command}"),
+            &[
+                command, "--policy", "patrol", stop[0], stop[1], "--seed", "21",
+            ],
+        );
+        assert_same_run(&multi, &inproc, &["ledger.jsonl", "goals.jsonl"]);
         // The robots did leave their posts to track, and came back.
         let goals = std::fs::read_to_string(multi.join("goals.jsonl")).unwrap();
         assert!(goals.contains("track"), "{goals}");
@@ -321,47 +290,27 @@ fn a_lockstep_anticipating_team_equals_the_in_process_engine() {
         ("train", ["--iterations", "40"]),
         ("eval", ["--entries", "40"]),
     ] {
-        let multi = fresh_dir(&format!("anticipate-{command}-multi"));
-        let inproc = fresh_dir(&format!("anticipate-{command}-inproc"));
-        for (dir, engine) in [(&multi, "processes"), (&inproc, "inproc")] {
-            let mut args = vec![
-                command,
-                "--policy",
-                "anticipate",
-                stop[0],
-                stop[1],
-                "--seed",
-                "21",
-                "--engine",
-                engine,
-                "--out",
-                dir.to_str().unwrap(),
-            ];
-            let path: String;
-            if let Some(t) = &theta {
-                path = t.to_str().unwrap().to_string();
-                args.extend(["--theta", &path]);
-            }
-            run_ok(&args);
+        let mut args = vec![
+            command,
+            "--policy",
+            "anticipate",
+            stop[0],
+            stop[1],
+            "--seed",
+            "21",
+        ];
+        let path: String;
+        if let Some(t) = &theta {
+            path = t.to_str().unwrap().to_string();
+            args.extend(["--theta", &path]);
         }
-        assert_eq!(comparable_summary(&multi), comparable_summary(&inproc));
-        for file in ["ledger.jsonl", "goals.jsonl"] {
-            let a = std::fs::read(multi.join(file)).unwrap();
-            let b = std::fs::read(inproc.join(file)).unwrap();
-            assert!(
-                a == b,
-                "{command}: {file} differs between processes and inproc"
-            );
-        }
+        let (multi, inproc) = run_on_both_engines(&format!("anticipate-{command}"), &args);
+        let mut files = vec!["ledger.jsonl", "goals.jsonl"];
         if command == "train" {
-            let a = std::fs::read(multi.join("theta.bin")).unwrap();
-            let b = std::fs::read(inproc.join("theta.bin")).unwrap();
-            assert!(
-                a == b,
-                "train: theta.bin differs between processes and inproc"
-            );
+            files.push("theta.bin");
             theta = Some(inproc.join("theta.bin"));
         }
+        assert_same_run(&multi, &inproc, &files);
         assert_no_leftovers(&multi);
     }
 }

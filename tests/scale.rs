@@ -14,10 +14,9 @@ fn a_lockstep_team_of_128_robots_equals_the_in_process_engine_and_drops_nothing(
     // teammates refused as out of range (544 samples at 16 robots), so θ,
     // the ledger and the goals of the processes parted from the in-process
     // engine's. Here they must agree bit for bit, with nothing refused.
-    let multi = fresh_dir("scale-128-multi");
-    let inproc = fresh_dir("scale-128-inproc");
-    for (dir, engine) in [(&multi, "processes"), (&inproc, "inproc")] {
-        run_ok(&[
+    let (multi, inproc) = run_on_both_engines(
+        "scale-128",
+        &[
             "train",
             "--agents",
             "128",
@@ -25,21 +24,16 @@ fn a_lockstep_team_of_128_robots_equals_the_in_process_engine_and_drops_nothing(
             "10",
             "--seed",
             "7",
-            "--engine",
-            engine,
-            "--out",
-            dir.to_str().unwrap(),
-        ]);
-    }
+        ],
+    );
     let summary = json(&multi, "summary.json");
     assert_eq!(summary["agents"], 128, "{summary}");
     assert_eq!(summary["rejected_samples"], 0, "{summary}");
-    assert_eq!(comparable_summary(&multi), comparable_summary(&inproc));
-    for file in ["theta.bin", "ledger.jsonl", "goals.jsonl"] {
-        let a = std::fs::read(multi.join(file)).unwrap();
-        let b = std::fs::read(inproc.join(file)).unwrap();
-        assert!(a == b, "{file} differs between processes and inproc");
-    }
+    assert_same_run(
+        &multi,
+        &inproc,
+        &["theta.bin", "ledger.jsonl", "goals.jsonl"],
+    );
     let goals = std::fs::read_to_string(multi.join("goals.jsonl")).unwrap();
     assert!(goals.contains("\"robot\":127"), "robot 127 never decided");
     assert_no_leftovers(&multi);

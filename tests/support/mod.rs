@@ -82,6 +82,30 @@ pub fn comparable_summary(dir: &Path) -> Value {
     s
 }
 
+/// Runs `args` (a command and its flags, without `--engine` and `--out`)
+/// as processes and in-process, in fresh directories; returns both.
+pub fn run_on_both_engines(name: &str, args: &[&str]) -> (PathBuf, PathBuf) {
+    let multi = fresh_dir(&format!("{name}-multi"));
+    let inproc = fresh_dir(&format!("{name}-inproc"));
+    for (dir, engine) in [(&multi, "processes"), (&inproc, "inproc")] {
+        let mut all = args.to_vec();
+        all.extend(["--engine", engine, "--out", dir.to_str().unwrap()]);
+        run_ok(&all);
+    }
+    (multi, inproc)
+}
+
+/// Asserts that two runs agree: their summaries but for timing, and
+/// `files` byte for byte.
+pub fn assert_same_run(multi: &Path, inproc: &Path, files: &[&str]) {
+    assert_eq!(comparable_summary(multi), comparable_summary(inproc));
+    for file in files {
+        let a = std::fs::read(multi.join(file)).unwrap();
+        let b = std::fs::read(inproc.join(file)).unwrap();
+        assert!(a == b, "{file} differs between processes and inproc");
+    }
+}
+
 /// Asserts a run left nothing behind in shared memory or the iceoryx2 root.
 pub fn assert_no_leftovers(dir: &Path) {
     let spec = json(dir, "run.json");
