@@ -103,14 +103,18 @@ fn human_at(i: usize, seq: u64) -> (f32, f32) {
     (0.5 * i as f32 + seq as f32 * 0.01, 100.0 - 0.5 * i as f32)
 }
 
-/// A world frame with every one of its 64 robot slots in use.
+/// Robots in [`full_frame`]: 64, as since the first measurement (a frame
+/// holds up to `MAX_ROBOTS`), so the figures stay comparable.
+pub const FRAME_ROBOTS: usize = 64;
+
+/// A world frame with [`FRAME_ROBOTS`] robots in use.
 pub fn full_frame(tick: u64) -> Frame {
     let mut f = Frame {
         tick,
-        count: MAX_ROBOTS as u32,
+        count: FRAME_ROBOTS as u32,
         ..Frame::default()
     };
-    for (i, r) in f.robots.iter_mut().enumerate() {
+    for (i, r) in f.robots[..FRAME_ROBOTS].iter_mut().enumerate() {
         *r = RobotPose {
             robot: i as u16,
             present: 1,

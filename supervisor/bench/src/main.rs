@@ -27,6 +27,7 @@ mod peer;
 mod record;
 mod record_offline;
 mod results;
+mod rnn_eval;
 mod rss;
 mod runs;
 mod scaling;
@@ -69,7 +70,7 @@ enum Group {
     Ipc,
     /// `fanout8_us` (nine processes).
     Fanout,
-    /// `train_wall_s` (the `imarl` binary).
+    /// `train_wall_s` and `rnn.eval_300_entries_s` (the `imarl` binary).
     Train,
     /// `scaling_ticks_per_s` (the `imarl` binary).
     Scaling,
@@ -198,7 +199,8 @@ fn run(cli: &Cli) -> Result<Exit> {
             Group::Decision => decision::measure(size, &mut results),
             Group::Ipc => measure_ipc(size, &mut results),
             Group::Fanout => measure_fanout(size, &mut results),
-            Group::Train => train::measure(size, &imarl, &mut results),
+            Group::Train => train::measure(size, &imarl, &mut results)
+                .and_then(|()| rnn_eval::measure(&imarl, &mut results)),
             Group::Scaling => scaling::measure(size, &imarl, &mut results),
             Group::Rss => rss::measure(size, &imarl, &mut results),
             Group::Record => record::measure(size, &imarl, &mut results),
