@@ -52,8 +52,8 @@ pub struct Counters {
     pub bytes_received: AtomicU64,
     /// Batches the incoming stream skipped (by sequence number).
     pub gaps: AtomicU64,
-    /// Received records of the wrong size or of no route, and batches cut
-    /// short (dropped).
+    /// Received records longer than their type or of no route, and batches
+    /// cut short (dropped).
     pub malformed: AtomicU64,
 }
 
@@ -71,7 +71,7 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Source for Sub<T> {
             if skip.contains(&s.header().publisher_id().value()) {
                 continue;
             }
-            send(wire::bytes_of(s.payload()))?;
+            send(wire::trimmed(wire::bytes_of(s.payload())))?;
         }
         Ok(())
     }
@@ -79,7 +79,7 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> Source for Sub<T> {
 
 /// A relayed service's publisher, any message type.
 trait Sink: Send + Sync {
-    /// Publishes a message; false when its size is not the type's.
+    /// Publishes a message; false when it is longer than the type.
     fn write(&self, body: &[u8]) -> Result<bool>;
     /// Delivers the history to subscribers that came since.
     fn update_connections(&self);

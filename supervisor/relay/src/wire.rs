@@ -3,7 +3,8 @@
 //! events they imply after them. A record is the index of its service in
 //! the stream's [`Routes`](crate::route::Routes) (samples, then events; both
 //! sides derive the same list from the run's channel table) and the message
-//! exactly as iceoryx2 holds it (both hosts run the same schema version,
+//! as iceoryx2 holds it, less its trailing zero bytes ([`trimmed`]: a frame
+//! sized for 128 robots carries 3; both hosts run the same schema version,
 //! checked at the greeting, so the layout is the same; readers validate the
 //! content as they do a local sample). One zenoh message per drain instead
 //! of one per sample: a decision tick's call, camera, frame and wake cross
@@ -78,15 +79,24 @@ pub fn bytes_of<T: Copy>(value: &T) -> &[u8] {
     unsafe { std::slice::from_raw_parts(value as *const T as *const u8, std::mem::size_of::<T>()) }
 }
 
-/// A message from its bytes; `None` when the length is not the type's.
+/// A message's bytes without their trailing zeros: the unused entries of
+/// its fixed arrays (a schema type's default is all zero bytes).
+pub fn trimmed(bytes: &[u8]) -> &[u8] {
+    let end = bytes.iter().rposition(|&b| b != 0).map_or(0, |i| i + 1);
+    &bytes[..end]
+}
+
+/// A message from its [`trimmed`] bytes (the rest zero); `None` when they
+/// are longer than the type.
 pub fn value_of<T: Copy>(bytes: &[u8]) -> Option<T> {
-    if bytes.len() != std::mem::size_of::<T>() {
+    if bytes.len() > std::mem::size_of::<T>() {
         return None;
     }
-    let mut value = std::mem::MaybeUninit::<T>::uninit();
-    // SAFETY: the length is the type's and every bit pattern is a valid
-    // value of a schema type (integers and floats: the codec's fuzz tests
-    // rely on the same); the reader validates the content.
+    let mut value = std::mem::MaybeUninit::<T>::zeroed();
+    // SAFETY: at most the type's length is written over its zeros, and every
+    // bit pattern is a valid value of a schema type (integers and floats:
+    // the codec's fuzz tests rely on the same); the reader validates the
+    // content.
     unsafe {
         std::ptr::copy_nonoverlapping(bytes.as_ptr(), value.as_mut_ptr() as *mut u8, bytes.len());
         Some(value.assume_init())
@@ -124,7 +134,7 @@ mod tests {
             ..AgentCall::default()
         };
         let mut batch = Batch::new(9);
-        batch.push(3, bytes_of(&call));
+        batch.push(3, trimmed(bytes_of(&call)));
         batch.push(5, &[]);
         assert_eq!(batch.records(), 2);
         let bytes = batch.into_bytes();
@@ -135,10 +145,34 @@ mod tests {
         let back: AgentCall = value_of(records[0].1).unwrap();
         assert_eq!(bytes_of(&back), bytes_of(&call));
         assert_eq!(records[1], (5, &[][..]));
-        assert!(value_of::<AgentCall>(&records[0].1[1..]).is_none());
+        let mut long = bytes_of(&call).to_vec();
+        long.push(1);
+        assert!(value_of::<AgentCall>(&long).is_none());
         assert!(unbatch(&[1, 2, 3]).is_none());
         assert!(unbatch(&bytes[..bytes.len() - RECORD_HEAD - 1]).is_none());
         assert_eq!(unbatch(&Batch::new(4).into_bytes()), Some((4, vec![])));
+    }
+
+    #[test]
+    fn a_frame_crosses_as_its_robots_and_comes_back_whole() {
+        let mut frame = imarl_schemas::Frame {
+            epoch: 1,
+            tick: 5,
+            count: 3,
+            ..imarl_schemas::Frame::default()
+        };
+        for (i, r) in frame.robots[..3].iter_mut().enumerate() {
+            r.robot = i as u16;
+            r.present = 1;
+            r.x = 10.0 + i as f32;
+        }
+        let body = trimmed(bytes_of(&frame));
+        assert!(body.len() < 64, "{} bytes", body.len());
+        let back: imarl_schemas::Frame = value_of(body).unwrap();
+        assert_eq!(bytes_of(&back), bytes_of(&frame));
+        assert_eq!(trimmed(&[0, 0]), &[] as &[u8]);
+        let zero: AgentCall = value_of(&[]).unwrap();
+        assert_eq!(zero, AgentCall::default());
     }
 
     #[test]
