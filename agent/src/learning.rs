@@ -19,6 +19,7 @@
 use crate::policy::{Policy, PolicyUpdate, THETA_LEN};
 use crate::AgentConfig;
 use imarl_sim::RobotId;
+use std::collections::VecDeque;
 
 /// α for a step on `phi` at `tick` by one of `learners` robots sharing θ:
 /// the decayed α, but at most `1/(learners·‖φ‖²)`.
@@ -37,7 +38,6 @@ pub fn step_size(config: &AgentConfig, tick: u64, phi: &[f32; THETA_LEN], learne
     let most = 1.0 / (learners.max(1) as f64 * norm2);
     alpha.min(most)
 }
-use std::collections::VecDeque;
 
 /// One decision point of the Sarsa chain.
 #[derive(Debug, Clone, PartialEq)]

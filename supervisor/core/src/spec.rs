@@ -189,8 +189,9 @@ impl RunSpec {
     }
 
     /// What a process cannot run with, named by field: robot counts beyond
-    /// the wire's robot masks ([`imarl_schemas::MAX_ROBOTS`]), one config per robot that validates, clock and restart
-    /// durations a `Duration` can hold, a prefix iceoryx2 can name files with.
+    /// the wire's robot masks ([`imarl_schemas::MAX_ROBOTS`]), one config per
+    /// robot that validates, clock and restart durations a `Duration` can
+    /// hold, a prefix iceoryx2 can name files with.
     pub fn validate(&self) -> std::result::Result<(), RunSpecError> {
         let robots = imarl_schemas::MAX_ROBOTS;
         if !(1..=robots).contains(&self.agents) {

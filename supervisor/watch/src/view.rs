@@ -12,7 +12,7 @@ use imarl_ipc::channels::Kind;
 use imarl_ipc::Isolation as _;
 use imarl_ipc::{self as ipc, qos, Svc};
 use imarl_schemas::{services, Frame, Status, Truth, WireGoal};
-use imarl_sim::{Scene, TargetKind};
+use imarl_sim::{RobotId, RobotSet, Scene, TargetKind};
 use ratatui::backend::TestBackend;
 use ratatui::buffer::Buffer;
 use ratatui::layout::{Constraint, Direction, Layout, Rect};
@@ -261,11 +261,8 @@ fn panel_lines(st: &ViewState) -> Vec<Line<'static>> {
     lines.push(Line::styled("robots (goal)", head));
     if let Some(s) = &st.status {
         for r in 0..s.robots as usize {
-            let live = if s.live[r / 64] >> (r % 64) & 1 == 1 {
-                "live"
-            } else {
-                "DOWN"
-            };
+            let live = RobotSet::from_words(s.live).contains(RobotId(r as u16));
+            let live = if live { "live" } else { "DOWN" };
             lines.push(Line::from(format!(
                 " R{r} {live}  {}",
                 st.goal_label(s.goals[r])
