@@ -241,6 +241,38 @@ fn a_host_with_a_wrong_token_is_refused_and_the_run_gives_up_in_time() {
 }
 
 #[test]
+fn a_listening_run_receives_on_one_zenoh_thread() {
+    // zenoh's acceptor and application runtimes hand over to its rx runtime
+    // (`session::choose_runtimes`): a received batch wakes one thread, not
+    // the socket's reactor and then rx. (Threads are named by runtime, the
+    // workers and the blocking pool alike, so rx's workers are not counted.)
+    let run = fresh_dir("hosts-threads");
+    let run_log = run.join("stderr.log");
+    let (_endpoint, runner) =
+        listening_train(&run, "1", &["--iterations", "50", "--join-timeout", "2"]);
+    let pid = runner.id();
+    let mut threads = Vec::new();
+    // Its session is open before its relay thread waits for hosts.
+    wait_until("the run's relay thread", || {
+        threads = thread_names(pid);
+        threads.iter().any(|t| t == "relay")
+    });
+    let (status, log) = finish(runner, &run_log);
+    assert_eq!(status.code(), Some(1), "nobody joined: {log}");
+    assert!(
+        !threads
+            .iter()
+            .any(|t| t.starts_with("acc-") || t.starts_with("app-")),
+        "zenoh's acceptor or application runtime has threads: {threads:?}"
+    );
+    assert!(
+        threads.iter().any(|t| t.starts_with("rx-")),
+        "no zenoh rx thread accepts: {threads:?}"
+    );
+    assert_no_leftovers(&run);
+}
+
+#[test]
 fn a_run_of_another_schema_version_is_refused_naming_both_versions() {
     use imarl_relay::zenoh::Wait;
     let dir = fresh_dir("hosts-schema");

@@ -102,6 +102,9 @@ impl Size {
 }
 
 fn main() -> ExitCode {
+    // The hosts group relays in this process too (`hosts.call_one_way_us`):
+    // with the runtimes `imarl` relays with.
+    imarl_relay::session::choose_runtimes();
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
         Err(e) => {

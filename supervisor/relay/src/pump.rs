@@ -375,6 +375,22 @@ struct Out<'a> {
 }
 
 impl Out<'_> {
+    /// Puts one batch; returns the next sequence number.
+    fn send(&self, publisher: &zenoh::pubsub::Publisher<'_>, batch: Batch) -> Result<u64> {
+        let next = batch.seq() + 1;
+        let c = self.counters;
+        c.sent.fetch_add(1, Ordering::Relaxed);
+        c.records_sent
+            .fetch_add(batch.records() as u64, Ordering::Relaxed);
+        c.bytes_sent
+            .fetch_add(batch.len() as u64, Ordering::Relaxed);
+        publisher
+            .put(batch.into_bytes())
+            .wait()
+            .with_zenoh_context(|| format!("relay put on {}", self.key))?;
+        Ok(next)
+    }
+
     /// Makes the ports, says so on `ready` (or why not), then relays until
     /// stopped.
     fn run(
@@ -447,6 +463,13 @@ impl Out<'_> {
             for (index, source) in sources.iter().enumerate() {
                 source.drain(self.skip, &mut |body| {
                     batch.push(index as u16, body);
+                    if batch.full() {
+                        // Samples before events: a batch sent early has no wake in it.
+                        seq = self.send(
+                            &publisher,
+                            std::mem::replace(&mut batch, Batch::new(seq + 1)),
+                        )?;
+                    }
                     Ok(())
                 })?;
             }
@@ -456,18 +479,7 @@ impl Out<'_> {
                 }
             }
             if batch.records() > 0 {
-                let records = batch.records() as u64;
-                let bytes = batch.into_bytes();
-                seq += 1;
-                let c = self.counters;
-                c.sent.fetch_add(1, Ordering::Relaxed);
-                c.records_sent.fetch_add(records, Ordering::Relaxed);
-                c.bytes_sent
-                    .fetch_add(bytes.len() as u64, Ordering::Relaxed);
-                publisher
-                    .put(bytes)
-                    .wait()
-                    .with_zenoh_context(|| format!("relay put on {}", self.key))?;
+                seq = self.send(&publisher, batch)?;
             }
             if stopping {
                 break;

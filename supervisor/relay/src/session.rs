@@ -17,6 +17,28 @@ pub const USER: &str = "imarl";
 /// default is longer than the robot-down promise of 2 s).
 pub const LEASE: Duration = Duration::from_millis(1000);
 
+/// Where zenoh's runtimes are chosen: its environment variable, read once
+/// at its first use (there is no API for it).
+const RUNTIME_ENV: &str = "ZENOH_RUNTIME";
+
+/// The runtimes a relaying process wants. A TCP link's socket is registered
+/// with the reactor of the runtime that opened it (zenoh's acceptor on the
+/// run, its application runtime on a host), while the receiving task runs
+/// on the rx runtime: every batch received woke two threads, the reactor's
+/// and rx's. Handing both over to rx makes that one. One rx worker: this
+/// process relays a few streams, and a second worker is only woken to steal
+/// work from the first.
+const RUNTIMES: &str = "(app: (handover: rx), acc: (handover: rx), rx: (worker_threads: 1))";
+
+/// Chooses zenoh's runtimes ([`RUNTIMES`]) unless the user set
+/// `ZENOH_RUNTIME`. Call it first thing in a process that will relay, while
+/// it has one thread: the environment is not safe to write beside readers.
+pub fn choose_runtimes() {
+    if std::env::var_os(RUNTIME_ENV).is_none() {
+        std::env::set_var(RUNTIME_ENV, RUNTIMES);
+    }
+}
+
 fn set(config: &mut Config, key: &str, json5: &str) -> Result<()> {
     config
         .insert_json5(key, json5)
@@ -34,6 +56,12 @@ fn common(mode: &str) -> Result<Config> {
         &LEASE.as_millis().to_string(),
     )?;
     set(&mut c, "transport/link/tx/keep_alive", "4")?;
+    // The low-latency transport writes a put to the socket on the caller's
+    // thread instead of handing it to zenoh's tx thread: one wake less per
+    // batch. It has no priorities (qos off), and we use one; it does not
+    // fragment, so batches stay under 64 KiB (`wire::MAX_BATCH_BYTES`).
+    set(&mut c, "transport/unicast/qos/enabled", "false")?;
+    set(&mut c, "transport/unicast/lowlatency", "true")?;
     Ok(c)
 }
 

@@ -16,9 +16,16 @@ pub const SEQ_BYTES: usize = 8;
 /// Bytes in front of every record: its route index (u16) and length (u32).
 pub const RECORD_HEAD: usize = 6;
 
+/// A batch is sent once it holds this many bytes and the drain goes on in
+/// the next: zenoh's low-latency transport carries one put per frame of at
+/// most 64 KiB and does not fragment. Every message is far smaller (a
+/// sightings batch, the largest, is about 6 KiB).
+pub const MAX_BATCH_BYTES: usize = 32 * 1024;
+
 /// A batch being filled.
 #[derive(Debug, Clone)]
 pub struct Batch {
+    seq: u64,
     bytes: Vec<u8>,
     records: usize,
 }
@@ -28,7 +35,11 @@ impl Batch {
     pub fn new(seq: u64) -> Batch {
         let mut bytes = Vec::with_capacity(1024);
         bytes.extend_from_slice(&seq.to_le_bytes());
-        Batch { bytes, records: 0 }
+        Batch {
+            seq,
+            bytes,
+            records: 0,
+        }
     }
 
     /// Appends the message `body` of route `index`.
@@ -38,6 +49,21 @@ impl Batch {
             .extend_from_slice(&(body.len() as u32).to_le_bytes());
         self.bytes.extend_from_slice(body);
         self.records += 1;
+    }
+
+    /// Its sequence number.
+    pub fn seq(&self) -> u64 {
+        self.seq
+    }
+
+    /// Bytes so far, the sequence number included.
+    pub fn len(&self) -> usize {
+        self.bytes.len()
+    }
+
+    /// Whether it is full ([`MAX_BATCH_BYTES`]): send it, go on in a new one.
+    pub fn full(&self) -> bool {
+        self.bytes.len() >= MAX_BATCH_BYTES
     }
 
     /// Records pushed so far.

@@ -70,8 +70,11 @@ enum Command {
 
 /// Parses the command line, runs, and maps the outcome to an exit code.
 pub fn main() -> ExitCode {
-    imarl_ipc::init_process();
     let cli = Cli::parse();
+    if cli.relays() {
+        imarl_relay::session::choose_runtimes();
+    }
+    imarl_ipc::init_process();
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         // A reader that closed its end (`imarl eval … | head -c1`) wanted no
@@ -80,6 +83,19 @@ pub fn main() -> ExitCode {
         Err(e) => {
             eprintln!("imarl: error: {e:#}");
             ExitCode::from(exit_code(&e))
+        }
+    }
+}
+
+impl Cli {
+    /// Whether this process will relay over zenoh (it listens for robot
+    /// hosts, or is one).
+    fn relays(&self) -> bool {
+        match &self.command {
+            Command::Train(a) => a.common.hosts.listen.is_some(),
+            Command::Eval(a) => a.common.hosts.listen.is_some(),
+            Command::Join(_) => true,
+            _ => false,
         }
     }
 }
