@@ -153,6 +153,24 @@ mod tests {
     use imarl_schemas::AgentCall;
 
     #[test]
+    fn a_full_batch_of_the_largest_message_fits_a_low_latency_put() {
+        // A batch is sent once it is full, so at most one record past the
+        // mark: that must still fit zenoh's 64 KiB frame with its headers.
+        let largest = imarl_ipc::channels::Kind::ALL
+            .iter()
+            .map(|&kind| imarl_ipc::with_wire_type!(kind, T => std::mem::size_of::<T>()))
+            .max()
+            .unwrap();
+        let worst = MAX_BATCH_BYTES - 1 + RECORD_HEAD + largest;
+        assert!(worst < 60_000, "{worst} bytes");
+        let mut batch = Batch::new(0);
+        while !batch.full() {
+            batch.push(0, &[7; 1000]);
+        }
+        assert!(batch.len() >= MAX_BATCH_BYTES && batch.len() <= worst);
+    }
+
+    #[test]
     fn a_batch_comes_back_as_it_went_and_a_cut_one_is_refused() {
         let call = AgentCall {
             tick: 77,
