@@ -6,7 +6,9 @@
 //! [`Agent::choose_goal`] (the utility of every candidate goal from those
 //! beliefs, eq. 5–6 and 10, and the ε-greedy choice, eq. 4).
 //!
-//! `rnn.decision_us` times the RNN-POMDP agent's decision on the 3×10 input.
+//! `rnn.decision_us` times the RNN-POMDP agent's decision on the 3×10 input;
+//! `rnn.weight_reads_us` the floor under it: reading the LSTM's recurrent
+//! weights once per step of the window, and nothing else.
 //!
 //! The criterion benches in `agent/benches/` time the same calls on the same
 //! kind of input, one function at a time.
@@ -91,7 +93,63 @@ fn rnn(scene: &Arc<Scene>, size: Size, results: &mut Results) -> Result<()> {
     results.figure("rnn.decision_us.p50", d.p50, 1, "report (3x10)", None);
     results.set("rnn.decision_us.p99", crate::results::number(d.p99));
     results.set("rnn.decision_candidates", agent.values().len());
+    let floor = Spread::of(&weight_reads_us(size.pick(50, 200))).context("no reads timed")?;
+    results.figure(
+        "rnn.weight_reads_us.p50",
+        floor.p50,
+        1,
+        "report (the decision's memory floor)",
+        None,
+    );
     Ok(())
+}
+
+/// A decision's LSTM reads `W_hh` (`H × 4H` f32: 4 MiB, larger than this
+/// machine's L2) once per step of the window. This times exactly those
+/// reads, summed with enough independent accumulators (AVX2 where the CPU
+/// has it) that the loads, not the adds, are the limit.
+fn weight_reads_us(reps: usize) -> Vec<f64> {
+    use imarl_agent::rnn::net::{LSTM_HIDDEN, MAX_SEQ};
+    let w: Vec<f32> = (0..LSTM_HIDDEN * 4 * LSTM_HIDDEN)
+        .map(|i| (i % 13) as f32)
+        .collect();
+    (0..reps + 5)
+        .map(|_| {
+            let start = Instant::now();
+            let mut total = 0.0;
+            for _ in 0..MAX_SEQ {
+                total += sum(std::hint::black_box(&w));
+            }
+            std::hint::black_box(total);
+            start.elapsed().as_secs_f64() * 1e6
+        })
+        .skip(5)
+        .collect()
+}
+
+fn sum(w: &[f32]) -> f32 {
+    #[inline(always)]
+    fn lanes(w: &[f32]) -> f32 {
+        let mut acc = [0f32; 64];
+        for chunk in w.chunks_exact(64) {
+            for (a, x) in acc.iter_mut().zip(chunk) {
+                *a += x;
+            }
+        }
+        acc.iter().sum()
+    }
+    #[cfg(target_arch = "x86_64")]
+    {
+        #[target_feature(enable = "avx2")]
+        unsafe fn avx(w: &[f32]) -> f32 {
+            lanes(w)
+        }
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2, checked just above.
+            return unsafe { avx(w) };
+        }
+    }
+    lanes(w)
 }
 
 /// `reps` timed repetitions (after 50 untimed ones) at one size.
