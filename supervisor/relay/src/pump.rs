@@ -1,7 +1,8 @@
 //! The two halves of one side of a link. Out, a thread with its own
 //! iceoryx2 node: wakes on the events that cross, then forwards every sample
-//! received so far and only then those events, as one batch ([`wire`]) on
-//! one zenoh key per direction and host (Reliable, `CongestionControl::Block`,
+//! received so far and only then those events, as one batch ([`wire`]; a
+//! drain past [`wire::MAX_BATCH_BYTES`] as several, the events in the last)
+//! on one zenoh key per direction and host (Reliable, `CongestionControl::Block`,
 //! one priority: FIFO end to end). In, zenoh's subscriber callback on
 //! zenoh's own receiving thread (no hand-off to a thread of ours: one wake
 //! less per batch): writes each sample into the local service in the
