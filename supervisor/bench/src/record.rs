@@ -80,16 +80,18 @@ pub fn measure(size: Size, imarl: &Path, results: &mut Results) -> Result<()> {
         "record_overhead.ratio",
         ratio,
         3,
-        "≤ 1.05 (record / plain: a few percent)",
-        Some(ratio <= 1.05),
+        // Retired on a 2-core machine: any work on the core a lockstep run
+        // leaves idle slows it about 1.1× (BENCHMARKS.md).
+        "report (≤ 1.05 retired here: the run's CPU ratio counts)",
+        None,
     );
     let run_cpu_ratio = compare(results, "run_cpu_", &plain_run_cpu, &recorded_run_cpu);
     results.figure(
         "record_overhead.run_cpu_ratio",
         run_cpu_ratio,
         3,
-        "report: the simulator's and agents' CPU, recorded / plain",
-        None,
+        "≤ 1.03 (the simulator's and agents' CPU, recorded / plain)",
+        Some(run_cpu_ratio <= 1.03),
     );
     let cpu_ratio = compare(results, "sim_cpu_", &plain_cpu, &recorded_cpu);
     results.figure(
