@@ -384,7 +384,7 @@ impl Out<'_> {
         c.records_sent
             .fetch_add(batch.records() as u64, Ordering::Relaxed);
         c.bytes_sent
-            .fetch_add(batch.len() as u64, Ordering::Relaxed);
+            .fetch_add(batch.byte_len() as u64, Ordering::Relaxed);
         publisher
             .put(batch.into_bytes())
             .wait()

@@ -57,7 +57,7 @@ impl Batch {
     }
 
     /// Bytes so far, the sequence number included.
-    pub fn len(&self) -> usize {
+    pub fn byte_len(&self) -> usize {
         self.bytes.len()
     }
 
@@ -167,7 +167,7 @@ mod tests {
         while !batch.full() {
             batch.push(0, &[7; 1000]);
         }
-        assert!(batch.len() >= MAX_BATCH_BYTES && batch.len() <= worst);
+        assert!(batch.byte_len() >= MAX_BATCH_BYTES && batch.byte_len() <= worst);
     }
 
     #[test]
