@@ -403,7 +403,8 @@ impl Agent {
         let features = self.aggregates.features(goal, index);
         let q = features.q(&self.policy.theta);
         let reward = self.learner.take_rewards(tick);
-        let learners = if reward != 0.0 { self.learners() } else { 1 };
+        let (history, scene, config, robot) =
+            (&self.history, &self.scene, &self.config, self.robot);
         let update = self.learner.decide(
             self.robot,
             tick,
@@ -413,7 +414,7 @@ impl Agent {
             &self.policy,
             &self.config,
             self.config.learn,
-            learners,
+            || learners(history, scene, config, robot),
         );
         self.finish(tick, goal, update)
     }
@@ -483,28 +484,6 @@ impl Agent {
             (Some(rnn), Some(path)) => crate::rnn::save(path, &rnn.checkpoint()),
             _ => Ok(()),
         }
-    }
-
-    /// The robots whose steps on the team's θ may coincide with this one's
-    /// ([`crate::learning::step_size`]): itself and the teammates last seen
-    /// close enough to be paid for the same entries (their cameras overlap
-    /// its own), or itself alone when it learns alone.
-    fn learners(&self) -> usize {
-        let own = self.history.latest_robot(self.robot).map(|o| o.pos);
-        let (Some(own), true) = (own, self.config.shared_policy) else {
-            return 1;
-        };
-        let reach = 2.0 * self.scene.camera_radius;
-        let near = |r: RobotId| {
-            self.history
-                .latest_robot(r)
-                .is_some_and(|o| (o.pos - own).norm() <= reach)
-        };
-        1 + self
-            .history
-            .robots()
-            .filter(|&r| r != self.robot && near(r))
-            .count()
     }
 
     /// Tells the agent the team's reward iterations so far (on every call). An
@@ -694,8 +673,8 @@ impl Agent {
         let index = self.candidates[i].1;
         let features = a.situation.features(&self.scene, &a.map, goal, index);
         let q = features.q(&self.policy.theta);
-        let learners = self.learners();
-        let a = self.anticipation.as_mut().expect("an anticipating agent");
+        let (history, scene, config, robot) =
+            (&self.history, &self.scene, &self.config, self.robot);
         let update = a.chain.decide(
             self.robot,
             tick,
@@ -705,7 +684,7 @@ impl Agent {
             &self.policy,
             &self.config,
             self.config.learn,
-            learners,
+            || learners(history, scene, config, robot),
         );
         a.ended = false;
         self.goal = Some(goal);
@@ -970,4 +949,23 @@ impl Agent {
     pub fn history(&self) -> &History {
         &self.history
     }
+}
+
+/// The robots whose steps on the team's θ may coincide with `robot`'s
+/// ([`crate::learning::step_size`]): itself and the teammates last seen
+/// close enough to be paid for the same entries (their cameras overlap its
+/// own), or itself alone when it learns alone. Asked only when a step is
+/// taken.
+fn learners(history: &History, scene: &Scene, config: &AgentConfig, robot: RobotId) -> usize {
+    let own = history.latest_robot(robot).map(|o| o.pos);
+    let (Some(own), true) = (own, config.shared_policy) else {
+        return 1;
+    };
+    let reach = 2.0 * scene.camera_radius;
+    let near = |r: RobotId| {
+        history
+            .latest_robot(r)
+            .is_some_and(|o| (o.pos - own).norm() <= reach)
+    };
+    1 + history.robots().filter(|&r| r != robot && near(r)).count()
 }

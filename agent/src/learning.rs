@@ -105,7 +105,8 @@ impl Learner {
 
     /// Records decision `k` (tick, `R_k`, `φ_k` with `Q(φ_k) = q`) and returns
     /// the Sarsa step it triggers, if any: none at the first decision, when
-    /// `R_k = 0`, or when not learning.
+    /// `R_k = 0`, or when not learning. `learners` (asked only for a step)
+    /// counts the robots whose steps may coincide ([`step_size`]).
     #[allow(clippy::too_many_arguments)]
     pub fn decide(
         &mut self,
@@ -117,7 +118,7 @@ impl Learner {
         policy: &Policy,
         config: &AgentConfig,
         learn: bool,
-        learners: usize,
+        learners: impl FnOnce() -> usize,
     ) -> Option<PolicyUpdate> {
         let n = config.n_step.max(1);
         let update = if learn && reward != 0.0 && !self.points.is_empty() {
@@ -131,7 +132,7 @@ impl Learner {
             g += q as f64;
             let phi_tau = &self.points[tau].phi;
             let delta = g - policy.theta.dot(phi_tau) as f64;
-            let alpha = step_size(config, tick, phi_tau, learners);
+            let alpha = step_size(config, tick, phi_tau, learners());
             let beta = config.decayed(config.beta, tick);
             Some(PolicyUpdate {
                 tick,
@@ -210,7 +211,7 @@ mod tests {
         let c = config(1);
         let mut l = Learner::new(1);
         assert_eq!(
-            l.decide(RobotId(0), 10, 0.0, phi_a, 0.5, &policy, &c, true, 1),
+            l.decide(RobotId(0), 10, 0.0, phi_a, 0.5, &policy, &c, true, || 1),
             None
         );
         l.receive_reward(12, 1.0);
@@ -218,7 +219,7 @@ mod tests {
         let r = l.take_rewards(15);
         assert_eq!(r, 1.5);
         let u = l
-            .decide(RobotId(0), 15, r, phi_b, 1.0, &policy, &c, true, 1)
+            .decide(RobotId(0), 15, r, phi_b, 1.0, &policy, &c, true, || 1)
             .unwrap();
         // δ = R − r̄ + Q(φ_b) − Q(φ_a) = 1.5 − 0.1 + 1.0 − 0.5 = 1.9
         assert!((u.alpha_delta - 0.05 * 1.9).abs() < 1e-6);
@@ -252,7 +253,7 @@ mod tests {
                 &policy,
                 &c,
                 false,
-                1,
+                || 1,
             );
         }
         // Kept: ticks 2, 3, 4. τ = tick 2 (3 points back from tick 5).
@@ -266,7 +267,7 @@ mod tests {
                 &policy,
                 &c,
                 true,
-                1,
+                || 1,
             )
             .unwrap();
         // G = (0 − .25) + (0 − .25) + (2 − .25) + 0.5 = 1.75; Q(φ_τ) = 0 → δ = 1.75
@@ -285,16 +286,16 @@ mod tests {
         let mut l = Learner::new(1);
         let p = phi(&[(0, 1.0)]);
         assert!(l
-            .decide(RobotId(0), 1, 1.0, p, 0.0, &policy, &c, true, 1)
+            .decide(RobotId(0), 1, 1.0, p, 0.0, &policy, &c, true, || 1)
             .is_none()); // first
         assert!(l
-            .decide(RobotId(0), 2, 0.0, p, 0.0, &policy, &c, true, 1)
+            .decide(RobotId(0), 2, 0.0, p, 0.0, &policy, &c, true, || 1)
             .is_none()); // R = 0
         assert!(l
-            .decide(RobotId(0), 3, 1.0, p, 0.0, &policy, &c, false, 1)
+            .decide(RobotId(0), 3, 1.0, p, 0.0, &policy, &c, false, || 1)
             .is_none()); // frozen
         assert!(l
-            .decide(RobotId(0), 4, 1.0, p, 0.0, &policy, &c, true, 1)
+            .decide(RobotId(0), 4, 1.0, p, 0.0, &policy, &c, true, || 1)
             .is_some());
     }
 
@@ -304,9 +305,9 @@ mod tests {
         let c = config(1);
         let mut l = Learner::new(1);
         let p = phi(&[(0, 1.0)]);
-        let _ = l.decide(RobotId(0), 2999, 0.0, p, 0.0, &policy, &c, true, 1);
+        let _ = l.decide(RobotId(0), 2999, 0.0, p, 0.0, &policy, &c, true, || 1);
         let u = l
-            .decide(RobotId(0), 3000, 1.0, p, 0.0, &policy, &c, true, 1)
+            .decide(RobotId(0), 3000, 1.0, p, 0.0, &policy, &c, true, || 1)
             .unwrap();
         assert!((u.alpha_delta as f64 - 0.05 * 0.97f64.powi(3)).abs() < 1e-7);
     }

@@ -46,7 +46,9 @@ impl Chain {
 
     /// Records decision `k` at `tick` (`reward`: `R_k`; `phi`: `φ_k`, with
     /// `Q(φ_k) = q`) and returns the step for the decision `n` back, once the
-    /// chain holds `n` decisions (none when not learning).
+    /// chain holds `n` decisions (none when not learning). `learners` (asked
+    /// only for a step) counts the robots whose steps may coincide
+    /// ([`crate::learning::step_size`]).
     #[allow(clippy::too_many_arguments)]
     pub fn decide(
         &mut self,
@@ -58,7 +60,7 @@ impl Chain {
         policy: &Policy,
         config: &AgentConfig,
         learn: bool,
-        learners: usize,
+        learners: impl FnOnce() -> usize,
     ) -> Option<PolicyUpdate> {
         let n = config.n_step.max(1);
         let update = match self.points.front() {
@@ -72,7 +74,7 @@ impl Chain {
                 }
                 g += reward - r_bar * (tick - previous) as f64 + q as f64;
                 let delta = g - policy.theta.dot(&tau.phi) as f64;
-                let alpha = crate::learning::step_size(config, tick, &tau.phi, learners);
+                let alpha = crate::learning::step_size(config, tick, &tau.phi, learners());
                 let beta = config.decayed(config.beta, tick);
                 let span = (tick - tau.tick) as f64;
                 let earned = self.points.iter().skip(1).map(|p| p.reward).sum::<f64>() + reward;
@@ -124,16 +126,16 @@ mod tests {
         let r = RobotId(0);
         // Decisions at ticks 10, 12, 20 (R = 0, 0, 1), then 30 (R = 0).
         assert!(chain
-            .decide(r, 10, 0.0, phi(0), 0.5, &policy, &config, true, 1)
+            .decide(r, 10, 0.0, phi(0), 0.5, &policy, &config, true, || 1)
             .is_none());
         assert!(chain
-            .decide(r, 12, 0.0, phi(1), 0.0, &policy, &config, true, 1)
+            .decide(r, 12, 0.0, phi(1), 0.0, &policy, &config, true, || 1)
             .is_none());
         assert!(chain
-            .decide(r, 20, 1.0, phi(2), 0.0, &policy, &config, true, 1)
+            .decide(r, 20, 1.0, phi(2), 0.0, &policy, &config, true, || 1)
             .is_none());
         let u = chain
-            .decide(r, 30, 0.0, phi(9), 0.25, &policy, &config, true, 1)
+            .decide(r, 30, 0.0, phi(9), 0.25, &policy, &config, true, || 1)
             .unwrap();
         // τ = tick 10 (3 decisions back). G = (0 − 0.02) + (1 − 0.08) + (0 − 0.1) + 0.25 = 1.05,
         // δ = 1.05 − 0.5 = 0.55; r̄ moves towards the 1 reward of 20 ticks: β·(1/20 − 0.01).
@@ -146,7 +148,7 @@ mod tests {
         assert!((u.beta_delta - 0.2 * (1.0 / 20.0 - 0.01)).abs() < 1e-7);
         // The next step credits tick 12.
         let u = chain
-            .decide(r, 31, 0.0, phi(9), 0.25, &policy, &config, true, 1)
+            .decide(r, 31, 0.0, phi(9), 0.25, &policy, &config, true, || 1)
             .unwrap();
         assert_eq!(u.phi, phi(1));
     }
@@ -161,13 +163,13 @@ mod tests {
         let mut chain = Chain::default();
         let r = RobotId(1);
         assert!(chain
-            .decide(r, 1, 1.0, phi(0), 0.0, &policy, &config, true, 1)
+            .decide(r, 1, 1.0, phi(0), 0.0, &policy, &config, true, || 1)
             .is_none());
         assert!(chain
-            .decide(r, 2, 1.0, phi(0), 0.0, &policy, &config, false, 1)
+            .decide(r, 2, 1.0, phi(0), 0.0, &policy, &config, false, || 1)
             .is_none());
         assert!(chain
-            .decide(r, 3, 1.0, phi(0), 0.0, &policy, &config, true, 1)
+            .decide(r, 3, 1.0, phi(0), 0.0, &policy, &config, true, || 1)
             .is_some());
     }
 }
